@@ -1,0 +1,299 @@
+//! Wheel–rail contact: the contact laws and the implicit solution of the coupled step.
+//!
+//! Penetration `δ = z_w − w_r(x_w) − r(x_w)` (downward positive; `r` is the irregularity, e.g.
+//! the depth of a wheel flat). Within one implicit step both the rail under the wheels and the
+//! wheels themselves respond affinely to the contact forces (DESIGN §2):
+//! `w = w_free + H Q` and `z = z_free − V Q`, so
+//!
+//! ```text
+//! δ = d − A Q,   d = z_free − w_free − r,   A = H + V
+//! Q_j = f_j(δ_j)
+//! ```
+//!
+//! which [`ContactSolver::solve`] solves by safeguarded Newton in the `m` unknowns `Q`.
+
+use thiserror::Error;
+
+use crate::model::{Contact, ContactModel};
+
+/// A unilateral contact law `Q = f(δ)`, zero for `δ ≤ 0` (loss of contact).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContactLaw {
+    /// `Q = k δ` for `δ > 0` (the seed's linearized Hertz spring).
+    Linear {
+        /// Stiffness `k`, N/m.
+        stiffness_n_m: f64,
+    },
+    /// `Q = (δ/G)^{3/2}` for `δ > 0` (Hertz).
+    Hertz {
+        /// `G` of `δ = G Q^{2/3}`, m/N^{2/3}.
+        g: f64,
+    },
+}
+
+impl ContactLaw {
+    /// The law a scenario's `[contact]` table selects.
+    #[must_use]
+    pub fn from_params(c: &Contact) -> Self {
+        match c.model {
+            ContactModel::Linear => Self::Linear {
+                stiffness_n_m: c.linear_stiffness_n_m,
+            },
+            ContactModel::Hertz => Self::Hertz { g: c.hertz_g },
+        }
+    }
+
+    /// Contact force `f(δ)`, N, for penetration `δ`, m.
+    #[inline]
+    #[must_use]
+    pub fn force(&self, delta_m: f64) -> f64 {
+        if delta_m <= 0.0 {
+            return 0.0;
+        }
+        match *self {
+            Self::Linear { stiffness_n_m } => stiffness_n_m * delta_m,
+            Self::Hertz { g } => {
+                let r = delta_m / g;
+                r * r.sqrt()
+            }
+        }
+    }
+
+    /// `f(δ)` and `df/dδ` (N, N/m).
+    #[inline]
+    #[must_use]
+    pub fn force_and_slope(&self, delta_m: f64) -> (f64, f64) {
+        if delta_m <= 0.0 {
+            return (0.0, 0.0);
+        }
+        match *self {
+            Self::Linear { stiffness_n_m } => (stiffness_n_m * delta_m, stiffness_n_m),
+            Self::Hertz { g } => {
+                let r = delta_m / g;
+                let s = r.sqrt();
+                (r * s, 1.5 * s / g)
+            }
+        }
+    }
+
+    /// Static penetration `f⁻¹(Q)` under a compressive force `Q ≥ 0`, m.
+    #[must_use]
+    pub fn penetration(&self, q_n: f64) -> f64 {
+        if q_n <= 0.0 {
+            return 0.0;
+        }
+        match *self {
+            Self::Linear { stiffness_n_m } => q_n / stiffness_n_m,
+            Self::Hertz { g } => g * q_n.powf(2.0 / 3.0),
+        }
+    }
+}
+
+/// Hertz constant after Zhai: `G = 4.57·10⁻⁸ R^{−0.149}` m/N^{2/3} for a wheel of radius `R` (m).
+#[must_use]
+pub fn zhai_hertz_g(wheel_radius_m: f64) -> f64 {
+    4.57e-8 * wheel_radius_m.powf(-0.149)
+}
+
+/// The contact solve did not converge.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("contact Newton did not converge in {iterations} iterations (residual {residual_n:e} N)")]
+pub struct ContactNotConverged {
+    /// Iterations spent.
+    pub iterations: usize,
+    /// Largest residual `|Q − f(δ)|` left, N.
+    pub residual_n: f64,
+}
+
+/// Newton solver for `Q = f(d − A Q)` with preallocated scratch (no allocation per solve).
+#[derive(Debug, Clone)]
+pub struct ContactSolver {
+    max_wheels: usize,
+    jac: Vec<f64>,
+    rhs: Vec<f64>,
+    delta: Vec<f64>,
+    trial: Vec<f64>,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+impl ContactSolver {
+    /// Scratch for up to `max_wheels` wheels.
+    #[must_use]
+    pub fn new(max_wheels: usize) -> Self {
+        Self {
+            max_wheels,
+            jac: vec![0.0; max_wheels * max_wheels],
+            rhs: vec![0.0; max_wheels],
+            delta: vec![0.0; max_wheels],
+            trial: vec![0.0; max_wheels],
+            max_iterations: 60,
+        }
+    }
+
+    /// Solves `Q_j = f_j(d_j − Σ_k A_jk Q_k)` for `Q` (N); `q` holds the starting guess on entry
+    /// and the solution on return. `a` is row-major `m × m` (m/N), `d` in m.
+    ///
+    /// Convergence: `|ΔQ_j| ≤ 1e-13·max(|Q|) + 1e-9 N`. The residual function is monotone for
+    /// one wheel, and the iterates are kept in `Q ≥ 0` (every solution satisfies it, since
+    /// `f ≥ 0`), with step halving when the residual grows.
+    ///
+    /// # Errors
+    /// [`ContactNotConverged`] after `max_iterations`.
+    ///
+    /// # Panics
+    /// If `d.len()` exceeds the capacity or the slices disagree in length.
+    pub fn solve(
+        &mut self,
+        laws: &[ContactLaw],
+        d: &[f64],
+        a: &[f64],
+        q: &mut [f64],
+    ) -> Result<usize, ContactNotConverged> {
+        let m = d.len();
+        assert!(m <= self.max_wheels && q.len() == m && laws.len() == m && a.len() == m * m);
+        if m == 0 {
+            return Ok(0);
+        }
+        for qj in q.iter_mut() {
+            if !(qj.is_finite() && *qj > 0.0) {
+                *qj = 0.0;
+            }
+        }
+        let mut res = residual(laws, d, a, q, &mut self.delta[..m]);
+        for it in 1..=self.max_iterations {
+            // Newton on F(Q) = Q − f(d − A Q): Jacobian J = I + diag(f'(δ)) A.
+            for i in 0..m {
+                let (f, slope) = laws[i].force_and_slope(self.delta[i]);
+                self.rhs[i] = f - q[i];
+                for k in 0..m {
+                    self.jac[i * m + k] = slope * a[i * m + k] + if i == k { 1.0 } else { 0.0 };
+                }
+            }
+            solve_dense(&mut self.jac[..m * m], &mut self.rhs[..m], m);
+            let scale = q.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
+            let step = self.rhs[..m].iter().fold(0.0_f64, |s, v| s.max(v.abs()));
+            // Damped update projected onto Q ≥ 0; halve the step while the residual grows.
+            let mut lambda = 1.0;
+            for _ in 0..40 {
+                for i in 0..m {
+                    self.trial[i] = (q[i] + lambda * self.rhs[i]).max(0.0);
+                }
+                let r = residual(laws, d, a, &self.trial[..m], &mut self.delta[..m]);
+                if r <= res || lambda < 1e-9 {
+                    res = r;
+                    break;
+                }
+                lambda *= 0.5;
+            }
+            q.copy_from_slice(&self.trial[..m]);
+            if step * lambda <= 1e-13 * scale + 1e-9 {
+                return Ok(it);
+            }
+        }
+        Err(ContactNotConverged {
+            iterations: self.max_iterations,
+            residual_n: res,
+        })
+    }
+
+    /// Penetrations `δ` of the last solution, m.
+    #[must_use]
+    pub fn penetrations(&self, m: usize) -> &[f64] {
+        &self.delta[..m]
+    }
+}
+
+/// Writes `δ = d − A Q` and returns `max_j |Q_j − f_j(δ_j)|`, N.
+fn residual(laws: &[ContactLaw], d: &[f64], a: &[f64], q: &[f64], delta: &mut [f64]) -> f64 {
+    let m = d.len();
+    let mut worst = 0.0_f64;
+    for i in 0..m {
+        let mut di = d[i];
+        for k in 0..m {
+            di -= a[i * m + k] * q[k];
+        }
+        delta[i] = di;
+        worst = worst.max((q[i] - laws[i].force(di)).abs());
+    }
+    worst
+}
+
+/// Gaussian elimination with partial pivoting on a small dense row-major system, in place
+/// (`b` becomes the solution).
+fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) {
+    for col in 0..m {
+        let mut piv = col;
+        for r in col + 1..m {
+            if a[r * m + col].abs() > a[piv * m + col].abs() {
+                piv = r;
+            }
+        }
+        if piv != col {
+            for k in 0..m {
+                a.swap(col * m + k, piv * m + k);
+            }
+            b.swap(col, piv);
+        }
+        let d = a[col * m + col];
+        for r in col + 1..m {
+            let f = a[r * m + col] / d;
+            if f != 0.0 {
+                for k in col..m {
+                    a[r * m + k] -= f * a[col * m + k];
+                }
+                b[r] -= f * b[col];
+            }
+        }
+    }
+    for col in (0..m).rev() {
+        let mut s = b[col];
+        for k in col + 1..m {
+            s -= a[col * m + k] * b[k];
+        }
+        b[col] = s / a[col * m + col];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_law_single_wheel_has_closed_form() {
+        // Q = k (d − A Q)  ⇒  Q = k d / (1 + k A)
+        let law = ContactLaw::Linear { stiffness_n_m: 1e9 };
+        let (d, a) = (1e-4, 2e-9);
+        let mut q = [0.0];
+        ContactSolver::new(1)
+            .solve(&[law], &[d], &[a], &mut q)
+            .unwrap();
+        let exact = 1e9 * d / (1.0 + 1e9 * a);
+        assert!((q[0] - exact).abs() <= 1e-9 * exact, "{} vs {exact}", q[0]);
+    }
+
+    #[test]
+    fn separated_wheel_carries_no_force() {
+        let law = ContactLaw::Hertz { g: 5e-8 };
+        let mut q = [1234.0];
+        ContactSolver::new(1)
+            .solve(&[law], &[-1e-5], &[1e-9], &mut q)
+            .unwrap();
+        assert_eq!(q[0], 0.0);
+    }
+
+    #[test]
+    fn hertz_two_wheels_satisfy_the_law() {
+        let g = 5.1339e-8;
+        let laws = [ContactLaw::Hertz { g }; 2];
+        let d = [1.2e-4, 0.9e-4];
+        let a = [3e-9, 1e-9, 1e-9, 3e-9];
+        let mut q = [0.0; 2];
+        ContactSolver::new(2).solve(&laws, &d, &a, &mut q).unwrap();
+        for i in 0..2 {
+            let delta = d[i] - a[2 * i] * q[0] - a[2 * i + 1] * q[1];
+            let f = (delta / g).powf(1.5);
+            assert!((q[i] - f).abs() < 1e-6, "{} vs {f}", q[i]);
+        }
+    }
+}

@@ -1,0 +1,273 @@
+//! Finite elements of the track: Hermite cubic beam elements for the rail, lumped sleepers, pad
+//! and ballast spring–dampers, and the assembly of `M`, `C`, `K` as band matrices.
+//!
+//! Degrees of freedom are ordered node by node along the track: `w_k, θ_k` of rail node `k`,
+//! followed by the sleeper displacement `z_s` if a sleeper sits under that node. With this order
+//! the half-bandwidth is 4 for any number of elements per bay, so factorization and solves cost
+//! `O(n)`.
+
+use crate::model::Track;
+use crate::solver::banded::BandMatrix;
+
+/// Half-bandwidth of the assembled track matrices (see the module docs).
+pub const HALF_BANDWIDTH: usize = 4;
+
+/// Element stiffness matrix of a Hermite beam element, N/m (DOFs `w₁, θ₁, w₂, θ₂`).
+///
+/// `K_e = EI/l³ [[12, 6l, −12, 6l], [6l, 4l², −6l, 2l²], [−12, −6l, 12, −6l], [6l, 2l², −6l, 4l²]]`
+#[must_use]
+pub fn hermite_stiffness(ei_nm2: f64, l_m: f64) -> [[f64; 4]; 4] {
+    let c = ei_nm2 / (l_m * l_m * l_m);
+    let l = l_m;
+    [
+        [12.0 * c, 6.0 * l * c, -12.0 * c, 6.0 * l * c],
+        [6.0 * l * c, 4.0 * l * l * c, -6.0 * l * c, 2.0 * l * l * c],
+        [-12.0 * c, -6.0 * l * c, 12.0 * c, -6.0 * l * c],
+        [6.0 * l * c, 2.0 * l * l * c, -6.0 * l * c, 4.0 * l * l * c],
+    ]
+}
+
+/// Consistent mass matrix of a Hermite beam element, kg.
+///
+/// `M_e = m l/420 [[156, 22l, 54, −13l], [22l, 4l², 13l, −3l²], [54, 13l, 156, −22l],
+/// [−13l, −3l², −22l, 4l²]]`
+#[must_use]
+pub fn hermite_mass(m_kg_m: f64, l_m: f64) -> [[f64; 4]; 4] {
+    let c = m_kg_m * l_m / 420.0;
+    let l = l_m;
+    [
+        [156.0 * c, 22.0 * l * c, 54.0 * c, -13.0 * l * c],
+        [
+            22.0 * l * c,
+            4.0 * l * l * c,
+            13.0 * l * c,
+            -3.0 * l * l * c,
+        ],
+        [54.0 * c, 13.0 * l * c, 156.0 * c, -22.0 * l * c],
+        [
+            -13.0 * l * c,
+            -3.0 * l * l * c,
+            -22.0 * l * c,
+            4.0 * l * l * c,
+        ],
+    ]
+}
+
+/// Hermite shape functions `N(ξ)` at `ξ = s/l ∈ [0, 1]` of an element of length `l`:
+/// `w(s) = N₁ w₁ + N₂ θ₁ + N₃ w₂ + N₄ θ₂`.
+#[must_use]
+pub fn hermite_shape(xi: f64, l_m: f64) -> [f64; 4] {
+    let (x2, x3) = (xi * xi, xi * xi * xi);
+    [
+        1.0 - 3.0 * x2 + 2.0 * x3,
+        l_m * (xi - 2.0 * x2 + x3),
+        3.0 * x2 - 2.0 * x3,
+        l_m * (x3 - x2),
+    ]
+}
+
+/// Where a point of the rail sits in the mesh: the four DOFs of its element and their weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailPoint {
+    /// Global DOF indices `w₁, θ₁, w₂, θ₂` of the element.
+    pub dofs: [usize; 4],
+    /// Shape-function values `N(x)` at the point.
+    pub weights: [f64; 4],
+}
+
+impl RailPoint {
+    /// `N(x)ᵀ u`: interpolated rail value (displacement, velocity or acceleration).
+    #[inline]
+    #[must_use]
+    pub fn interpolate(&self, u: &[f64]) -> f64 {
+        self.dofs
+            .iter()
+            .zip(&self.weights)
+            .map(|(&d, &n)| n * u[d])
+            .sum()
+    }
+
+    /// Lowest DOF index touched (the first non-zero of `N`).
+    #[inline]
+    #[must_use]
+    pub fn first_dof(&self) -> usize {
+        self.dofs[0]
+    }
+}
+
+/// The DOF numbering of a track mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DofMap {
+    /// Index of `w` of each rail node (`θ` is the next index).
+    pub rail_w: Vec<usize>,
+    /// Index of each sleeper's displacement.
+    pub sleeper: Vec<usize>,
+    /// Elements per bay.
+    pub elements_per_bay: usize,
+    /// Element length, m.
+    pub element_length_m: f64,
+    /// Sleeper spacing, m.
+    pub sleeper_spacing_m: f64,
+    /// Total number of DOFs.
+    pub n_dof: usize,
+}
+
+impl DofMap {
+    /// The numbering for `bays` bays of `elements_per_bay` elements each.
+    #[must_use]
+    pub fn new(bays: usize, elements_per_bay: usize, sleeper_spacing_m: f64) -> Self {
+        let n_nodes = bays * elements_per_bay + 1;
+        let mut rail_w = Vec::with_capacity(n_nodes);
+        let mut sleeper = Vec::with_capacity(bays + 1);
+        let mut next = 0;
+        for k in 0..n_nodes {
+            rail_w.push(next);
+            next += 2;
+            if k % elements_per_bay == 0 {
+                sleeper.push(next);
+                next += 1;
+            }
+        }
+        Self {
+            rail_w,
+            sleeper,
+            elements_per_bay,
+            element_length_m: sleeper_spacing_m / elements_per_bay as f64,
+            sleeper_spacing_m,
+            n_dof: next,
+        }
+    }
+
+    /// Number of rail elements.
+    #[must_use]
+    pub fn n_elements(&self) -> usize {
+        self.rail_w.len() - 1
+    }
+
+    /// Rail length covered by the mesh, m.
+    #[must_use]
+    pub fn length_m(&self) -> f64 {
+        self.n_elements() as f64 * self.element_length_m
+    }
+
+    /// The element under `x` and its shape functions, or `None` outside `[0, length]`.
+    #[must_use]
+    pub fn locate(&self, x_m: f64) -> Option<RailPoint> {
+        let len = self.length_m();
+        if !(0.0..=len).contains(&x_m) {
+            return None;
+        }
+        let le = self.element_length_m;
+        let e = ((x_m / le).floor() as usize).min(self.n_elements() - 1);
+        let xi = ((x_m - e as f64 * le) / le).clamp(0.0, 1.0);
+        let (a, b) = (self.rail_w[e], self.rail_w[e + 1]);
+        Some(RailPoint {
+            dofs: [a, a + 1, b, b + 1],
+            weights: hermite_shape(xi, le),
+        })
+    }
+
+    /// Index of the sleeper nearest to `x`.
+    #[must_use]
+    pub fn nearest_sleeper(&self, x_m: f64) -> usize {
+        let i = (x_m / self.sleeper_spacing_m).round().max(0.0) as usize;
+        i.min(self.sleeper.len() - 1)
+    }
+}
+
+/// Assembled track matrices (built once).
+#[derive(Debug, Clone)]
+pub struct TrackMatrices {
+    /// DOF numbering.
+    pub dofs: DofMap,
+    /// Mass matrix `M`, kg.
+    pub mass: BandMatrix,
+    /// Damping matrix `C = α M_rail + β K_rail + C_pad + C_ballast`, N·s/m.
+    pub damping: BandMatrix,
+    /// Stiffness matrix `K = K_rail + K_pad + K_ballast`, N/m.
+    pub stiffness: BandMatrix,
+}
+
+/// Assembles `M`, `C`, `K` of a track.
+#[must_use]
+pub fn assemble(track: &Track) -> TrackMatrices {
+    let dofs = DofMap::new(
+        track.bays(),
+        track.elements_per_bay,
+        track.sleeper_spacing_m,
+    );
+    let n = dofs.n_dof;
+    let b = HALF_BANDWIDTH;
+    let le = dofs.element_length_m;
+    let ke = hermite_stiffness(track.rail.bending_stiffness_nm2(), le);
+    let me = hermite_mass(track.rail.mass_per_length_kg_m, le);
+    let (alpha, beta) = (track.rail.rayleigh_alpha, track.rail.rayleigh_beta);
+    let mut mass = BandMatrix::zeros(n, b);
+    let mut damping = BandMatrix::zeros(n, b);
+    let mut stiffness = BandMatrix::zeros(n, b);
+    for e in 0..dofs.n_elements() {
+        let (a, c) = (dofs.rail_w[e], dofs.rail_w[e + 1]);
+        let idx = [a, a + 1, c, c + 1];
+        for (r, &i) in idx.iter().enumerate() {
+            for (s, &j) in idx.iter().enumerate() {
+                mass.add(i, j, me[r][s]);
+                stiffness.add(i, j, ke[r][s]);
+                damping.add(i, j, alpha * me[r][s] + beta * ke[r][s]);
+            }
+        }
+    }
+    let (kp, cp) = (track.pad.stiffness_n_m, track.pad.damping_ns_m);
+    let (kb, cb) = (track.ballast.stiffness_n_m, track.ballast.damping_ns_m);
+    for (i, &s) in dofs.sleeper.iter().enumerate() {
+        let w = dofs.rail_w[i * dofs.elements_per_bay];
+        for (m, k) in [(&mut stiffness, kp), (&mut damping, cp)] {
+            m.add(w, w, k);
+            m.add(s, s, k);
+            m.add(w, s, -k);
+            m.add(s, w, -k);
+        }
+        stiffness.add(s, s, kb);
+        damping.add(s, s, cb);
+        mass.add(s, s, track.sleeper.mass_kg);
+    }
+    TrackMatrices {
+        dofs,
+        mass,
+        damping,
+        stiffness,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shape_functions_interpolate_nodes_and_partition_unity() {
+        let l = 0.3;
+        let n0 = hermite_shape(0.0, l);
+        let n1 = hermite_shape(1.0, l);
+        assert_eq!(n0, [1.0, 0.0, 0.0, 0.0]);
+        assert!((n1[2] - 1.0).abs() < 1e-15 && n1[0].abs() < 1e-15);
+        for xi in [0.1, 0.37, 0.8] {
+            let n = hermite_shape(xi, l);
+            assert!((n[0] + n[2] - 1.0).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn bandwidth_is_four_for_any_mesh_density() {
+        for epb in 1..=5 {
+            let d = DofMap::new(7, epb, 0.6);
+            // Largest distance between coupled DOFs: element (w, θ) pairs and pad links.
+            let mut worst = 0;
+            for e in 0..d.n_elements() {
+                worst = worst.max(d.rail_w[e + 1] + 1 - d.rail_w[e]);
+            }
+            for (i, &s) in d.sleeper.iter().enumerate() {
+                worst = worst.max(s - d.rail_w[i * epb]);
+            }
+            assert!(worst <= HALF_BANDWIDTH, "epb {epb}: {worst}");
+        }
+    }
+}

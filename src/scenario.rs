@@ -1,0 +1,380 @@
+//! Scenario files (TOML): the embedded default `paper2016`, user files layered over it,
+//! `--set KEY=VALUE` overrides, and validation with the offending key in every error.
+//!
+//! A user file only needs the keys it changes: it is merged over the embedded default, so every
+//! key not given keeps the paper's value. Unknown keys are errors.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::model::{Contact, Irregularity, Run, Solver, Track, Vehicle2Dof};
+use crate::solver::integrator::{WILSON_THETA_MAX, WILSON_THETA_MIN};
+
+/// The embedded default scenario (the seed paper), TOML text with comments.
+pub const PAPER2016_TOML: &str = include_str!("../scenarios/paper2016.toml");
+
+/// Most elements per bay accepted.
+pub const MAX_ELEMENTS_PER_BAY: usize = 64;
+/// Most time steps per run accepted (keeps memory for the history bounded: ~0.8 GB).
+pub const MAX_STEPS: f64 = 1.0e7;
+/// Highest speed accepted, km/h.
+pub const MAX_SPEED_KMH: f64 = 1000.0;
+
+/// A complete, validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Scenario name.
+    #[serde(default)]
+    pub name: String,
+    /// Track.
+    pub track: Track,
+    /// Built-in vehicle.
+    pub vehicle: Vehicle2Dof,
+    /// Contact law.
+    pub contact: Contact,
+    /// Irregularities.
+    pub irregularity: Irregularity,
+    /// Integration.
+    pub solver: Solver,
+    /// Speeds and positions.
+    pub run: Run,
+}
+
+/// What went wrong with a scenario. Every variant names the key.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {reason}")]
+    Io {
+        /// File path.
+        path: String,
+        /// OS error text.
+        reason: String,
+    },
+    /// The file is not valid TOML.
+    #[error("{source_name}: invalid TOML: {reason}")]
+    Syntax {
+        /// File name or `--set`.
+        source_name: String,
+        /// Parser message.
+        reason: String,
+    },
+    /// A key is unknown or has the wrong type.
+    #[error("{key}: {reason}")]
+    Key {
+        /// Dotted key path.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A value is out of its allowed range.
+    #[error("{key} = {value}: {allowed}")]
+    Range {
+        /// Dotted key path.
+        key: String,
+        /// The offending value.
+        value: String,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A `--set` argument is not `KEY=VALUE`.
+    #[error("--set {arg}: expected KEY=VALUE with a dotted key, e.g. track.length_m=100")]
+    SetSyntax {
+        /// The argument.
+        arg: String,
+    },
+}
+
+impl Scenario {
+    /// The embedded default scenario.
+    ///
+    /// # Panics
+    /// Never in a released build: the embedded file is checked by the tests.
+    #[must_use]
+    pub fn paper2016() -> Self {
+        Self::load(None, &[]).expect("embedded scenario is valid")
+    }
+
+    /// Loads the embedded default, merges the file `path` over it (if any), applies `--set`
+    /// overrides in order, then validates.
+    ///
+    /// # Errors
+    /// I/O, syntax, unknown keys, wrong types and out-of-range values, each naming the key.
+    pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Self, ScenarioError> {
+        let user = match path {
+            Some(p) => Some(std::fs::read_to_string(p).map_err(|e| ScenarioError::Io {
+                path: p.display().to_string(),
+                reason: e.to_string(),
+            })?),
+            None => None,
+        };
+        let name = path.map_or_else(|| "paper2016".to_string(), |p| p.display().to_string());
+        Self::from_toml_layers(user.as_deref(), &name, sets)
+    }
+
+    /// As [`Self::load`], with the user layer given as TOML text.
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn from_toml_layers(
+        user_toml: Option<&str>,
+        source_name: &str,
+        sets: &[String],
+    ) -> Result<Self, ScenarioError> {
+        let mut root = parse_table(PAPER2016_TOML, "paper2016")?;
+        if let Some(text) = user_toml {
+            let user = parse_table(text, source_name)?;
+            merge(&mut root, user);
+        }
+        for s in sets {
+            apply_set(&mut root, s)?;
+        }
+        let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(root))
+            .map_err(|e| ScenarioError::Key {
+                key: e.path().to_string(),
+                reason: e.inner().to_string(),
+            })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// The scenario as TOML (fully resolved: the flat's impact position is filled in).
+    #[must_use]
+    pub fn to_toml(&self) -> String {
+        let mut s = self.clone();
+        s.irregularity.wheel_flat.impact_x_m = Some(self.flat_impact_x_m());
+        toml::to_string_pretty(&s).unwrap_or_default()
+    }
+
+    /// Where the centre of the flat meets the rail, m (the probe unless set).
+    #[must_use]
+    pub fn flat_impact_x_m(&self) -> f64 {
+        self.irregularity
+            .wheel_flat
+            .impact_x_m
+            .unwrap_or(self.run.probe_x_m)
+    }
+
+    /// Checks every value against its allowed range.
+    ///
+    /// # Errors
+    /// The first out-of-range value, with its key.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let t = &self.track;
+        positive("track.length_m", t.length_m)?;
+        positive("track.sleeper_spacing_m", t.sleeper_spacing_m)?;
+        if t.length_m.is_finite() && t.length_m < t.sleeper_spacing_m {
+            return Err(range(
+                "track.length_m",
+                t.length_m,
+                format!(
+                    "must be at least one sleeper spacing ({} m)",
+                    t.sleeper_spacing_m
+                ),
+            ));
+        }
+        if !(1..=MAX_ELEMENTS_PER_BAY).contains(&t.elements_per_bay) {
+            return Err(range(
+                "track.elements_per_bay",
+                t.elements_per_bay,
+                format!("must be an integer in 1..={MAX_ELEMENTS_PER_BAY}"),
+            ));
+        }
+        positive("track.rail.youngs_modulus_pa", t.rail.youngs_modulus_pa)?;
+        positive("track.rail.second_moment_m4", t.rail.second_moment_m4)?;
+        positive(
+            "track.rail.mass_per_length_kg_m",
+            t.rail.mass_per_length_kg_m,
+        )?;
+        non_negative("track.rail.rayleigh_alpha", t.rail.rayleigh_alpha)?;
+        non_negative("track.rail.rayleigh_beta", t.rail.rayleigh_beta)?;
+        positive("track.pad.stiffness_n_m", t.pad.stiffness_n_m)?;
+        non_negative("track.pad.damping_ns_m", t.pad.damping_ns_m)?;
+        positive("track.sleeper.mass_kg", t.sleeper.mass_kg)?;
+        positive("track.ballast.stiffness_n_m", t.ballast.stiffness_n_m)?;
+        non_negative("track.ballast.damping_ns_m", t.ballast.damping_ns_m)?;
+        let v = &self.vehicle;
+        positive("vehicle.sprung_mass_kg", v.sprung_mass_kg)?;
+        positive("vehicle.unsprung_mass_kg", v.unsprung_mass_kg)?;
+        positive(
+            "vehicle.suspension_stiffness_n_m",
+            v.suspension_stiffness_n_m,
+        )?;
+        non_negative("vehicle.suspension_damping_ns_m", v.suspension_damping_ns_m)?;
+        positive("vehicle.wheel_radius_m", v.wheel_radius_m)?;
+        positive(
+            "contact.linear_stiffness_n_m",
+            self.contact.linear_stiffness_n_m,
+        )?;
+        positive("contact.hertz_g", self.contact.hertz_g)?;
+        let f = &self.irregularity.wheel_flat;
+        non_negative("irregularity.wheel_flat.length_m", f.length_m)?;
+        if f.length_m > v.wheel_radius_m {
+            return Err(range(
+                "irregularity.wheel_flat.length_m",
+                f.length_m,
+                format!(
+                    "must not exceed the wheel radius vehicle.wheel_radius_m = {} m",
+                    v.wheel_radius_m
+                ),
+            ));
+        }
+        let len = t.modelled_length_m();
+        if let Some(x) = f.impact_x_m {
+            within("irregularity.wheel_flat.impact_x_m", x, 0.0, len)?;
+        }
+        let s = &self.solver;
+        if s.integrator == crate::model::IntegratorKind::WilsonTheta
+            && !(WILSON_THETA_MIN..=WILSON_THETA_MAX).contains(&s.theta)
+        {
+            return Err(range(
+                "solver.theta",
+                s.theta,
+                format!(
+                    "must be in [{WILSON_THETA_MIN}, {WILSON_THETA_MAX}] (Wilson-θ is \
+                     unconditionally stable for θ ≥ 1.37)"
+                ),
+            ));
+        }
+        positive("solver.dt_s", s.dt_s)?;
+        positive("solver.duration_s", s.duration_s)?;
+        if s.dt_s > s.duration_s {
+            return Err(range(
+                "solver.dt_s",
+                s.dt_s,
+                format!("must not exceed solver.duration_s = {} s", s.duration_s),
+            ));
+        }
+        let steps = (s.duration_s / s.dt_s).round();
+        if steps > MAX_STEPS {
+            return Err(range(
+                "solver.duration_s",
+                s.duration_s,
+                format!(
+                    "gives {steps:.0} steps of solver.dt_s = {} s; at most {MAX_STEPS:.0} allowed",
+                    s.dt_s
+                ),
+            ));
+        }
+        let r = &self.run;
+        if r.speeds_kmh.is_empty() {
+            return Err(range(
+                "run.speeds_kmh",
+                "[]",
+                "must list at least one speed".to_string(),
+            ));
+        }
+        for (i, &sp) in r.speeds_kmh.iter().enumerate() {
+            let key = format!("run.speeds_kmh[{i}]");
+            if !(sp.is_finite() && sp > 0.0 && sp <= MAX_SPEED_KMH) {
+                return Err(range(
+                    &key,
+                    sp,
+                    format!("must be in (0, {MAX_SPEED_KMH}] km/h"),
+                ));
+            }
+        }
+        within("run.start_x_m", r.start_x_m, 0.0, len)?;
+        within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
+        Ok(())
+    }
+}
+
+fn range(key: &str, value: impl std::fmt::Display, allowed: String) -> ScenarioError {
+    ScenarioError::Range {
+        key: key.to_string(),
+        value: value.to_string(),
+        allowed,
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(range(key, v, "must be a finite number > 0".to_string()))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(range(key, v, "must be a finite number ≥ 0".to_string()))
+    }
+}
+
+fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(range(
+            key,
+            v,
+            format!("must lie on the track, in [{lo}, {hi}] m"),
+        ))
+    }
+}
+
+fn parse_table(text: &str, source_name: &str) -> Result<toml::Table, ScenarioError> {
+    text.parse::<toml::Table>()
+        .map_err(|e| ScenarioError::Syntax {
+            source_name: source_name.to_string(),
+            reason: e.message().to_string(),
+        })
+}
+
+/// Deep merge: tables merge key by key, everything else is replaced.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Applies one `KEY=VALUE` (VALUE in TOML syntax; a bare word is taken as a string).
+fn apply_set(root: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| ScenarioError::SetSyntax {
+            arg: arg.to_string(),
+        })?;
+    let key = key.trim();
+    let parts: Vec<&str> = key.split('.').collect();
+    if key.is_empty() || parts.iter().any(|p| p.is_empty()) {
+        return Err(ScenarioError::SetSyntax {
+            arg: arg.to_string(),
+        });
+    }
+    let raw = raw.trim();
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let mut table = root;
+    for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = table
+            .entry((*part).to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        table = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(ScenarioError::Key {
+                    key: parts[..=i].join("."),
+                    reason: "is a value, not a table".to_string(),
+                })
+            }
+        };
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

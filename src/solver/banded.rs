@@ -1,0 +1,322 @@
+//! Symmetric banded matrices and their Cholesky factorization.
+//!
+//! The track matrices are banded with a half-bandwidth of 4 whatever the mesh density (see
+//! [`crate::fem::DofMap`]), so a banded factorization costs `O(n b²)` once and every solve
+//! `O(n b)`. The solves work in place on caller-owned slices: they never allocate.
+
+use thiserror::Error;
+
+/// A square matrix whose non-zeros satisfy `|i − j| ≤ b` (half-bandwidth `b`).
+///
+/// Stored as full band rows of width `2b + 1` (entry `(i, j)` at `i·(2b+1) + (j − i + b)`), which
+/// makes the matrix–vector product a contiguous dot product per row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandMatrix {
+    n: usize,
+    b: usize,
+    data: Vec<f64>,
+}
+
+/// The factorization met a non-positive pivot: the matrix is not positive definite.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+#[error("matrix is not positive definite: pivot {pivot:e} at row {row}")]
+pub struct NotPositiveDefinite {
+    /// Row of the failing pivot.
+    pub row: usize,
+    /// Value of the pivot before the square root.
+    pub pivot: f64,
+}
+
+impl BandMatrix {
+    /// An `n × n` zero matrix with half-bandwidth `b`.
+    #[must_use]
+    pub fn zeros(n: usize, b: usize) -> Self {
+        Self {
+            n,
+            b,
+            data: vec![0.0; n * (2 * b + 1)],
+        }
+    }
+
+    /// Dimension `n`.
+    #[must_use]
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Half-bandwidth `b`.
+    #[must_use]
+    pub fn half_bandwidth(&self) -> usize {
+        self.b
+    }
+
+    #[inline]
+    fn index(&self, i: usize, j: usize) -> usize {
+        debug_assert!(i.abs_diff(j) <= self.b, "({i}, {j}) outside the band");
+        i * (2 * self.b + 1) + j + self.b - i
+    }
+
+    /// Entry `(i, j)`; zero outside the band.
+    #[must_use]
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        if i.abs_diff(j) > self.b || i >= self.n || j >= self.n {
+            0.0
+        } else {
+            self.data[self.index(i, j)]
+        }
+    }
+
+    /// Adds `value` to entry `(i, j)`.
+    ///
+    /// # Panics
+    /// If `(i, j)` lies outside the band (a programming error in the assembly).
+    pub fn add(&mut self, i: usize, j: usize, value: f64) {
+        assert!(
+            i.abs_diff(j) <= self.b && i < self.n && j < self.n,
+            "entry ({i}, {j}) outside the band of half-width {}",
+            self.b
+        );
+        let k = self.index(i, j);
+        self.data[k] += value;
+    }
+
+    /// `a·A + b·B` for two matrices of the same shape.
+    ///
+    /// # Panics
+    /// If the shapes differ.
+    #[must_use]
+    pub fn combine(a: f64, ma: &Self, b: f64, mb: &Self) -> Self {
+        assert!(ma.n == mb.n && ma.b == mb.b, "shape mismatch");
+        Self {
+            n: ma.n,
+            b: ma.b,
+            data: ma
+                .data
+                .iter()
+                .zip(&mb.data)
+                .map(|(x, y)| a * x + b * y)
+                .collect(),
+        }
+    }
+
+    /// `y = A x`.
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+            *yi = self.row_dot(i, x);
+        }
+    }
+
+    /// One row of `A x`.
+    #[inline]
+    pub fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let w = 2 * self.b + 1;
+        let row = &self.data[i * w..(i + 1) * w];
+        let lo = i.saturating_sub(self.b);
+        let hi = (i + self.b + 1).min(self.n);
+        let off = lo + self.b - i;
+        row[off..off + (hi - lo)]
+            .iter()
+            .zip(&x[lo..hi])
+            .map(|(a, b)| a * b)
+            .sum()
+    }
+
+    /// `y = A p + B q` in one pass over both matrices (same shape).
+    pub fn mul2_vec(ma: &Self, p: &[f64], mb: &Self, q: &[f64], y: &mut [f64]) {
+        debug_assert!(ma.n == mb.n && ma.b == mb.b);
+        let (n, b) = (ma.n, ma.b);
+        let w = 2 * b + 1;
+        for (i, yi) in y.iter_mut().enumerate().take(n) {
+            let lo = i.saturating_sub(b);
+            let hi = (i + b + 1).min(n);
+            let off = i * w + lo + b - i;
+            let len = hi - lo;
+            let ra = &ma.data[off..off + len];
+            let rb = &mb.data[off..off + len];
+            let mut s = 0.0;
+            for k in 0..len {
+                s += ra[k] * p[lo + k] + rb[k] * q[lo + k];
+            }
+            *yi = s;
+        }
+    }
+}
+
+/// Cholesky factor `A = L Lᵀ` of a symmetric positive definite band matrix.
+///
+/// `L` is kept twice, by rows (for forward substitution) and as `Lᵀ` by rows (for back
+/// substitution), so both sweeps read contiguous memory.
+#[derive(Debug, Clone)]
+pub struct BandCholesky {
+    n: usize,
+    b: usize,
+    /// Row `i` of `L`: entries `L[i][i−b ..= i]` at `i·(b+1) + (j − i + b)`.
+    lower: Vec<f64>,
+    /// Row `i` of `Lᵀ`: entries `L[i ..= i+b][i]` at `i·(b+1) + (k − i)`.
+    upper: Vec<f64>,
+    inv_diag: Vec<f64>,
+}
+
+impl BandCholesky {
+    /// Factorizes `a` (only its lower band is read).
+    ///
+    /// # Errors
+    /// [`NotPositiveDefinite`] if a pivot is not positive.
+    pub fn factor(a: &BandMatrix) -> Result<Self, NotPositiveDefinite> {
+        let (n, b) = (a.n, a.b);
+        let w = b + 1;
+        let mut lower = vec![0.0; n * w];
+        let mut inv_diag = vec![0.0; n];
+        for i in 0..n {
+            let lo = i.saturating_sub(b);
+            for j in lo..=i {
+                let mut s = a.get(i, j);
+                let klo = lo.max(j.saturating_sub(b));
+                for k in klo..j {
+                    s -= lower[i * w + k + b - i] * lower[j * w + k + b - j];
+                }
+                if i == j {
+                    if s <= 0.0 || !s.is_finite() {
+                        return Err(NotPositiveDefinite { row: i, pivot: s });
+                    }
+                    let d = s.sqrt();
+                    lower[i * w + b] = d;
+                    inv_diag[i] = 1.0 / d;
+                } else {
+                    lower[i * w + j + b - i] = s * inv_diag[j];
+                }
+            }
+        }
+        let mut upper = vec![0.0; n * w];
+        for i in 0..n {
+            for k in i..(i + b + 1).min(n) {
+                upper[i * w + k - i] = lower[k * w + i + b - k];
+            }
+        }
+        Ok(Self {
+            n,
+            b,
+            lower,
+            upper,
+            inv_diag,
+        })
+    }
+
+    /// Dimension `n`.
+    #[must_use]
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Solves `L y = r` in place for rows `start..n`, assuming `r[..start]` is zero (so is `y`).
+    pub fn forward_from(&self, y: &mut [f64], start: usize) {
+        let (n, b) = (self.n, self.b);
+        let w = b + 1;
+        for i in start..n {
+            let lo = i.saturating_sub(b).max(start);
+            let row = &self.lower[i * w..i * w + w];
+            let mut s = y[i];
+            for k in lo..i {
+                s -= row[k + b - i] * y[k];
+            }
+            y[i] = s * self.inv_diag[i];
+        }
+    }
+
+    /// Solves `L y = r` in place.
+    pub fn forward(&self, y: &mut [f64]) {
+        self.forward_from(y, 0);
+    }
+
+    /// Solves `Lᵀ x = y` in place.
+    pub fn backward(&self, x: &mut [f64]) {
+        let (n, b) = (self.n, self.b);
+        let w = b + 1;
+        for i in (0..n).rev() {
+            let hi = (i + b + 1).min(n);
+            let row = &self.upper[i * w..i * w + w];
+            let mut s = x[i];
+            for k in i + 1..hi {
+                s -= row[k - i] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+    }
+
+    /// Solves `A x = r` in place.
+    pub fn solve(&self, x: &mut [f64]) {
+        self.forward(x);
+        self.backward(x);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random-ish SPD band matrix: diagonally dominant with a fixed pattern.
+    fn sample(n: usize, b: usize) -> BandMatrix {
+        let mut a = BandMatrix::zeros(n, b);
+        for i in 0..n {
+            for j in i.saturating_sub(b)..i {
+                let v = ((i * 7 + j * 13) % 11) as f64 / 11.0 - 0.5;
+                a.add(i, j, v);
+                a.add(j, i, v);
+            }
+            a.add(i, i, 2.0 * b as f64 + 1.0 + (i % 3) as f64);
+        }
+        a
+    }
+
+    #[test]
+    fn cholesky_solve_recovers_a_known_vector() {
+        let (n, b) = (37, 4);
+        let a = sample(n, b);
+        let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() + 0.1).collect();
+        let mut r = vec![0.0; n];
+        a.mul_vec(&x_true, &mut r);
+        let f = BandCholesky::factor(&a).unwrap();
+        f.solve(&mut r);
+        for (x, t) in r.iter().zip(&x_true) {
+            assert!((x - t).abs() < 1e-12, "{x} vs {t}");
+        }
+    }
+
+    #[test]
+    fn partial_forward_matches_full_forward_for_sparse_rhs() {
+        let (n, b) = (25, 3);
+        let f = BandCholesky::factor(&sample(n, b)).unwrap();
+        let mut full = vec![0.0; n];
+        full[10] = 1.0;
+        full[12] = -0.5;
+        let mut part = full.clone();
+        f.forward(&mut full);
+        f.forward_from(&mut part, 10);
+        assert_eq!(full, part);
+    }
+
+    #[test]
+    fn indefinite_matrix_is_reported() {
+        let mut a = BandMatrix::zeros(3, 1);
+        a.add(0, 0, 1.0);
+        a.add(1, 1, -1.0);
+        a.add(2, 2, 1.0);
+        let e = BandCholesky::factor(&a).unwrap_err();
+        assert_eq!(e.row, 1);
+    }
+
+    #[test]
+    fn mul2_equals_two_products() {
+        let a = sample(20, 2);
+        let c = BandMatrix::combine(0.5, &a, 2.0, &sample(20, 2));
+        let p: Vec<f64> = (0..20).map(|i| i as f64).collect();
+        let q: Vec<f64> = (0..20).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let (mut y1, mut y2, mut y) = (vec![0.0; 20], vec![0.0; 20], vec![0.0; 20]);
+        a.mul_vec(&p, &mut y1);
+        c.mul_vec(&q, &mut y2);
+        BandMatrix::mul2_vec(&a, &p, &c, &q, &mut y);
+        for i in 0..20 {
+            assert!((y[i] - y1[i] - y2[i]).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Implicit time integrators for `M ü + C u̇ + K u = R(t)`, behind one trait.
+//!
+//! Both schemes reduce one step to a linear solve with the constant effective stiffness
+//! `K̂ = K + c_M M + c_C C` at a collocation time `t + θΔt` (θ = 1 for Newmark):
+//!
+//! ```text
+//! K̂ u_c = R(t + θΔt) + M (p₀ u + p₁ u̇ + p₂ ü) + C (q₀ u + q₁ u̇ + q₂ ü)
+//! ü' = b₀ (u_c − u) + b₁ u̇ + b₂ ü
+//! u̇' = u̇ + c₁ ü + c₂ ü'
+//! u' = u + e₀ (u_c − u) + d₀ u̇ + d₁ ü + d₂ ü'
+//! ```
+//!
+//! (Bathe, *Finite Element Procedures*, Tables 9.2 and 9.3.) Because `K̂` never changes, it is
+//! factorized once per (Δt, integrator), and everything that moves is in the right-hand side.
+
+use serde::{Deserialize, Serialize};
+
+/// Smallest Wilson θ accepted: the scheme is unconditionally stable for θ ≥ 1.37.
+pub const WILSON_THETA_MIN: f64 = 1.37;
+/// Largest Wilson θ accepted (beyond 3 the algorithmic damping is of no practical use).
+pub const WILSON_THETA_MAX: f64 = 3.0;
+
+/// The constants of one step of a linear implicit scheme (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepCoefficients {
+    /// Time step Δt, s.
+    pub dt_s: f64,
+    /// Collocation fraction θ: loads and contact are evaluated at `t + θΔt`.
+    pub collocation: f64,
+    /// `c_M` of `K̂ = K + c_M M + c_C C`, 1/s².
+    pub k_mass: f64,
+    /// `c_C` of `K̂ = K + c_M M + c_C C`, 1/s.
+    pub k_damp: f64,
+    /// `p₀, p₁, p₂`: mass-term history weights of `u, u̇, ü`.
+    pub p: [f64; 3],
+    /// `q₀, q₁, q₂`: damping-term history weights of `u, u̇, ü`.
+    pub q: [f64; 3],
+    /// `b₀, b₁, b₂`: new acceleration.
+    pub b: [f64; 3],
+    /// `c₁, c₂`: new velocity.
+    pub c: [f64; 2],
+    /// `e₀`: weight of `u_c − u` in the new displacement.
+    pub e0: f64,
+    /// `d₀, d₁, d₂`: new displacement.
+    pub d: [f64; 3],
+}
+
+impl StepCoefficients {
+    /// Mass and damping history terms `(p·(u, u̇, ü), q·(u, u̇, ü))` of one DOF.
+    #[inline]
+    #[must_use]
+    pub fn history(&self, u: f64, v: f64, a: f64) -> (f64, f64) {
+        (
+            self.p[0] * u + self.p[1] * v + self.p[2] * a,
+            self.q[0] * u + self.q[1] * v + self.q[2] * a,
+        )
+    }
+
+    /// New `(u, u̇, ü)` of one DOF from the old ones and the collocation displacement `u_c`.
+    #[inline]
+    #[must_use]
+    pub fn update(&self, u: f64, v: f64, a: f64, u_c: f64) -> (f64, f64, f64) {
+        let du = u_c - u;
+        let a1 = self.b[0] * du + self.b[1] * v + self.b[2] * a;
+        let v1 = v + self.c[0] * a + self.c[1] * a1;
+        let u1 = u + self.e0 * du + self.d[0] * v + self.d[1] * a + self.d[2] * a1;
+        (u1, v1, a1)
+    }
+}
+
+/// A linear implicit single-step integrator.
+pub trait Integrator: std::fmt::Debug + Send + Sync {
+    /// Short name, as in the scenario key `solver.integrator`.
+    fn name(&self) -> &'static str;
+    /// The step constants for time step `dt_s` (s).
+    fn coefficients(&self, dt_s: f64) -> StepCoefficients;
+}
+
+/// Wilson-θ: linear acceleration over `[t, t + θΔt]`, equilibrium at `t + θΔt`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WilsonTheta {
+    /// θ (≥ 1.37 for unconditional stability; the seed paper uses 1.5).
+    pub theta: f64,
+}
+
+impl Integrator for WilsonTheta {
+    fn name(&self) -> &'static str {
+        "wilson-theta"
+    }
+
+    fn coefficients(&self, dt: f64) -> StepCoefficients {
+        let th = self.theta;
+        let tau = th * dt;
+        let a0 = 6.0 / (tau * tau);
+        let a1 = 3.0 / tau;
+        let a2 = 2.0 * a1;
+        let a3 = tau / 2.0;
+        StepCoefficients {
+            dt_s: dt,
+            collocation: th,
+            k_mass: a0,
+            k_damp: a1,
+            p: [a0, a2, 2.0],
+            q: [a1, 2.0, a3],
+            b: [a0 / th, -a2 / th, 1.0 - 3.0 / th],
+            c: [dt / 2.0, dt / 2.0],
+            e0: 0.0,
+            d: [dt, dt * dt / 3.0, dt * dt / 6.0],
+        }
+    }
+}
+
+/// Newmark's method with parameters β, γ (average acceleration: β = 1/4, γ = 1/2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Newmark {
+    /// β.
+    pub beta: f64,
+    /// γ.
+    pub gamma: f64,
+}
+
+impl Newmark {
+    /// The trapezoidal rule (β = 1/4, γ = 1/2): unconditionally stable, second order, no
+    /// algorithmic damping (energy-conserving for undamped linear systems).
+    #[must_use]
+    pub fn average_acceleration() -> Self {
+        Self {
+            beta: 0.25,
+            gamma: 0.5,
+        }
+    }
+}
+
+impl Integrator for Newmark {
+    fn name(&self) -> &'static str {
+        "newmark"
+    }
+
+    fn coefficients(&self, dt: f64) -> StepCoefficients {
+        let (b, g) = (self.beta, self.gamma);
+        let a0 = 1.0 / (b * dt * dt);
+        let a1 = g / (b * dt);
+        let a2 = 1.0 / (b * dt);
+        let a3 = 1.0 / (2.0 * b) - 1.0;
+        let a4 = g / b - 1.0;
+        let a5 = dt / 2.0 * (g / b - 2.0);
+        StepCoefficients {
+            dt_s: dt,
+            collocation: 1.0,
+            k_mass: a0,
+            k_damp: a1,
+            p: [a0, a2, a3],
+            q: [a1, a4, a5],
+            b: [a0, -a2, -a3],
+            c: [dt * (1.0 - g), dt * g],
+            e0: 1.0,
+            d: [0.0, 0.0, 0.0],
+        }
+    }
+}

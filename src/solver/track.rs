@@ -1,0 +1,316 @@
+//! The track as a linear time-invariant system, its state, and the contact-ready step.
+//!
+//! # The step (DESIGN §2)
+//! With `K̂ = L Lᵀ` factorized once, one step with wheels at `x_j` (collocation time) is
+//!
+//! ```text
+//! z   = L⁻¹ r̂                        r̂: integrator history terms (no contact force)
+//! y_j = L⁻¹ N(x_j)                   forward sweep from the first non-zero of N(x_j)
+//! w_free_j = y_j · z                 rail displacement under wheel j without contact forces
+//! H_ij     = y_i · y_j               rail compliance: w = w_free + H Q
+//! u_c = L⁻ᵀ (z + Σ_j y_j Q_j)        once the contact forces Q are known
+//! ```
+//!
+//! so the rail displacement under every wheel is affine in the contact forces and the nonlinear
+//! contact law can be solved exactly in `m` unknowns. The step never allocates.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
+use super::integrator::{Integrator, StepCoefficients};
+use crate::fem::{assemble, DofMap, RailPoint, TrackMatrices};
+use crate::model::Track;
+
+/// Errors of the track solver.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum TrackError {
+    /// A wheel or load position lies outside the modelled rail.
+    #[error("position x = {x_m} m is outside the track [0, {length_m}] m")]
+    OffTrack {
+        /// The offending position, m.
+        x_m: f64,
+        /// Modelled track length, m.
+        length_m: f64,
+    },
+    /// More wheels than the stepper was built for.
+    #[error("{got} wheels, but the solver was built for at most {max}")]
+    TooManyWheels {
+        /// Requested wheel count.
+        got: usize,
+        /// Capacity.
+        max: usize,
+    },
+    /// The (effective) stiffness matrix could not be factorized.
+    #[error("factorization failed: {0}")]
+    Factorization(#[from] NotPositiveDefinite),
+}
+
+/// The assembled track (matrices built once) with its geometry.
+#[derive(Debug, Clone)]
+pub struct TrackSystem {
+    /// The parameters it was built from.
+    pub params: Track,
+    /// Assembled matrices and the DOF map.
+    pub matrices: TrackMatrices,
+}
+
+/// Displacement, velocity and acceleration of every track DOF (m, rad; per s; per s²).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackState {
+    /// Displacements `u` (m for `w` and sleepers, rad for `θ`).
+    pub u: Vec<f64>,
+    /// Velocities `u̇`.
+    pub v: Vec<f64>,
+    /// Accelerations `ü`.
+    pub a: Vec<f64>,
+}
+
+impl TrackState {
+    /// The state at rest in the reference configuration.
+    #[must_use]
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            u: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+        }
+    }
+}
+
+impl TrackSystem {
+    /// Assembles the track.
+    #[must_use]
+    pub fn new(params: &Track) -> Self {
+        Self {
+            params: params.clone(),
+            matrices: assemble(params),
+        }
+    }
+
+    /// DOF numbering.
+    #[must_use]
+    pub fn dofs(&self) -> &DofMap {
+        &self.matrices.dofs
+    }
+
+    /// Number of DOFs.
+    #[must_use]
+    pub fn n_dof(&self) -> usize {
+        self.matrices.dofs.n_dof
+    }
+
+    /// Modelled rail length, m.
+    #[must_use]
+    pub fn length_m(&self) -> f64 {
+        self.matrices.dofs.length_m()
+    }
+
+    /// The element and shape functions at `x`.
+    ///
+    /// # Errors
+    /// [`TrackError::OffTrack`] outside `[0, length]`.
+    pub fn locate(&self, x_m: f64) -> Result<RailPoint, TrackError> {
+        self.matrices.dofs.locate(x_m).ok_or(TrackError::OffTrack {
+            x_m,
+            length_m: self.length_m(),
+        })
+    }
+
+    /// Static displacements `K⁻¹ Σ N(x_j) P_j` under point loads `(x_j, P_j)` (m, N), downward
+    /// positive.
+    ///
+    /// # Errors
+    /// A load off the track, or a singular stiffness.
+    pub fn static_displacement(&self, loads: &[(f64, f64)]) -> Result<Vec<f64>, TrackError> {
+        let mut r = vec![0.0; self.n_dof()];
+        for &(x, p) in loads {
+            let pt = self.locate(x)?;
+            for (&d, &n) in pt.dofs.iter().zip(&pt.weights) {
+                r[d] += n * p;
+            }
+        }
+        let f = BandCholesky::factor(&self.matrices.stiffness)?;
+        f.solve(&mut r);
+        Ok(r)
+    }
+
+    /// The static equilibrium state under point loads (zero velocity and acceleration).
+    ///
+    /// # Errors
+    /// As [`Self::static_displacement`].
+    pub fn static_state(&self, loads: &[(f64, f64)]) -> Result<TrackState, TrackError> {
+        let mut s = TrackState::zeros(self.n_dof());
+        s.u = self.static_displacement(loads)?;
+        Ok(s)
+    }
+}
+
+/// One factorized effective stiffness with the scratch for stepping up to `max_wheels` wheels.
+#[derive(Debug, Clone)]
+pub struct TrackStepper {
+    coeffs: StepCoefficients,
+    factor: BandCholesky,
+    max_wheels: usize,
+    // scratch, sized once
+    p: Vec<f64>,
+    q: Vec<f64>,
+    z: Vec<f64>,
+    y: Vec<f64>,
+    points: Vec<RailPoint>,
+    w_free: Vec<f64>,
+    h: Vec<f64>,
+    n_wheels: usize,
+}
+
+impl TrackStepper {
+    /// Factorizes `K̂ = K + c_M M + c_C C` for the integrator and Δt.
+    ///
+    /// # Errors
+    /// [`TrackError::Factorization`] if `K̂` is not positive definite.
+    pub fn new(
+        system: &TrackSystem,
+        integrator: &dyn Integrator,
+        dt_s: f64,
+        max_wheels: usize,
+    ) -> Result<Self, TrackError> {
+        let coeffs = integrator.coefficients(dt_s);
+        let m = &system.matrices;
+        let khat = BandMatrix::combine(
+            1.0,
+            &m.stiffness,
+            1.0,
+            &BandMatrix::combine(coeffs.k_mass, &m.mass, coeffs.k_damp, &m.damping),
+        );
+        let factor = BandCholesky::factor(&khat)?;
+        let n = system.n_dof();
+        Ok(Self {
+            coeffs,
+            factor,
+            max_wheels,
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            z: vec![0.0; n],
+            y: vec![0.0; n * max_wheels],
+            points: Vec::with_capacity(max_wheels),
+            w_free: vec![0.0; max_wheels],
+            h: vec![0.0; max_wheels * max_wheels],
+            n_wheels: 0,
+        })
+    }
+
+    /// The integrator constants in use.
+    #[must_use]
+    pub fn coefficients(&self) -> &StepCoefficients {
+        &self.coeffs
+    }
+
+    /// Wheel capacity.
+    #[must_use]
+    pub fn max_wheels(&self) -> usize {
+        self.max_wheels
+    }
+
+    /// First half of a step from `state`: the contact-free solution and the compliance for
+    /// wheels at `wheel_x_m` (positions at the collocation time). Afterwards [`Self::w_free`]
+    /// and [`Self::compliance`] describe `w = w_free + H Q` under the wheels.
+    ///
+    /// # Errors
+    /// Too many wheels, or a wheel off the track; the stepper is then unchanged in meaning (call
+    /// `begin` again before `finish`).
+    pub fn begin(
+        &mut self,
+        system: &TrackSystem,
+        state: &TrackState,
+        wheel_x_m: &[f64],
+    ) -> Result<(), TrackError> {
+        let m = wheel_x_m.len();
+        if m > self.max_wheels {
+            return Err(TrackError::TooManyWheels {
+                got: m,
+                max: self.max_wheels,
+            });
+        }
+        self.points.clear();
+        for &x in wheel_x_m {
+            let pt = system.locate(x)?;
+            self.points.push(pt);
+        }
+        self.n_wheels = m;
+        let c = &self.coeffs;
+        for i in 0..state.u.len() {
+            let (pi, qi) = c.history(state.u[i], state.v[i], state.a[i]);
+            self.p[i] = pi;
+            self.q[i] = qi;
+        }
+        let mat = &system.matrices;
+        BandMatrix::mul2_vec(&mat.mass, &self.p, &mat.damping, &self.q, &mut self.z);
+        self.factor.forward(&mut self.z);
+        let n = self.z.len();
+        for (j, pt) in self.points.iter().enumerate() {
+            let y = &mut self.y[j * n..(j + 1) * n];
+            let s = pt.first_dof();
+            y[s..].fill(0.0);
+            for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
+                y[d] += w;
+            }
+            self.factor.forward_from(y, s);
+        }
+        for j in 0..m {
+            let sj = self.points[j].first_dof();
+            let yj = &self.y[j * n..(j + 1) * n];
+            self.w_free[j] = dot(&yj[sj..], &self.z[sj..]);
+            for i in 0..=j {
+                let si = self.points[i].first_dof();
+                let s = si.max(sj);
+                let yi = &self.y[i * n..(i + 1) * n];
+                let hij = dot(&yi[s..], &yj[s..]);
+                self.h[i * m + j] = hij;
+                self.h[j * m + i] = hij;
+            }
+        }
+        Ok(())
+    }
+
+    /// Rail displacement under each wheel without contact forces, m (after [`Self::begin`]).
+    #[must_use]
+    pub fn w_free(&self) -> &[f64] {
+        &self.w_free[..self.n_wheels]
+    }
+
+    /// Rail compliance `H` under the wheels, row-major `m × m`, m/N (after [`Self::begin`]).
+    #[must_use]
+    pub fn compliance(&self) -> &[f64] {
+        &self.h[..self.n_wheels * self.n_wheels]
+    }
+
+    /// Second half of a step: applies contact forces `q_n` (N, compressive positive, one per
+    /// wheel of the last [`Self::begin`]) and writes the state at `t + Δt` into `next`.
+    pub fn finish(&mut self, state: &TrackState, q_n: &[f64], next: &mut TrackState) {
+        let n = self.z.len();
+        let uc = &mut self.p; // reuse scratch
+        uc.copy_from_slice(&self.z);
+        for (j, &qj) in q_n.iter().enumerate().take(self.n_wheels) {
+            if qj != 0.0 {
+                let s = self.points[j].first_dof();
+                let yj = &self.y[j * n + s..(j + 1) * n];
+                for (u, y) in uc[s..].iter_mut().zip(yj) {
+                    *u += y * qj;
+                }
+            }
+        }
+        self.factor.backward(uc);
+        let c = &self.coeffs;
+        for i in 0..n {
+            let (u1, v1, a1) = c.update(state.u[i], state.v[i], state.a[i], uc[i]);
+            next.u[i] = u1;
+            next.v[i] = v1;
+            next.a[i] = a1;
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
