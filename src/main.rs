@@ -176,31 +176,48 @@ fn write_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Result<(),
         ),
     ];
     for (file, title, ylabel, pick, scale, half) in plots {
+        let window = |run: &SpeedRun| {
+            let t_imp = (impact - scenario.run.start_x_m) / (run.summary.speed_kmh / 3.6);
+            let pts: Vec<(f64, f64)> = run
+                .history
+                .iter()
+                .filter(|r| (r.t_s - t_imp).abs() <= half)
+                .map(|r| ((r.t_s - t_imp) * 1e3, pick(r) * scale))
+                .collect();
+            (pts.len() >= 2).then_some(pts)
+        };
+        // Around the flat impact when every run reaches it, else the whole runs.
+        let windows: Option<Vec<_>> = runs.iter().map(window).collect();
+        let (points, x_label, what): (Vec<Vec<(f64, f64)>>, &str, String) = match windows {
+            Some(w) => (
+                w,
+                "time from impact (ms)",
+                format!("{title} — time from the flat impact at x = {impact} m"),
+            ),
+            None => (
+                runs.iter()
+                    .map(|run| {
+                        run.history
+                            .iter()
+                            .map(|r| (r.t_s, pick(r) * scale))
+                            .collect()
+                    })
+                    .collect(),
+                "time (s)",
+                title.to_string(),
+            ),
+        };
         let series: Vec<plot::Series> = runs
             .iter()
-            .map(|run| {
-                let v = run.summary.speed_kmh / 3.6;
-                let t_imp = (impact - scenario.run.start_x_m) / v;
-                plot::Series {
-                    label: format!("{} km/h", run.summary.speed_kmh),
-                    points: run
-                        .history
-                        .iter()
-                        .filter(|r| (r.t_s - t_imp).abs() <= half)
-                        .map(|r| ((r.t_s - t_imp) * 1e3, pick(r) * scale))
-                        .collect(),
-                }
+            .zip(points)
+            .map(|(run, points)| plot::Series {
+                label: format!("{} km/h", run.summary.speed_kmh),
+                points,
             })
             .collect();
         let path = out.join(file);
-        plot::line_plot(
-            &path,
-            &format!("{title} — time from the flat impact at x = {impact} m"),
-            "time from impact (ms)",
-            ylabel,
-            &series,
-        )
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        plot::line_plot(&path, &what, x_label, ylabel, &series)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     Ok(())
 }

@@ -135,7 +135,7 @@ impl Scenario {
         let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(root))
             .map_err(|e| ScenarioError::Key {
                 key: e.path().to_string(),
-                reason: e.inner().to_string(),
+                reason: e.inner().message().trim().to_string(),
             })?;
         scenario.validate()?;
         Ok(scenario)

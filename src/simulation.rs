@@ -233,19 +233,24 @@ impl InProcess {
         &self.wheel
     }
 
+    /// Replaces the vehicle state (e.g. to lift the wheel off the rail).
+    pub fn set_vehicle_state(&mut self, state: VehicleState) {
+        self.wheel = state;
+    }
+
     /// Contact force at the last collocation time, N.
     #[must_use]
     pub fn collocation_force_n(&self) -> f64 {
         self.q_colloc_n
     }
 
-    /// Whether the next step keeps the wheel on the track.
+    /// The wheel position off the track that the next step would need (at `t + Δt` or at the
+    /// collocation time `t + θΔt`), or `None` if the step stays on the track.
     #[must_use]
-    pub fn next_step_on_track(&self) -> bool {
-        let t1 = (self.step + 1) as f64 * self.dt_s;
-        let len = self.system.length_m();
-        let x1 = self.wheel_x_at(t1);
-        (0.0..=len).contains(&x1)
+    pub fn next_step_off_track(&self) -> Option<f64> {
+        // θ ≥ 1, so the collocation point is the furthest the step reaches.
+        let x = self.wheel_x_at(self.time_s() + self.theta * self.dt_s);
+        (!(0.0..=self.system.length_m()).contains(&x)).then_some(x)
     }
 
     /// Advances one time step (no allocation).
@@ -314,14 +319,12 @@ pub fn run_speed(
     history.push(sim.row()?);
     let mut warning = None;
     for k in 0..total {
-        if !sim.next_step_on_track() {
-            let t1 = (k + 1) as f64 * scenario.solver.dt_s;
+        if let Some(x) = sim.next_step_off_track() {
             warning = Some(format!(
-                "at {speed_kmh} km/h the wheel would leave the track (x = {:.3} m > {:.3} m) at \
-                 t = {t1:.4} s; the run stops at the last valid step t = {:.4} s ({k} of {total} \
-                 steps). Lengthen track.length_m, shorten solver.duration_s or move \
+                "at {speed_kmh} km/h the next step would take the wheel to x = {x:.3} m, beyond \
+                 the track [0, {:.3}] m; the run stops at the last valid step t = {:.4} s ({k} of \
+                 {total} steps). Lengthen track.length_m, shorten solver.duration_s or move \
                  run.start_x_m.",
-                sim.wheel_x_at(t1),
                 sim.system().length_m(),
                 sim.time_s()
             ));

@@ -57,12 +57,16 @@ pub fn line_plot(
             y1 = y1.max(y);
         }
     }
+    if x0 > x1 {
+        return Err("nothing to plot".to_string());
+    }
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
     if y1 <= y0 {
-        y0 -= 1.0;
-        y1 += 1.0;
+        let h = y0.abs().max(1.0) * 1e-3;
+        y0 -= h;
+        y1 += h;
     }
     let pad = 0.05 * (y1 - y0);
     let (y0, y1) = (y0 - pad, y1 + pad);

@@ -1,0 +1,146 @@
+//! The command line: output files, their public names, errors and warnings.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn railtrack() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_railtrack"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("railtrack-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn run_writes_summary_history_and_plots_with_the_public_names() {
+    let out = temp_dir("run");
+    let status = railtrack()
+        .args(["run", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "solver.duration_s=0.01",
+            "--set",
+            "run.speeds_kmh=[200, 250.5]",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for key in [
+        "speed_kmh",
+        "static_wheel_load_n",
+        "max_rail_displacement_m",
+        "max_rail_velocity_m_s",
+        "max_rail_acceleration_m_s2",
+        "max_contact_force_n",
+        "min_contact_force_n",
+        "loss_of_contact_s",
+        "steps",
+        "wall_time_s",
+    ] {
+        assert!(runs[0].get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(runs[0]["steps"], 100);
+    assert_eq!(runs[1]["speed_kmh"], 250.5);
+    for dir in ["200kmh", "250.5kmh"] {
+        let csv = std::fs::read_to_string(out.join(dir).join("history.csv")).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t_s,wheel_x_m,contact_force_n,wheel_disp_m,rail_disp_contact_m,rail_disp_probe_m,\
+             rail_vel_probe_m_s,rail_acc_probe_m_s2,sleeper_disp_probe_m,irregularity_m"
+        );
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), 101);
+        assert!(rows.iter().all(|r| r.len() == 10));
+        assert!((rows[100][0] - 0.01).abs() < 1e-12);
+    }
+    for png in [
+        "rail_acceleration.png",
+        "rail_velocity.png",
+        "rail_displacement.png",
+        "contact_force.png",
+    ] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_set_fails_with_the_key_and_no_output() {
+    let out = temp_dir("bad");
+    let o = railtrack()
+        .args(["run", "--out"])
+        .arg(&out)
+        .args(["--set", "track.sleeper_spacing_m=-0.6"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("track.sleeper_spacing_m = -0.6"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn wheel_leaving_the_track_stops_with_a_warning() {
+    let out = temp_dir("leave");
+    let o = railtrack()
+        .args(["run", "--no-plots", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "track.length_m=12",
+            "--set",
+            "run.start_x_m=10",
+            "--set",
+            "run.probe_x_m=11",
+            "--set",
+            "run.speeds_kmh=[360]",
+            "--set",
+            "solver.duration_s=0.05",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning") && err.contains("beyond the track"),
+        "{err}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // 2 m at 100 m/s: a step from t reaches x(t + θΔt) with θ = 1.5, so the last valid step
+    // starts at t = 19.8 ms (≤ 19.85 ms) and ends at 19.9 ms: 199 steps.
+    let steps = summary["runs"][0]["steps"].as_u64().unwrap();
+    assert_eq!(steps, 199);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn scenario_show_prints_the_resolved_scenario() {
+    let o = railtrack()
+        .args(["scenario", "show", "--set", "contact.model=hertz"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    let v: toml::Table = text.parse().unwrap();
+    assert_eq!(v["contact"]["model"].as_str(), Some("hertz"));
+    assert_eq!(
+        v["irregularity"]["wheel_flat"]["impact_x_m"].as_float(),
+        v["run"]["probe_x_m"].as_float()
+    );
+}

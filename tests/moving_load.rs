@@ -1,0 +1,58 @@
+//! A very slow moving wheel reproduces the static deflection, sleeper ripple included.
+//!
+//! Reference: the static solution `K u = N(x) P` for the load standing at the wheel's position
+//! (verified against the transfer-matrix solution in `static_deflection.rs`). At speed `v` the
+//! viscous pad and ballast dampers lag the deflection by a force ∝ `v`, so the difference from
+//! the static solution must shrink linearly with `v`.
+
+mod common;
+
+use common::scenario;
+use railtrack::simulation::run_speed;
+use railtrack::solver::TrackSystem;
+
+/// Max relative deviation of the rail under the wheel from the static deflection, and the
+/// ripple (max − min over the last bay) of the dynamic and static deflections.
+fn slow_pass(speed_m_s: f64) -> (f64, f64, f64) {
+    let s = scenario(&[
+        "irregularity.wheel_flat.length_m=0",
+        "track.length_m=30",
+        "run.start_x_m=14.4",
+        "run.probe_x_m=15",
+        "solver.dt_s=1e-3",
+        &format!("solver.duration_s={}", 1.2 / speed_m_s),
+    ]);
+    let p = s.vehicle.static_wheel_load_n();
+    let run = run_speed(&s, speed_m_s * 3.6, &mut |_, _| {}).unwrap();
+    let sys = TrackSystem::new(&s.track);
+    let (mut worst, mut dyn_lo, mut dyn_hi, mut st_lo, mut st_hi) =
+        (0.0_f64, f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for r in run.history.iter().step_by(50) {
+        let u = sys.static_displacement(&[(r.wheel_x_m, p)]).unwrap();
+        let w_static = sys.locate(r.wheel_x_m).unwrap().interpolate(&u);
+        worst = worst.max((r.rail_disp_contact_m - w_static).abs() / w_static);
+        if r.wheel_x_m >= 15.0 - 1e-9 {
+            dyn_lo = dyn_lo.min(r.rail_disp_contact_m);
+            dyn_hi = dyn_hi.max(r.rail_disp_contact_m);
+            st_lo = st_lo.min(w_static);
+            st_hi = st_hi.max(w_static);
+        }
+    }
+    (worst, dyn_hi - dyn_lo, st_hi - st_lo)
+}
+
+#[test]
+fn slow_wheel_follows_the_static_deflection_with_its_sleeper_ripple() {
+    let (e1, ripple_dyn, ripple_static) = slow_pass(0.2);
+    let (e2, _, _) = slow_pass(0.1);
+    // Quasi-static: within 1e-5 of the static deflection at 0.2 m/s (observed 5.6e-6) …
+    assert!(e1 < 1e-5, "deviation {e1:e}");
+    // … and it falls as v²: halving the speed divides it by 4 (observed 3.9).
+    assert!((3.0..5.0).contains(&(e1 / e2)), "{e1:e} / {e2:e}");
+    // The ripple over one bay (soft mid-bay, stiff over the sleeper) matches the static one.
+    assert!(ripple_static > 0.0);
+    assert!(
+        (ripple_dyn - ripple_static).abs() < 0.02 * ripple_static,
+        "ripple {ripple_dyn:e} vs static {ripple_static:e}"
+    );
+}

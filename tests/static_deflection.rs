@@ -1,0 +1,146 @@
+//! Static point load on the discretely supported rail.
+//!
+//! Reference 1 (independent): the transfer-matrix solution of an Euler–Bernoulli beam on discrete
+//! elastic supports. Between supports the unloaded beam is an exact cubic, so the state
+//! `[w, w′, w″, w‴]` is carried across a bay by a polynomial transfer matrix; a support of
+//! stiffness `k` makes `w‴` jump by `−k w / EI`, the point load by `+P / EI`; both free ends have
+//! `w″ = w‴ = 0`. Statically the sleeper is massless, so the support is pad and ballast in
+//! series. Hermite elements with consistent loads are nodally exact for this problem, so the FEM
+//! must agree at the sleepers to round-off (tolerance 1e-9, limited by the transfer matrix's
+//! growth `e^{βL}` ≈ 1e4 on the 6 m test beam).
+//!
+//! Reference 2 (approximate): the Winkler beam `w₀ = Pβ/(2k)`, `β = (k/4EI)^{1/4}`,
+//! `k = k_support / spacing`, which smears the sleepers into a continuous foundation.
+
+mod common;
+
+use common::{rel, scenario};
+use railtrack::solver::TrackSystem;
+
+/// Transfer-matrix deflections at the supports of a beam on `bays + 1` springs, load `p` at `x_p`.
+fn transfer_matrix(ei: f64, k: f64, spacing: f64, bays: usize, x_p: f64, p: f64) -> Vec<f64> {
+    // Carry the affine map state(x) = A·[w0, θ0] + b along the beam.
+    type State = [[f64; 3]; 4]; // columns: coefficient of w0, of θ0, constant
+    let field = |s: &mut State, l: f64| {
+        for c in 0..3 {
+            let (w, t, m, v) = (s[0][c], s[1][c], s[2][c], s[3][c]);
+            s[0][c] = w + t * l + m * l * l / 2.0 + v * l * l * l / 6.0;
+            s[1][c] = t + m * l + v * l * l / 2.0;
+            s[2][c] = m + v * l;
+            s[3][c] = v;
+        }
+    };
+    let mut s: State = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]];
+    let mut at_support = Vec::new();
+    let mut x = 0.0;
+    for i in 0..=bays {
+        let xi = i as f64 * spacing;
+        if x_p > x && x_p < xi {
+            field(&mut s, x_p - x);
+            s[3][2] += p / ei;
+            x = x_p;
+        }
+        field(&mut s, xi - x);
+        x = xi;
+        if (x_p - xi).abs() < 1e-12 {
+            s[3][2] += p / ei;
+        }
+        at_support.push([s[0][0], s[0][1], s[0][2]]);
+        for c in 0..3 {
+            s[3][c] -= k * s[0][c] / ei;
+        }
+    }
+    // Free right end: w'' = w''' = 0.
+    let (a, b, e) = (s[2][0], s[2][1], -s[2][2]);
+    let (c, d, f) = (s[3][0], s[3][1], -s[3][2]);
+    let det = a * d - b * c;
+    let w0 = (e * d - b * f) / det;
+    let t0 = (a * f - e * c) / det;
+    at_support
+        .iter()
+        .map(|r| r[0] * w0 + r[1] * t0 + r[2])
+        .collect()
+}
+
+#[test]
+fn fem_matches_transfer_matrix_at_every_sleeper() {
+    for epb in [1, 2, 3] {
+        for x_p in [3.0, 3.3, 3.45] {
+            let s = scenario(&[
+                "track.length_m=6.0",
+                "run.start_x_m=0",
+                "run.probe_x_m=0",
+                &format!("track.elements_per_bay={epb}"),
+            ]);
+            let sys = TrackSystem::new(&s.track);
+            let p = 1.0e5;
+            let u = sys.static_displacement(&[(x_p, p)]).unwrap();
+            let ei = s.track.rail.bending_stiffness_nm2();
+            let reference = transfer_matrix(
+                ei,
+                s.track.support_stiffness_n_m(),
+                s.track.sleeper_spacing_m,
+                s.track.bays(),
+                x_p,
+                p,
+            );
+            let peak = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            for (i, w_ref) in reference.iter().enumerate() {
+                let w = u[sys.dofs().rail_w[i * epb]];
+                assert!(
+                    (w - w_ref).abs() <= 1e-9 * peak,
+                    "epb {epb}, load at {x_p} m, sleeper {i}: FEM {w:e} vs TMM {w_ref:e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn sleeper_deflection_is_the_ballast_share_of_the_support_force() {
+    // Statically, the pad and ballast carry the same force: k_p (w − z_s) = k_b z_s.
+    let s = scenario(&["track.length_m=30", "run.start_x_m=0", "run.probe_x_m=0"]);
+    let sys = TrackSystem::new(&s.track);
+    let u = sys.static_displacement(&[(15.0, 1e5)]).unwrap();
+    let d = sys.dofs();
+    let i = d.nearest_sleeper(15.0);
+    let (w, zs) = (u[d.rail_w[i * d.elements_per_bay]], u[d.sleeper[i]]);
+    let (kp, kb) = (s.track.pad.stiffness_n_m, s.track.ballast.stiffness_n_m);
+    assert!(
+        rel(zs, w * kp / (kp + kb)) < 1e-9,
+        "{zs} vs {}",
+        w * kp / (kp + kb)
+    );
+}
+
+#[test]
+fn deflection_under_the_load_is_close_to_winkler() {
+    let s = scenario(&[]);
+    let sys = TrackSystem::new(&s.track);
+    let p = s.vehicle.static_wheel_load_n();
+    let ei = s.track.rail.bending_stiffness_nm2();
+    let k = s.track.support_stiffness_n_m() / s.track.sleeper_spacing_m;
+    let beta = (k / (4.0 * ei)).powf(0.25);
+    let winkler = p * beta / (2.0 * k);
+    let spacing = s.track.sleeper_spacing_m;
+    let over = {
+        let u = sys.static_displacement(&[(90.0, p)]).unwrap();
+        sys.locate(90.0).unwrap().interpolate(&u)
+    };
+    let mid = {
+        let x = 90.0 + spacing / 2.0;
+        let u = sys.static_displacement(&[(x, p)]).unwrap();
+        sys.locate(x).unwrap().interpolate(&u)
+    };
+    // Discrete supports: the rail is stiffer over a sleeper and softer mid-bay than the smeared
+    // foundation; with β·spacing = 0.89 the two straddle Winkler within a few per cent.
+    assert!(
+        over < winkler && winkler < mid,
+        "{over:e} < {winkler:e} < {mid:e}"
+    );
+    assert!(
+        rel(over, winkler) < 0.05,
+        "over sleeper {over:e} vs {winkler:e}"
+    );
+    assert!(rel(mid, winkler) < 0.05, "mid-bay {mid:e} vs {winkler:e}");
+}
