@@ -3,6 +3,7 @@
 //! Reference: one span of length `L` on rigid pinned supports has the first natural frequency
 //! `f₁ = (π/L)² √(EI/m) / 2π`. Cubic Hermite elements converge in frequency as `h⁴`, from above
 //! (consistent mass, Rayleigh–Ritz). Eigenvalues come from nalgebra's dense symmetric solver.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! Wheel–rail contact: static Hertz indentation, loss of contact and free flight, and the
 //! time-step convergence of the implicit contact step through a wheel-flat impact.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
 

@@ -5,6 +5,7 @@
 //! of the θ-method (linear acceleration over `[t, t + θΔt]`, equilibrium at `t + θΔt`, then
 //! interpolation back to `t + Δt`), from which the amplification matrix is built here without the
 //! crate's coefficient tables.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
 

@@ -11,6 +11,7 @@
 //!
 //! Reference 2 (approximate): the Winkler beam `w₀ = Pβ/(2k)`, `β = (k/4EI)^{1/4}`,
 //! `k = k_support / spacing`, which smears the sleepers into a continuous foundation.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
 
