@@ -6,6 +6,8 @@
 
 use thiserror::Error;
 
+use super::kernels::Kernels;
+
 /// A square matrix whose non-zeros satisfy `|i − j| ≤ b` (half-bandwidth `b`).
 ///
 /// Stored as full band rows of width `2b + 1` (entry `(i, j)` at `i·(2b+1) + (j − i + b)`), which
@@ -144,17 +146,17 @@ impl BandMatrix {
 
 /// Cholesky factor `A = L Lᵀ` of a symmetric positive definite band matrix.
 ///
-/// `L` is kept twice, by rows (for forward substitution) and as `Lᵀ` by rows (for back
-/// substitution), so both sweeps read contiguous memory.
+/// Stored for the sweeps as scaled rows, so that each row of a sweep is one multiply by
+/// `1/L_ii` and `b` multiply–adds: `ls[i·b + k] = L[i][i−b+k] / L[i][i]` (forward) and
+/// `us[i·b + k] = L[i+1+k][i] / L[i][i]` (backward), zero outside the matrix.
 #[derive(Debug, Clone)]
 pub struct BandCholesky {
     n: usize,
     b: usize,
-    /// Row `i` of `L`: entries `L[i][i−b ..= i]` at `i·(b+1) + (j − i + b)`.
-    lower: Vec<f64>,
-    /// Row `i` of `Lᵀ`: entries `L[i ..= i+b][i]` at `i·(b+1) + (k − i)`.
-    upper: Vec<f64>,
+    ls: Vec<f64>,
+    us: Vec<f64>,
     inv_diag: Vec<f64>,
+    kernels: Kernels,
 }
 
 impl BandCholesky {
@@ -165,6 +167,7 @@ impl BandCholesky {
     pub fn factor(a: &BandMatrix) -> Result<Self, NotPositiveDefinite> {
         let (n, b) = (a.n, a.b);
         let w = b + 1;
+        // Plain lower band first: lower[i·(b+1) + (j − i + b)] = L[i][j].
         let mut lower = vec![0.0; n * w];
         let mut inv_diag = vec![0.0; n];
         for i in 0..n {
@@ -187,18 +190,26 @@ impl BandCholesky {
                 }
             }
         }
-        let mut upper = vec![0.0; n * w];
+        let l = |i: usize, j: usize| lower[i * w + j + b - i];
+        let mut ls = vec![0.0; n * b];
+        let mut us = vec![0.0; n * b];
         for i in 0..n {
-            for k in i..(i + b + 1).min(n) {
-                upper[i * w + k - i] = lower[k * w + i + b - k];
+            for k in 0..b {
+                if i + k >= b {
+                    ls[i * b + k] = l(i, i + k - b) * inv_diag[i];
+                }
+                if i + 1 + k < n {
+                    us[i * b + k] = l(i + 1 + k, i) * inv_diag[i];
+                }
             }
         }
         Ok(Self {
             n,
             b,
-            lower,
-            upper,
+            ls,
+            us,
             inv_diag,
+            kernels: Kernels::detect(),
         })
     }
 
@@ -208,19 +219,11 @@ impl BandCholesky {
         self.n
     }
 
-    /// Solves `L y = r` in place for rows `start..n`, assuming `r[..start]` is zero (so is `y`).
+    /// Solves `L y = r` in place for rows `start..n`, assuming `r[..start]` is zero (so is `y`;
+    /// those entries are not read).
     pub fn forward_from(&self, y: &mut [f64], start: usize) {
-        let (n, b) = (self.n, self.b);
-        let w = b + 1;
-        for i in start..n {
-            let lo = i.saturating_sub(b).max(start);
-            let row = &self.lower[i * w..i * w + w];
-            let mut s = y[i];
-            for k in lo..i {
-                s -= row[k + b - i] * y[k];
-            }
-            y[i] = s * self.inv_diag[i];
-        }
+        self.kernels
+            .forward(self.b, &self.ls, &self.inv_diag, &mut y[..self.n], start);
     }
 
     /// Solves `L y = r` in place.
@@ -228,19 +231,47 @@ impl BandCholesky {
         self.forward_from(y, 0);
     }
 
+    /// Forward sweep for a right-hand side that is non-zero only in `start..rhs_end` (entries
+    /// from `rhs_end` on are not read). Stops once `2b` consecutive rows are below
+    /// `rel_tol · max|y|`: the solution decays away from the load, and the neglected tail is
+    /// below `rel_tol` relative. Returns the end of the computed extent: `y[start..end]` is the
+    /// solution, everything beyond counts as zero.
+    pub fn forward_decaying(
+        &self,
+        y: &mut [f64],
+        start: usize,
+        rhs_end: usize,
+        rel_tol: f64,
+    ) -> usize {
+        let (n, b) = (self.n, self.b);
+        let mut peak = 0.0_f64;
+        let mut quiet = 0;
+        for i in start..n {
+            let r = if i < rhs_end { y[i] } else { 0.0 };
+            let mut s = r * self.inv_diag[i];
+            for k in 0..b {
+                if i + k >= b + start {
+                    s -= self.ls[i * b + k] * y[i + k - b];
+                }
+            }
+            y[i] = s;
+            peak = peak.max(s.abs());
+            if i >= rhs_end && s.abs() <= rel_tol * peak {
+                quiet += 1;
+                if quiet >= 2 * b {
+                    return i + 1;
+                }
+            } else {
+                quiet = 0;
+            }
+        }
+        n
+    }
+
     /// Solves `Lᵀ x = y` in place.
     pub fn backward(&self, x: &mut [f64]) {
-        let (n, b) = (self.n, self.b);
-        let w = b + 1;
-        for i in (0..n).rev() {
-            let hi = (i + b + 1).min(n);
-            let row = &self.upper[i * w..i * w + w];
-            let mut s = x[i];
-            for k in i + 1..hi {
-                s -= row[k - i] * x[k];
-            }
-            x[i] = s * self.inv_diag[i];
-        }
+        self.kernels
+            .backward(self.b, &self.us, &self.inv_diag, &mut x[..self.n]);
     }
 
     /// Solves `A x = r` in place.
@@ -290,9 +321,17 @@ mod tests {
         full[10] = 1.0;
         full[12] = -0.5;
         let mut part = full.clone();
+        part[..10].fill(f64::NAN); // not read
         f.forward(&mut full);
         f.forward_from(&mut part, 10);
-        assert_eq!(full, part);
+        assert_eq!(full[10..], part[10..]);
+        let mut dec = vec![f64::NAN; n];
+        dec[10] = 1.0;
+        dec[11] = 0.0;
+        dec[12] = -0.5;
+        let end = f.forward_decaying(&mut dec, 10, 13, 0.0);
+        assert_eq!(end, n);
+        assert_eq!(full[10..], dec[10..]);
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 pub mod banded;
 pub mod integrator;
+pub mod kernels;
 pub mod track;
 
 pub use integrator::{Integrator, Newmark, StepCoefficients, WilsonTheta};

@@ -19,6 +19,7 @@ use thiserror::Error;
 
 use super::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
 use super::integrator::{Integrator, StepCoefficients};
+use super::kernels::{to_diagonals, FlushDenormals, Kernels};
 use crate::fem::{assemble, DofMap, RailPoint, TrackMatrices};
 use crate::model::Track;
 
@@ -146,11 +147,19 @@ impl TrackSystem {
     }
 }
 
+/// Relative size below which the decaying tail of `L⁻¹ N(x)` is dropped (round-off level: the
+/// neglected contributions to `H` and `w_free` are below 1e-18 of the retained ones).
+pub const COMPLIANCE_TAIL_TOL: f64 = 1e-18;
+
 /// One factorized effective stiffness with the scratch for stepping up to `max_wheels` wheels.
 #[derive(Debug, Clone)]
 pub struct TrackStepper {
     coeffs: StepCoefficients,
     factor: BandCholesky,
+    kernels: Kernels,
+    half_bandwidth: usize,
+    mass_diag: Vec<f64>,
+    damp_diag: Vec<f64>,
     max_wheels: usize,
     // scratch, sized once
     p: Vec<f64>,
@@ -158,6 +167,7 @@ pub struct TrackStepper {
     z: Vec<f64>,
     y: Vec<f64>,
     points: Vec<RailPoint>,
+    extent: Vec<(usize, usize)>,
     w_free: Vec<f64>,
     h: Vec<f64>,
     n_wheels: usize,
@@ -187,12 +197,17 @@ impl TrackStepper {
         Ok(Self {
             coeffs,
             factor,
+            kernels: Kernels::detect(),
+            half_bandwidth: m.mass.half_bandwidth(),
+            mass_diag: to_diagonals(&m.mass),
+            damp_diag: to_diagonals(&m.damping),
             max_wheels,
             p: vec![0.0; n],
             q: vec![0.0; n],
             z: vec![0.0; n],
             y: vec![0.0; n * max_wheels],
             points: Vec::with_capacity(max_wheels),
+            extent: Vec::with_capacity(max_wheels),
             w_free: vec![0.0; max_wheels],
             h: vec![0.0; max_wheels * max_wheels],
             n_wheels: 0,
@@ -216,8 +231,7 @@ impl TrackStepper {
     /// and [`Self::compliance`] describe `w = w_free + H Q` under the wheels.
     ///
     /// # Errors
-    /// Too many wheels, or a wheel off the track; the stepper is then unchanged in meaning (call
-    /// `begin` again before `finish`).
+    /// Too many wheels, or a wheel off the track; call `begin` again before `finish`.
     pub fn begin(
         &mut self,
         system: &TrackSystem,
@@ -237,34 +251,51 @@ impl TrackStepper {
             self.points.push(pt);
         }
         self.n_wheels = m;
-        let c = &self.coeffs;
-        for i in 0..state.u.len() {
-            let (pi, qi) = c.history(state.u[i], state.v[i], state.a[i]);
-            self.p[i] = pi;
-            self.q[i] = qi;
-        }
-        let mat = &system.matrices;
-        BandMatrix::mul2_vec(&mat.mass, &self.p, &mat.damping, &self.q, &mut self.z);
+        let _ftz = FlushDenormals::new();
+        let k = self.kernels;
+        k.history(
+            &self.coeffs,
+            [&state.u, &state.v, &state.a],
+            &mut self.p,
+            &mut self.q,
+        );
+        k.mul2(
+            self.half_bandwidth,
+            &self.mass_diag,
+            &self.p,
+            &self.damp_diag,
+            &self.q,
+            &mut self.z,
+        );
         self.factor.forward(&mut self.z);
         let n = self.z.len();
+        self.extent.clear();
         for (j, pt) in self.points.iter().enumerate() {
             let y = &mut self.y[j * n..(j + 1) * n];
             let s = pt.first_dof();
-            y[s..].fill(0.0);
+            let rhs_end = pt.dofs[3] + 1;
+            y[s..rhs_end].fill(0.0);
             for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
                 y[d] += w;
             }
-            self.factor.forward_from(y, s);
+            let e = self
+                .factor
+                .forward_decaying(y, s, rhs_end, COMPLIANCE_TAIL_TOL);
+            self.extent.push((s, e));
         }
         for j in 0..m {
-            let sj = self.points[j].first_dof();
+            let (sj, ej) = self.extent[j];
             let yj = &self.y[j * n..(j + 1) * n];
-            self.w_free[j] = dot(&yj[sj..], &self.z[sj..]);
+            self.w_free[j] = dot(&yj[sj..ej], &self.z[sj..ej]);
             for i in 0..=j {
-                let si = self.points[i].first_dof();
-                let s = si.max(sj);
+                let (si, ei) = self.extent[i];
+                let (lo, hi) = (si.max(sj), ei.min(ej));
                 let yi = &self.y[i * n..(i + 1) * n];
-                let hij = dot(&yi[s..], &yj[s..]);
+                let hij = if lo < hi {
+                    dot(&yi[lo..hi], &yj[lo..hi])
+                } else {
+                    0.0
+                };
                 self.h[i * m + j] = hij;
                 self.h[j * m + i] = hij;
             }
@@ -287,26 +318,26 @@ impl TrackStepper {
     /// Second half of a step: applies contact forces `q_n` (N, compressive positive, one per
     /// wheel of the last [`Self::begin`]) and writes the state at `t + Δt` into `next`.
     pub fn finish(&mut self, state: &TrackState, q_n: &[f64], next: &mut TrackState) {
+        let _ftz = FlushDenormals::new();
         let n = self.z.len();
         let uc = &mut self.p; // reuse scratch
         uc.copy_from_slice(&self.z);
         for (j, &qj) in q_n.iter().enumerate().take(self.n_wheels) {
             if qj != 0.0 {
-                let s = self.points[j].first_dof();
-                let yj = &self.y[j * n + s..(j + 1) * n];
-                for (u, y) in uc[s..].iter_mut().zip(yj) {
+                let (s, e) = self.extent[j];
+                let yj = &self.y[j * n + s..j * n + e];
+                for (u, y) in uc[s..e].iter_mut().zip(yj) {
                     *u += y * qj;
                 }
             }
         }
         self.factor.backward(uc);
-        let c = &self.coeffs;
-        for i in 0..n {
-            let (u1, v1, a1) = c.update(state.u[i], state.v[i], state.a[i], uc[i]);
-            next.u[i] = u1;
-            next.v[i] = v1;
-            next.a[i] = a1;
-        }
+        self.kernels.update(
+            &self.coeffs,
+            [&state.u, &state.v, &state.a],
+            uc,
+            [&mut next.u, &mut next.v, &mut next.a],
+        );
     }
 }
 

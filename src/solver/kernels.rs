@@ -1,0 +1,447 @@
+//! The hot loops of a step, written once and compiled twice: for baseline x86-64 and with
+//! AVX2 + FMA, chosen at run time ([`Kernels::detect`]). Results of the two variants differ only
+//! in rounding (fused multiply–add), never in meaning.
+//!
+//! While a step runs, [`FlushDenormals`] sets the FTZ/DAZ bits of the x86 MXCSR register: waves
+//! decaying along a long track pass through the subnormal range (< 2.2e-308), where every
+//! operation would cost ~100 cycles. Flushing them to zero changes nothing above 1e-308.
+
+use super::integrator::StepCoefficients;
+
+/// Selected implementation of the hot loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kernels {
+    fma: bool,
+}
+
+macro_rules! fmadd {
+    ($fma:expr, $a:expr, $b:expr, $c:expr) => {
+        if $fma {
+            f64::mul_add($a, $b, $c)
+        } else {
+            $a * $b + $c
+        }
+    };
+}
+
+macro_rules! dispatch {
+    ($self:ident, $name:ident, $fast:ident, ($($arg:expr),*)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $self.fma {
+                // SAFETY: `fma` is only true when the CPU reported AVX2 and FMA.
+                return unsafe { $fast($($arg),*) };
+            }
+        }
+        $name::<false>($($arg),*)
+    }};
+}
+
+impl Kernels {
+    /// AVX2 + FMA when the CPU has them, else the baseline.
+    #[must_use]
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            Self {
+                fma: std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma"),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            Self { fma: false }
+        }
+    }
+
+    /// The baseline variant (for tests).
+    #[must_use]
+    pub fn baseline() -> Self {
+        Self { fma: false }
+    }
+
+    /// Whether the AVX2 + FMA variant is in use.
+    #[must_use]
+    pub fn uses_fma(&self) -> bool {
+        self.fma
+    }
+
+    /// `p = p₀u + p₁v + p₂a`, `q = q₀u + q₁v + q₂a`.
+    pub fn history(&self, c: &StepCoefficients, s: [&[f64]; 3], p: &mut [f64], q: &mut [f64]) {
+        dispatch!(self, history_impl, history_fma, (c, s, p, q))
+    }
+
+    /// New state from the old one and the collocation displacement `uc`.
+    pub fn update(&self, c: &StepCoefficients, s: [&[f64]; 3], uc: &[f64], out: [&mut [f64]; 3]) {
+        dispatch!(self, update_impl, update_fma, (c, s, uc, out))
+    }
+
+    /// `y = A p + B q` for two band matrices stored by diagonals (see [`to_diagonals`]).
+    pub fn mul2(&self, b: usize, ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
+        if b == 4 {
+            dispatch!(self, mul2_impl4, mul2_fma4, (ad, p, bd, q, y))
+        } else {
+            mul2_generic(b, ad, p, bd, q, y);
+        }
+    }
+
+    /// Forward sweep `L y = r` in place from row `start` with scaled rows (see
+    /// [`super::banded::BandCholesky`]): `y_i = r_i / L_ii − Σ_k (L_ik / L_ii) y_k`. Rows below
+    /// `start` are taken as zero and not read.
+    pub fn forward(&self, b: usize, ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+        if b == 4 {
+            dispatch!(self, forward_impl4, forward_fma4, (ls, inv, y, start))
+        } else {
+            forward_generic(b, ls, inv, y, start);
+        }
+    }
+
+    /// Backward sweep `Lᵀ x = y` in place: `x_i = y_i / L_ii − Σ_k (L_ki / L_ii) x_k`.
+    pub fn backward(&self, b: usize, us: &[f64], inv: &[f64], x: &mut [f64]) {
+        if b == 4 {
+            dispatch!(self, backward_impl4, backward_fma4, (us, inv, x))
+        } else {
+            backward_generic(b, us, inv, x);
+        }
+    }
+}
+
+/// Copies a row-band matrix (`n` rows of width `2b + 1`) into `2b + 1` contiguous diagonals:
+/// `diag[d·n + i] = A[i][i + d − b]` (zero outside the matrix).
+#[must_use]
+pub fn to_diagonals(a: &super::banded::BandMatrix) -> Vec<f64> {
+    let (n, b) = (a.dim(), a.half_bandwidth());
+    let mut out = vec![0.0; (2 * b + 1) * n];
+    for d in 0..=2 * b {
+        for i in 0..n {
+            let j = i as isize + d as isize - b as isize;
+            if j >= 0 && (j as usize) < n {
+                out[d * n + i] = a.get(i, j as usize);
+            }
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------------------------
+// Implementations (FMA selects fused multiply–add).
+
+#[inline(always)]
+fn history_impl<const FMA: bool>(
+    c: &StepCoefficients,
+    s: [&[f64]; 3],
+    p: &mut [f64],
+    q: &mut [f64],
+) {
+    let [u, v, a] = s;
+    let n = p.len();
+    let (u, v, a, q) = (&u[..n], &v[..n], &a[..n], &mut q[..n]);
+    for i in 0..n {
+        p[i] = fmadd!(FMA, c.p[2], a[i], fmadd!(FMA, c.p[1], v[i], c.p[0] * u[i]));
+        q[i] = fmadd!(FMA, c.q[2], a[i], fmadd!(FMA, c.q[1], v[i], c.q[0] * u[i]));
+    }
+}
+
+#[inline(always)]
+fn update_impl<const FMA: bool>(
+    c: &StepCoefficients,
+    s: [&[f64]; 3],
+    uc: &[f64],
+    out: [&mut [f64]; 3],
+) {
+    let [u, v, a] = s;
+    let [nu, nv, na] = out;
+    let n = uc.len();
+    let (u, v, a, nu, nv, na) = (
+        &u[..n],
+        &v[..n],
+        &a[..n],
+        &mut nu[..n],
+        &mut nv[..n],
+        &mut na[..n],
+    );
+    for i in 0..n {
+        let du = uc[i] - u[i];
+        let a1 = fmadd!(FMA, c.b[2], a[i], fmadd!(FMA, c.b[1], v[i], c.b[0] * du));
+        let v1 = fmadd!(FMA, c.c[1], a1, fmadd!(FMA, c.c[0], a[i], v[i]));
+        let u1 = fmadd!(
+            FMA,
+            c.d[2],
+            a1,
+            fmadd!(
+                FMA,
+                c.d[1],
+                a[i],
+                fmadd!(FMA, c.d[0], v[i], fmadd!(FMA, c.e0, du, u[i]))
+            )
+        );
+        nu[i] = u1;
+        nv[i] = v1;
+        na[i] = a1;
+    }
+}
+
+#[inline(always)]
+fn mul2_impl4<const FMA: bool>(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
+    const B: usize = 4;
+    const W: usize = 2 * B + 1;
+    const LANES: usize = 4;
+    let n = y.len();
+    assert!(ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
+    if n < 2 * B + LANES {
+        mul2_generic(B, ad, p, bd, q, y);
+        return;
+    }
+    let row = |i: usize| -> f64 {
+        let mut s = 0.0;
+        for d in 0..W {
+            let j = i as isize + d as isize - B as isize;
+            if j >= 0 && (j as usize) < n {
+                let j = j as usize;
+                s = fmadd!(FMA, ad[d * n + i], p[j], s);
+                s = fmadd!(FMA, bd[d * n + i], q[j], s);
+            }
+        }
+        s
+    };
+    for i in 0..B {
+        y[i] = row(i);
+    }
+    let mut i = B;
+    while i + LANES <= n - B {
+        let mut acc = [0.0; LANES];
+        for d in 0..W {
+            let a = &ad[d * n + i..d * n + i + LANES];
+            let b = &bd[d * n + i..d * n + i + LANES];
+            let pp = &p[i + d - B..i + d - B + LANES];
+            let qq = &q[i + d - B..i + d - B + LANES];
+            for l in 0..LANES {
+                acc[l] = fmadd!(FMA, a[l], pp[l], acc[l]);
+                acc[l] = fmadd!(FMA, b[l], qq[l], acc[l]);
+            }
+        }
+        y[i..i + LANES].copy_from_slice(&acc);
+        i += LANES;
+    }
+    for k in i..n {
+        y[k] = row(k);
+    }
+}
+
+fn mul2_generic(b: usize, ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
+    let n = y.len();
+    for i in 0..n {
+        let mut s = 0.0;
+        for d in 0..=2 * b {
+            let j = i as isize + d as isize - b as isize;
+            if j >= 0 && (j as usize) < n {
+                let j = j as usize;
+                s += ad[d * n + i] * p[j] + bd[d * n + i] * q[j];
+            }
+        }
+        y[i] = s;
+    }
+}
+
+#[inline(always)]
+fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    const B: usize = 4;
+    let n = y.len();
+    assert!(ls.len() >= B * n && inv.len() >= n);
+    let head = (start + B).min(n);
+    forward_rows(B, ls, inv, y, start, start, head);
+    for i in head..n {
+        let l = &ls[i * B..i * B + B];
+        // Terms that do not wait for y[i−1] first; the critical path is one multiply–add.
+        let t = fmadd!(FMA, -l[0], y[i - 4], y[i] * inv[i]);
+        let t = fmadd!(FMA, -l[1], y[i - 3], t);
+        let t = fmadd!(FMA, -l[2], y[i - 2], t);
+        y[i] = fmadd!(FMA, -l[3], y[i - 1], t);
+    }
+}
+
+/// Rows `from..to` of the forward sweep, reading only `y[start..]`.
+fn forward_rows(
+    b: usize,
+    ls: &[f64],
+    inv: &[f64],
+    y: &mut [f64],
+    start: usize,
+    from: usize,
+    to: usize,
+) {
+    for i in from..to {
+        let mut s = y[i] * inv[i];
+        for k in 0..b {
+            if i + k >= b && i + k - b >= start {
+                s -= ls[i * b + k] * y[i + k - b];
+            }
+        }
+        y[i] = s;
+    }
+}
+
+fn forward_generic(b: usize, ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    let n = y.len();
+    forward_rows(b, ls, inv, y, start, start, n);
+}
+
+#[inline(always)]
+fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
+    const B: usize = 4;
+    let n = x.len();
+    assert!(us.len() >= B * n && inv.len() >= n);
+    if n <= B {
+        backward_generic(B, us, inv, x);
+        return;
+    }
+    for i in (n - B..n).rev() {
+        let mut s = x[i] * inv[i];
+        for k in 0..B {
+            if i + 1 + k < n {
+                s -= us[i * B + k] * x[i + 1 + k];
+            }
+        }
+        x[i] = s;
+    }
+    for i in (0..n - B).rev() {
+        let u = &us[i * B..i * B + B];
+        let t = fmadd!(FMA, -u[3], x[i + 4], x[i] * inv[i]);
+        let t = fmadd!(FMA, -u[2], x[i + 3], t);
+        let t = fmadd!(FMA, -u[1], x[i + 2], t);
+        x[i] = fmadd!(FMA, -u[0], x[i + 1], t);
+    }
+}
+
+fn backward_generic(b: usize, us: &[f64], inv: &[f64], x: &mut [f64]) {
+    let n = x.len();
+    for i in (0..n).rev() {
+        let mut s = x[i] * inv[i];
+        for k in 0..b {
+            if i + 1 + k < n {
+                s -= us[i * b + k] * x[i + 1 + k];
+            }
+        }
+        x[i] = s;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn history_fma(c: &StepCoefficients, s: [&[f64]; 3], p: &mut [f64], q: &mut [f64]) {
+    history_impl::<true>(c, s, p, q);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn update_fma(c: &StepCoefficients, s: [&[f64]; 3], uc: &[f64], out: [&mut [f64]; 3]) {
+    update_impl::<true>(c, s, uc, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn mul2_fma4(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
+    mul2_impl4::<true>(ad, p, bd, q, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn forward_fma4(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    forward_impl4::<true>(ls, inv, y, start);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn backward_fma4(us: &[f64], inv: &[f64], x: &mut [f64]) {
+    backward_impl4::<true>(us, inv, x);
+}
+
+/// Sets flush-to-zero and denormals-are-zero for the current thread while alive, and restores
+/// the previous floating-point control state when dropped (no-op off x86-64).
+#[derive(Debug)]
+pub struct FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+impl FlushDenormals {
+    /// Enables FTZ/DAZ.
+    #[must_use]
+    #[inline]
+    pub fn new() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut saved: u32 = 0;
+            // SAFETY: stmxcsr/ldmxcsr only read and write the SSE control register of this
+            // thread; FTZ (bit 15) and DAZ (bit 6) change only the handling of subnormals.
+            unsafe {
+                std::arch::asm!("stmxcsr [{}]", in(reg) &mut saved, options(nostack));
+                let new = saved | 0x8040;
+                std::arch::asm!("ldmxcsr [{}]", in(reg) &new, options(nostack, readonly));
+            }
+            Self { saved }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            Self {}
+        }
+    }
+}
+
+impl Default for FlushDenormals {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for FlushDenormals {
+    #[inline]
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: restores the value read in `new`.
+        unsafe {
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &self.saved, options(nostack, readonly));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::banded::BandMatrix;
+
+    fn band(n: usize, seed: usize) -> BandMatrix {
+        let mut a = BandMatrix::zeros(n, 4);
+        for i in 0..n {
+            for j in i.saturating_sub(4)..i {
+                let v = (((i * 31 + j * 17 + seed) % 13) as f64) / 13.0 - 0.5;
+                a.add(i, j, v);
+                a.add(j, i, v);
+            }
+            a.add(i, i, 10.0);
+        }
+        a
+    }
+
+    #[test]
+    fn both_variants_agree_with_the_plain_product() {
+        let n = 29;
+        let (a, b) = (band(n, 1), band(n, 5));
+        let p: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let q: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
+        let mut reference = vec![0.0; n];
+        for i in 0..n {
+            for j in 0..n {
+                reference[i] += a.get(i, j) * p[j] + b.get(i, j) * q[j];
+            }
+        }
+        let (ad, bd) = (to_diagonals(&a), to_diagonals(&b));
+        for k in [Kernels::baseline(), Kernels::detect()] {
+            let mut y = vec![0.0; n];
+            k.mul2(4, &ad, &p, &bd, &q, &mut y);
+            for i in 0..n {
+                assert!((y[i] - reference[i]).abs() < 1e-12, "{k:?} row {i}");
+            }
+        }
+    }
+}
