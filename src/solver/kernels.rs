@@ -182,39 +182,50 @@ fn update_impl<const FMA: bool>(
 }
 
 #[inline(always)]
+fn mul2_row<const FMA: bool>(
+    n: usize,
+    i: usize,
+    ad: &[f64],
+    p: &[f64],
+    bd: &[f64],
+    q: &[f64],
+) -> f64 {
+    const B: usize = 4;
+    let mut s = 0.0;
+    for d in 0..=2 * B {
+        let j = i as isize + d as isize - B as isize;
+        if j >= 0 && (j as usize) < n {
+            let j = j as usize;
+            s = fmadd!(FMA, ad[d * n + i], p[j], s);
+            s = fmadd!(FMA, bd[d * n + i], q[j], s);
+        }
+    }
+    s
+}
+
+#[inline(always)]
 fn mul2_impl4<const FMA: bool>(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
     const B: usize = 4;
     const W: usize = 2 * B + 1;
-    const LANES: usize = 4;
+    const LANES: usize = 8;
     let n = y.len();
     assert!(ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
     if n < 2 * B + LANES {
         mul2_generic(B, ad, p, bd, q, y);
         return;
     }
-    let row = |i: usize| -> f64 {
-        let mut s = 0.0;
-        for d in 0..W {
-            let j = i as isize + d as isize - B as isize;
-            if j >= 0 && (j as usize) < n {
-                let j = j as usize;
-                s = fmadd!(FMA, ad[d * n + i], p[j], s);
-                s = fmadd!(FMA, bd[d * n + i], q[j], s);
-            }
-        }
-        s
-    };
     for i in 0..B {
-        y[i] = row(i);
+        y[i] = mul2_row::<FMA>(n, i, ad, p, bd, q);
     }
     let mut i = B;
     while i + LANES <= n - B {
         let mut acc = [0.0; LANES];
         for d in 0..W {
-            let a = &ad[d * n + i..d * n + i + LANES];
-            let b = &bd[d * n + i..d * n + i + LANES];
-            let pp = &p[i + d - B..i + d - B + LANES];
-            let qq = &q[i + d - B..i + d - B + LANES];
+            // In bounds: d·n + i + LANES ≤ W·n and i + d − B + LANES ≤ n by the loop bounds.
+            let a: &[f64; LANES] = ad[d * n + i..d * n + i + LANES].try_into().unwrap();
+            let b: &[f64; LANES] = bd[d * n + i..d * n + i + LANES].try_into().unwrap();
+            let pp: &[f64; LANES] = p[i + d - B..i + d - B + LANES].try_into().unwrap();
+            let qq: &[f64; LANES] = q[i + d - B..i + d - B + LANES].try_into().unwrap();
             for l in 0..LANES {
                 acc[l] = fmadd!(FMA, a[l], pp[l], acc[l]);
                 acc[l] = fmadd!(FMA, b[l], qq[l], acc[l]);
@@ -224,7 +235,7 @@ fn mul2_impl4<const FMA: bool>(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: 
         i += LANES;
     }
     for k in i..n {
-        y[k] = row(k);
+        y[k] = mul2_row::<FMA>(n, k, ad, p, bd, q);
     }
 }
 
