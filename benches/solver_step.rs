@@ -35,3 +35,49 @@ fn step_1km(bencher: Bencher, epb: usize) {
     let mut sim = setup(1000.2, epb);
     bencher.bench_local(|| sim.advance().unwrap());
 }
+
+#[path = "../tests/common/faer_solve.rs"]
+mod faer_solve;
+
+/// `K̂` of the seed integrator for a track of `length_m` at `epb` elements per bay.
+fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::BandMatrix {
+    use railtrack::solver::banded::BandMatrix;
+    use railtrack::solver::{integrator_for, TrackSystem};
+    let s = Scenario::load(
+        None,
+        &[
+            format!("track.length_m={length_m}"),
+            format!("track.elements_per_bay={epb}"),
+            "run.start_x_m=0".into(),
+            "run.probe_x_m=0".into(),
+        ],
+    )
+    .unwrap();
+    let sys = TrackSystem::new(&s.track);
+    let c = integrator_for(s.solver.integrator, s.solver.theta).coefficients(s.solver.dt_s);
+    let m = &sys.matrices;
+    BandMatrix::combine(
+        1.0,
+        &m.stiffness,
+        1.0,
+        &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
+    )
+}
+
+/// One full solve `K̂ x = r` with the banded Cholesky (forward + backward sweep).
+#[divan::bench(args = [100.2, 1000.2])]
+fn solve_banded(bencher: Bencher, length_m: f64) {
+    let k = effective_stiffness(length_m, 1);
+    let f = railtrack::solver::banded::BandCholesky::factor(&k).unwrap();
+    let mut x: Vec<f64> = (0..k.dim()).map(|i| (i % 7) as f64).collect();
+    bencher.bench_local(|| f.solve(divan::black_box(&mut x)));
+}
+
+/// The same solve with faer's sparse Cholesky (AMD ordering, scratch allocated once).
+#[divan::bench(args = [100.2, 1000.2])]
+fn solve_faer_sparse(bencher: Bencher, length_m: f64) {
+    let k = effective_stiffness(length_m, 1);
+    let mut f = faer_solve::FaerCholesky::new(&k);
+    let mut x: Vec<f64> = (0..k.dim()).map(|i| (i % 7) as f64).collect();
+    bencher.bench_local(|| f.solve(divan::black_box(&mut x)));
+}
