@@ -1,0 +1,93 @@
+//! The contact-ready step with several wheels against a dense solve of the same step
+//! (nalgebra LU of `K̂`): the compliance `H_ij = N(x_i)ᵀ K̂⁻¹ N(x_j)`, the contact-free rail
+//! displacement under each wheel, and the state after applying the contact forces. Agreement to
+//! 1e-10 shows the partial, truncated sweeps are exact to round-off.
+
+mod common;
+
+use common::scenario;
+use nalgebra::{DMatrix, DVector};
+use railtrack::solver::banded::BandMatrix;
+use railtrack::solver::{integrator_for, TrackState, TrackStepper, TrackSystem};
+
+#[test]
+fn several_wheels_match_a_dense_solve_of_the_step() {
+    let s = scenario(&["track.length_m=30", "run.start_x_m=0", "run.probe_x_m=0"]);
+    let sys = TrackSystem::new(&s.track);
+    let integ = integrator_for(s.solver.integrator, s.solver.theta);
+    let c = integ.coefficients(s.solver.dt_s);
+    let n = sys.n_dof();
+    // A non-trivial state: static deflection under two loads, with some velocity and acceleration.
+    let mut st: TrackState = sys.static_state(&[(10.0, 8e4), (12.5, 8e4)]).unwrap();
+    st.v = st.u.iter().map(|u| 30.0 * u).collect();
+    st.a =
+        st.u.iter()
+            .enumerate()
+            .map(|(i, u)| -1e4 * u * (i % 3) as f64)
+            .collect();
+    let xs = [8.13, 10.0, 12.77, 15.3];
+    let q = [8.1e4, 0.0, 9.7e4, 3.3e4];
+    let mut stepper = TrackStepper::new(&sys, integ.as_ref(), s.solver.dt_s, 4).unwrap();
+    stepper.begin(&sys, &st, &xs).unwrap();
+    let mut next = TrackState::zeros(n);
+    stepper.finish(&st, &q, &mut next);
+
+    // Dense reference.
+    let m = &sys.matrices;
+    let khat: BandMatrix = BandMatrix::combine(
+        1.0,
+        &m.stiffness,
+        1.0,
+        &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
+    );
+    let dense = |a: &BandMatrix| DMatrix::from_fn(n, n, |i, j| a.get(i, j));
+    let lu = dense(&khat).lu();
+    let mut p = DVector::zeros(n);
+    let mut qv = DVector::zeros(n);
+    for i in 0..n {
+        let (pi, qi) = c.history(st.u[i], st.v[i], st.a[i]);
+        p[i] = pi;
+        qv[i] = qi;
+    }
+    let rhat = dense(&m.mass) * p + dense(&m.damping) * qv;
+    let shape = |x: f64| {
+        let pt = sys.locate(x).unwrap();
+        let mut v = DVector::zeros(n);
+        for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
+            v[d] += w;
+        }
+        v
+    };
+    let nvec: Vec<DVector<f64>> = xs.iter().map(|&x| shape(x)).collect();
+    let u_free = lu.solve(&rhat).unwrap();
+    let h_scale = nvec[0].dot(&lu.solve(&nvec[0]).unwrap());
+    for i in 0..4 {
+        let w_ref = nvec[i].dot(&u_free);
+        assert!(
+            (stepper.w_free()[i] - w_ref).abs() < 1e-10 * w_ref.abs().max(1e-9),
+            "w_free {i}"
+        );
+        for j in 0..4 {
+            let h_ref = nvec[i].dot(&lu.solve(&nvec[j]).unwrap());
+            let h = stepper.compliance()[i * 4 + j];
+            assert!(
+                (h - h_ref).abs() < 1e-10 * h_scale,
+                "H[{i}][{j}] {h:e} vs {h_ref:e}"
+            );
+        }
+    }
+    let mut rhs = rhat.clone();
+    for (nv, &qj) in nvec.iter().zip(&q) {
+        rhs += nv * qj;
+    }
+    let uc = lu.solve(&rhs).unwrap();
+    let scale = uc.amax();
+    for i in 0..n {
+        let (u1, _, _) = c.update(st.u[i], st.v[i], st.a[i], uc[i]);
+        assert!(
+            (next.u[i] - u1).abs() < 1e-10 * scale,
+            "dof {i}: {} vs {u1}",
+            next.u[i]
+        );
+    }
+}
