@@ -32,7 +32,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
 
+pub mod codec;
 pub mod contact;
+pub mod cosim;
 pub mod fem;
 pub mod model;
 pub mod output;

@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::model::{Contact, Irregularity, Run, Solver, Track, Vehicle2Dof};
+use crate::model::{Contact, Cosim, Irregularity, Run, Solver, Track, Vehicle2Dof};
 use crate::solver::integrator::{WILSON_THETA_MAX, WILSON_THETA_MIN};
 
 /// The embedded default scenario (the seed paper), TOML text with comments.
@@ -41,6 +41,8 @@ pub struct Scenario {
     pub solver: Solver,
     /// Speeds and positions.
     pub run: Run,
+    /// Co-simulation server.
+    pub cosim: Cosim,
 }
 
 /// What went wrong with a scenario. Every variant names the key.
@@ -279,6 +281,17 @@ impl Scenario {
         }
         within("run.start_x_m", r.start_x_m, 0.0, len)?;
         within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
+        let probes = &self.cosim.probes_x_m;
+        if probes.len() > crate::cosim::protocol::MAX_PROBES {
+            return Err(range(
+                "cosim.probes_x_m",
+                format!("{} entries", probes.len()),
+                format!("at most {} probes", crate::cosim::protocol::MAX_PROBES),
+            ));
+        }
+        for (i, &x) in probes.iter().enumerate() {
+            within(&format!("cosim.probes_x_m[{i}]"), x, 0.0, len)?;
+        }
         Ok(())
     }
 }

@@ -247,3 +247,11 @@ impl WheelFlatProfile {
         }
     }
 }
+
+/// Co-simulation server settings (scenario table `[cosim]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cosim {
+    /// Probe positions whose rail and nearest-sleeper states come back every step, m (at most 16).
+    pub probes_x_m: Vec<f64>,
+}

@@ -1,0 +1,630 @@
+//! The server's state machine, independent of the transport: one [`Request`] in, one
+//! [`Response`] out. Every request is validated completely before anything changes, so a
+//! refused request leaves the state exactly as it was.
+
+use serde::{Deserialize, Serialize};
+
+use super::protocol::{
+    contact_model, coupling, flags, kind, status, wait, ProbeOutput, Request, Response, MAX_WHEELS,
+    PROTOCOL_VERSION,
+};
+use crate::contact::{ContactLaw, ContactSolver};
+use crate::fem::RailPoint;
+use crate::scenario::Scenario;
+use crate::solver::{integrator_for, TrackError, TrackState, TrackStepper, TrackSystem};
+
+/// What the server loop does after a request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Keep serving.
+    Continue,
+    /// The client asked to shut down (after the response is sent).
+    Shutdown,
+}
+
+/// A refused request: status code and text.
+#[derive(Debug, Clone, PartialEq)]
+struct Refusal(i32, String);
+
+type Check<T> = Result<T, Refusal>;
+
+fn refuse<T>(code: i32, text: String) -> Check<T> {
+    Err(Refusal(code, text))
+}
+
+#[derive(Debug, Clone)]
+struct Probe {
+    x_m: f64,
+    rail: RailPoint,
+    sleeper_dof: usize,
+}
+
+/// Full solver state of a session, as written by a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Checkpoint {
+    protocol: u32,
+    dt_s: f64,
+    n_dof: usize,
+    n_wheels: usize,
+    coupling: u32,
+    step_index: i64,
+    state: TrackState,
+    initial: TrackState,
+}
+
+/// The co-simulation session of one server.
+#[derive(Debug, Clone)]
+pub struct Session {
+    system: TrackSystem,
+    stepper: TrackStepper,
+    contact: ContactSolver,
+    dt_s: f64,
+    theta: f64,
+    server_wait: u32,
+    scenario_contact: crate::model::Contact,
+    probes: Vec<Probe>,
+    // session
+    connected: bool,
+    n_wheels: usize,
+    coupling: u32,
+    client_wait: u32,
+    laws: Vec<ContactLaw>,
+    initial: TrackState,
+    state: TrackState,
+    next: TrackState,
+    step_index: i64,
+    prepared: Option<[f64; MAX_WHEELS]>,
+    x: [f64; MAX_WHEELS],
+    q: [f64; MAX_WHEELS],
+    d: [f64; MAX_WHEELS],
+    a: Vec<f64>,
+}
+
+impl Session {
+    /// A server session for the track of `scenario` (the vehicle lives in the client).
+    ///
+    /// # Errors
+    /// A probe off the track or a singular effective stiffness.
+    pub fn new(scenario: &Scenario, server_wait: u32) -> Result<Self, TrackError> {
+        let system = TrackSystem::new(&scenario.track);
+        let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
+        let stepper = TrackStepper::new(&system, integ.as_ref(), scenario.solver.dt_s, MAX_WHEELS)?;
+        let theta = stepper.coefficients().collocation;
+        let dofs = system.dofs();
+        let mut probes = Vec::new();
+        for &x in &scenario.cosim.probes_x_m {
+            probes.push(Probe {
+                x_m: x,
+                rail: system.locate(x)?,
+                sleeper_dof: dofs.sleeper[dofs.nearest_sleeper(x)],
+            });
+        }
+        let n = system.n_dof();
+        Ok(Self {
+            stepper,
+            contact: ContactSolver::new(MAX_WHEELS),
+            dt_s: scenario.solver.dt_s,
+            theta,
+            server_wait,
+            scenario_contact: scenario.contact.clone(),
+            probes,
+            connected: false,
+            n_wheels: 0,
+            coupling: coupling::DISPLACEMENT,
+            client_wait: wait::BUSY,
+            laws: Vec::with_capacity(MAX_WHEELS),
+            initial: TrackState::zeros(n),
+            state: TrackState::zeros(n),
+            next: TrackState::zeros(n),
+            step_index: 0,
+            prepared: None,
+            x: [0.0; MAX_WHEELS],
+            q: [0.0; MAX_WHEELS],
+            d: [0.0; MAX_WHEELS],
+            a: vec![0.0; MAX_WHEELS * MAX_WHEELS],
+            system,
+        })
+    }
+
+    /// Whether a handshake has been accepted.
+    #[must_use]
+    pub fn is_connected(&self) -> bool {
+        self.connected
+    }
+
+    /// How the connected client waits ([`wait`]).
+    #[must_use]
+    pub fn client_wait(&self) -> u32 {
+        self.client_wait
+    }
+
+    /// Current step index.
+    #[must_use]
+    pub fn step_index(&self) -> i64 {
+        self.step_index
+    }
+
+    /// The committed track state.
+    #[must_use]
+    pub fn track_state(&self) -> &TrackState {
+        &self.state
+    }
+
+    /// Forgets the client (e.g. after it died); a new handshake starts a new session.
+    pub fn disconnect(&mut self) {
+        self.connected = false;
+        self.prepared = None;
+    }
+
+    /// Handles one request, writing the complete answer into `out`.
+    pub fn handle(&mut self, req: &Request, out: &mut Response) -> Outcome {
+        out.header = req.header;
+        out.header.version = PROTOCOL_VERSION;
+        out.header.flags = 0;
+        out.header.status = status::OK;
+        out.dt_s = self.dt_s;
+        out.theta = self.theta;
+        out.track_length_m = self.system.length_m();
+        out.n_dof = self.system.n_dof() as u32;
+        out.wait = self.server_wait;
+        out.n_wheels = 0;
+        out.n_probes = 0;
+        out.message[0] = 0;
+        let result = if req.header.version != PROTOCOL_VERSION {
+            refuse(
+                status::VERSION_MISMATCH,
+                format!(
+                    "header.version = {}: this server speaks protocol {PROTOCOL_VERSION}",
+                    req.header.version
+                ),
+            )
+        } else {
+            match req.header.kind {
+                kind::HANDSHAKE => self.handshake(req, out),
+                kind::STEP => self.step(req, out),
+                kind::RESET => self.reset(out),
+                kind::CHECKPOINT => self.checkpoint(req, out),
+                kind::RESTORE => self.restore(req, out),
+                kind::SHUTDOWN => {
+                    self.disconnect();
+                    out.header.step_index = self.step_index;
+                    return Outcome::Shutdown;
+                }
+                k => refuse(
+                    status::UNKNOWN_KIND,
+                    format!("header.kind = {k}: expected 1 (handshake) … 6 (shutdown)"),
+                ),
+            }
+        };
+        if let Err(Refusal(code, text)) = result {
+            out.header.status = code;
+            out.header.step_index = self.step_index;
+            out.header.time_s = self.step_index as f64 * self.dt_s;
+            out.n_wheels = 0;
+            out.set_message(&text);
+        }
+        Outcome::Continue
+    }
+
+    fn on_track(&self, what: &str, j: usize, x: f64) -> Check<()> {
+        let len = self.system.length_m();
+        if !x.is_finite() {
+            return refuse(
+                status::INVALID_VALUE,
+                format!("wheels[{j}].{what} = {x}: must be finite"),
+            );
+        }
+        if !(0.0..=len).contains(&x) {
+            return refuse(
+                status::OFF_TRACK,
+                format!("wheels[{j}].{what} = {x} m: outside the track [0, {len}] m"),
+            );
+        }
+        Ok(())
+    }
+
+    fn handshake(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+        let n = req.n_wheels as usize;
+        if !(1..=MAX_WHEELS).contains(&n) {
+            return refuse(
+                status::WHEEL_COUNT,
+                format!("n_wheels = {n}: must be in 1..={MAX_WHEELS}"),
+            );
+        }
+        if !(req.dt_s.is_finite() && (req.dt_s - self.dt_s).abs() <= 1e-12 * self.dt_s) {
+            return refuse(
+                status::DT_MISMATCH,
+                format!(
+                    "dt_s = {}: the server integrates with solver.dt_s = {} s (start it with \
+                     --set solver.dt_s=… to change)",
+                    req.dt_s, self.dt_s
+                ),
+            );
+        }
+        if req.coupling != coupling::DISPLACEMENT && req.coupling != coupling::FORCE {
+            return refuse(
+                status::UNKNOWN_KIND,
+                format!(
+                    "coupling = {}: expected 1 (displacement) or 2 (force)",
+                    req.coupling
+                ),
+            );
+        }
+        if req.wait > wait::BLOCK {
+            return refuse(
+                status::INVALID_VALUE,
+                format!("wait = {}: expected 0, 1 or 2", req.wait),
+            );
+        }
+        let p = req.contact_parameter;
+        if !(p.is_finite() && p >= 0.0) {
+            return refuse(
+                status::INVALID_VALUE,
+                format!("contact_parameter = {p}: must be finite and ≥ 0 (0 = the scenario's)"),
+            );
+        }
+        let c = &self.scenario_contact;
+        let law = match req.contact_model {
+            contact_model::SCENARIO => ContactLaw::from_params(c),
+            contact_model::LINEAR => ContactLaw::Linear {
+                stiffness_n_m: if p > 0.0 { p } else { c.linear_stiffness_n_m },
+            },
+            contact_model::HERTZ => ContactLaw::Hertz {
+                g: if p > 0.0 { p } else { c.hertz_g },
+            },
+            m => {
+                return refuse(
+                    status::INVALID_VALUE,
+                    format!("contact_model = {m}: expected 0 (scenario), 1 (linear) or 2 (hertz)"),
+                )
+            }
+        };
+        let prepare = req.header.flags & flags::PREPARE_NEXT != 0;
+        if req.header.flags & !(flags::PREPARE_NEXT) != 0 {
+            return refuse(
+                status::INVALID_VALUE,
+                format!(
+                    "header.flags = {:#x}: a handshake takes only PREPARE_NEXT",
+                    req.header.flags
+                ),
+            );
+        }
+        let mut loads = [(0.0, 0.0); MAX_WHEELS];
+        for (j, w) in req.wheels[..n].iter().enumerate() {
+            self.on_track("x_end_m", j, w.x_end_m)?;
+            if !(w.static_load_n.is_finite() && w.static_load_n >= 0.0) {
+                return refuse(
+                    status::INVALID_VALUE,
+                    format!(
+                        "wheels[{j}].static_load_n = {}: must be finite and ≥ 0",
+                        w.static_load_n
+                    ),
+                );
+            }
+            if !(w.radius_m.is_finite() && w.radius_m > 0.0) {
+                return refuse(
+                    status::INVALID_VALUE,
+                    format!(
+                        "wheels[{j}].radius_m = {}: must be finite and > 0",
+                        w.radius_m
+                    ),
+                );
+            }
+            if prepare {
+                self.on_track("next_x_m", j, w.next_x_m)?;
+            }
+            loads[j] = (w.x_end_m, w.static_load_n);
+        }
+        let initial = self
+            .system
+            .static_state(&loads[..n])
+            .map_err(|e| Refusal(status::INVALID_VALUE, e.to_string()))?;
+        // Accepted: the new session replaces any previous one.
+        self.initial = initial;
+        self.state.clone_from(&self.initial);
+        self.step_index = 0;
+        self.n_wheels = n;
+        self.coupling = req.coupling;
+        self.client_wait = req.wait;
+        self.laws.clear();
+        self.laws.resize(n, law);
+        self.connected = true;
+        self.prepared = None;
+        out.header.step_index = 0;
+        out.header.time_s = 0.0;
+        out.n_wheels = n as u32;
+        for j in 0..n {
+            let w = &req.wheels[j];
+            let o = &mut out.wheels[j];
+            *o = Default::default();
+            o.contact_force_n = w.static_load_n;
+            o.penetration_m = law.penetration(w.static_load_n);
+            self.report_rail(j, w.x_end_m, o);
+        }
+        self.report_probes(out);
+        if prepare {
+            self.prepare(req, out)?;
+        }
+        Ok(())
+    }
+
+    fn require_connected(&self) -> Check<()> {
+        if self.connected {
+            Ok(())
+        } else {
+            refuse(
+                status::NOT_CONNECTED,
+                "no session: send a handshake (kind 1) first".to_string(),
+            )
+        }
+    }
+
+    fn step(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+        self.require_connected()?;
+        let h = &req.header;
+        if h.step_index != self.step_index {
+            return refuse(
+                status::OUT_OF_SEQUENCE,
+                format!(
+                    "header.step_index = {}: the server is at step {} (steps go from k to k + 1)",
+                    h.step_index, self.step_index
+                ),
+            );
+        }
+        let t = self.step_index as f64 * self.dt_s;
+        if !(h.time_s.is_finite() && (h.time_s - t).abs() <= 1e-9 * self.dt_s.max(t.abs())) {
+            return refuse(
+                status::DT_MISMATCH,
+                format!(
+                    "header.time_s = {}: step {} is at {t} s with Δt = {} s",
+                    h.time_s, self.step_index, self.dt_s
+                ),
+            );
+        }
+        let n = self.n_wheels;
+        if req.n_wheels as usize != n {
+            return refuse(
+                status::WHEEL_COUNT,
+                format!("n_wheels = {}: the handshake fixed {n}", req.n_wheels),
+            );
+        }
+        let tentative = h.flags & flags::TENTATIVE != 0;
+        let prepare = h.flags & flags::PREPARE_NEXT != 0;
+        if h.flags & !(flags::TENTATIVE | flags::PREPARE_NEXT) != 0 {
+            return refuse(
+                status::INVALID_VALUE,
+                format!("header.flags = {:#x}: unknown bits", h.flags),
+            );
+        }
+        if tentative && prepare {
+            return refuse(
+                status::INVALID_VALUE,
+                "header.flags: PREPARE_NEXT needs a committing step (not TENTATIVE)".to_string(),
+            );
+        }
+        for (j, w) in req.wheels[..n].iter().enumerate() {
+            self.on_track("x_m", j, w.x_m)?;
+            self.on_track("x_end_m", j, w.x_end_m)?;
+            if prepare {
+                self.on_track("next_x_m", j, w.next_x_m)?;
+            }
+            let fields: &[(&str, f64)] = if self.coupling == coupling::DISPLACEMENT {
+                &[
+                    ("disp_m", w.disp_m),
+                    ("vel_m_s", w.vel_m_s),
+                    ("irregularity_m", w.irregularity_m),
+                ]
+            } else {
+                &[("force_n", w.force_n)]
+            };
+            for &(name, v) in fields {
+                if !v.is_finite() {
+                    return refuse(
+                        status::INVALID_VALUE,
+                        format!("wheels[{j}].{name} = {v}: must be finite"),
+                    );
+                }
+            }
+        }
+        // Compliance of this step (reused when the previous answer prepared the same positions).
+        for j in 0..n {
+            self.x[j] = req.wheels[j].x_m;
+        }
+        let reuse = matches!(self.prepared, Some(p) if p[..n] == self.x[..n]);
+        if !reuse {
+            self.stepper
+                .begin(&self.system, &self.state, &self.x[..n])
+                .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
+            let mut px = [0.0; MAX_WHEELS];
+            px[..n].copy_from_slice(&self.x[..n]);
+            self.prepared = Some(px);
+        }
+        let w_free = self.stepper.w_free();
+        let hm = self.stepper.compliance();
+        if self.coupling == coupling::DISPLACEMENT {
+            for j in 0..n {
+                let w = &req.wheels[j];
+                self.d[j] = w.disp_m - w_free[j] - w.irregularity_m;
+                self.q[j] = self.q[j].max(0.0);
+            }
+            self.a[..n * n].copy_from_slice(hm);
+            if let Err(e) =
+                self.contact
+                    .solve(&self.laws, &self.d[..n], &self.a[..n * n], &mut self.q[..n])
+            {
+                return refuse(status::CONTACT_FAILED, e.to_string());
+            }
+        } else {
+            for j in 0..n {
+                self.q[j] = req.wheels[j].force_n;
+            }
+        }
+        out.n_wheels = n as u32;
+        for j in 0..n {
+            let o = &mut out.wheels[j];
+            let mut hq = 0.0;
+            for k in 0..n {
+                hq += hm[j * n + k] * self.q[k];
+            }
+            o.contact_force_n = self.q[j];
+            o.penetration_m = if self.coupling == coupling::DISPLACEMENT {
+                self.d[j] - hq
+            } else {
+                0.0
+            };
+            o.rail_disp_colloc_m = w_free[j] + hq;
+            o.w_free_m = w_free[j];
+            o.next_w_free_m = 0.0;
+        }
+        out.compliance[..n * n].copy_from_slice(hm);
+        self.stepper
+            .finish(&self.state, &self.q[..n], &mut self.next);
+        if !tentative {
+            std::mem::swap(&mut self.state, &mut self.next);
+            self.step_index += 1;
+            self.prepared = None;
+        }
+        let reported = if tentative { &self.next } else { &self.state };
+        for j in 0..n {
+            let pt = self
+                .system
+                .locate(req.wheels[j].x_end_m)
+                .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
+            let o = &mut out.wheels[j];
+            o.rail_disp_m = pt.interpolate(&reported.u);
+            o.rail_vel_m_s = pt.interpolate(&reported.v);
+            o.rail_acc_m_s2 = pt.interpolate(&reported.a);
+        }
+        self.report_probes_of(tentative, out);
+        out.header.step_index = h.step_index + 1;
+        out.header.time_s = (h.step_index + 1) as f64 * self.dt_s;
+        if prepare {
+            self.prepare(req, out)?;
+        }
+        Ok(())
+    }
+
+    /// `begin` for the next collocation positions from the committed state.
+    fn prepare(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+        let n = self.n_wheels;
+        let mut px = [0.0; MAX_WHEELS];
+        for j in 0..n {
+            px[j] = req.wheels[j].next_x_m;
+        }
+        self.stepper
+            .begin(&self.system, &self.state, &px[..n])
+            .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
+        self.prepared = Some(px);
+        for j in 0..n {
+            out.wheels[j].next_w_free_m = self.stepper.w_free()[j];
+        }
+        out.next_compliance[..n * n].copy_from_slice(self.stepper.compliance());
+        Ok(())
+    }
+
+    fn report_rail(&self, j: usize, x: f64, o: &mut super::protocol::WheelOutput) {
+        let _ = j;
+        if let Ok(pt) = self.system.locate(x) {
+            o.rail_disp_m = pt.interpolate(&self.state.u);
+            o.rail_vel_m_s = pt.interpolate(&self.state.v);
+            o.rail_acc_m_s2 = pt.interpolate(&self.state.a);
+            o.rail_disp_colloc_m = o.rail_disp_m;
+        }
+    }
+
+    fn report_probes(&self, out: &mut Response) {
+        self.report_probes_of(false, out);
+    }
+
+    fn report_probes_of(&self, tentative: bool, out: &mut Response) {
+        let s = if tentative { &self.next } else { &self.state };
+        out.n_probes = self.probes.len() as u32;
+        for (p, o) in self.probes.iter().zip(out.probes.iter_mut()) {
+            *o = ProbeOutput {
+                x_m: p.x_m,
+                rail_disp_m: p.rail.interpolate(&s.u),
+                rail_vel_m_s: p.rail.interpolate(&s.v),
+                rail_acc_m_s2: p.rail.interpolate(&s.a),
+                sleeper_disp_m: s.u[p.sleeper_dof],
+                sleeper_vel_m_s: s.v[p.sleeper_dof],
+                sleeper_acc_m_s2: s.a[p.sleeper_dof],
+            };
+        }
+    }
+
+    fn reset(&mut self, out: &mut Response) -> Check<()> {
+        self.require_connected()?;
+        self.state.clone_from(&self.initial);
+        self.step_index = 0;
+        self.prepared = None;
+        out.header.step_index = 0;
+        out.header.time_s = 0.0;
+        self.report_probes(out);
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+        self.require_connected()?;
+        let path = req.path_str();
+        if path.is_empty() {
+            return refuse(status::INVALID_VALUE, "path: empty".to_string());
+        }
+        let cp = Checkpoint {
+            protocol: PROTOCOL_VERSION,
+            dt_s: self.dt_s,
+            n_dof: self.system.n_dof(),
+            n_wheels: self.n_wheels,
+            coupling: self.coupling,
+            step_index: self.step_index,
+            state: self.state.clone(),
+            initial: self.initial.clone(),
+        };
+        let bytes = crate::codec::encode(&cp).map_err(|e| Refusal(status::CHECKPOINT_FAILED, e))?;
+        std::fs::write(path, bytes)
+            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
+        out.header.step_index = self.step_index;
+        out.header.time_s = self.step_index as f64 * self.dt_s;
+        Ok(())
+    }
+
+    fn restore(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+        self.require_connected()?;
+        let path = req.path_str();
+        let bytes = std::fs::read(path)
+            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
+        let cp: Checkpoint = crate::codec::decode(&bytes)
+            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
+        let n = self.system.n_dof();
+        if cp.protocol != PROTOCOL_VERSION
+            || cp.dt_s != self.dt_s
+            || cp.n_dof != n
+            || cp.n_wheels != self.n_wheels
+            || cp.coupling != self.coupling
+            || cp.state.u.len() != n
+            || cp.initial.u.len() != n
+        {
+            return refuse(
+                status::CHECKPOINT_FAILED,
+                format!(
+                    "path = {path}: checkpoint of another session (Δt {} s, {} DOF, {} wheels, \
+                     coupling {}) than this one (Δt {} s, {n} DOF, {} wheels, coupling {})",
+                    cp.dt_s,
+                    cp.n_dof,
+                    cp.n_wheels,
+                    cp.coupling,
+                    self.dt_s,
+                    self.n_wheels,
+                    self.coupling
+                ),
+            );
+        }
+        self.state = cp.state;
+        self.initial = cp.initial;
+        self.step_index = cp.step_index;
+        self.prepared = None;
+        out.header.step_index = self.step_index;
+        out.header.time_s = self.step_index as f64 * self.dt_s;
+        self.report_probes(out);
+        Ok(())
+    }
+}
