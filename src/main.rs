@@ -6,6 +6,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use railtrack::cosim::server::{serve, ServeOptions};
+use railtrack::cosim::transport::{ClientLink, WaitMode};
+use railtrack::cosim::vehicle_client::{run_vehicle_2dof, TimedLink, VehicleCoupling};
 use railtrack::output::{self, plot};
 use railtrack::scenario::Scenario;
 use railtrack::simulation::{run_speed, SpeedRun};
@@ -39,6 +42,74 @@ enum Command {
         #[command(subcommand)]
         action: ScenarioCmd,
     },
+    /// Serve the scenario's track as a co-simulation server over iceoryx2 shared memory.
+    Serve {
+        /// Scenario file (TOML); without it the embedded default. The vehicle lives in the client.
+        scenario: Option<PathBuf>,
+        /// Instance name: services `railtrack/<instance>/…`.
+        #[arg(long, default_value = "railtrack")]
+        instance: String,
+        /// How the server waits for requests: busy, spin or block.
+        #[arg(long, default_value = "busy")]
+        wait: String,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// No session log on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run the scenario's 2-DOF vehicle as an external co-simulation client of `railtrack serve`.
+    Vehicle {
+        /// Scenario file (TOML); without it the embedded default (use the server's).
+        scenario: Option<PathBuf>,
+        /// Instance of the server.
+        #[arg(long, default_value = "railtrack")]
+        instance: String,
+        /// History CSV to write (the columns of `railtrack run`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Speed, km/h (default: the scenario's highest).
+        #[arg(long)]
+        speed: Option<f64>,
+        /// Coupling: exact (compliance, one exchange per step), iterations (tentative + commit)
+        /// or explicit (displacement-driven with the previous force).
+        #[arg(long, default_value = "exact")]
+        coupling: String,
+        /// How the client waits for answers: busy, spin or block.
+        #[arg(long, default_value = "busy")]
+        wait: String,
+        /// Seconds to wait for the server and for each answer.
+        #[arg(long, default_value_t = 5.0)]
+        timeout: f64,
+        /// Write round-trip statistics (JSON) here.
+        #[arg(long)]
+        stats: Option<PathBuf>,
+        /// Ask the server to shut down at the end.
+        #[arg(long)]
+        shutdown: bool,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Start a server and an external vehicle as two processes, co-simulate the scenario at its
+    /// highest speed, and compare with the in-process run.
+    CosimDemo {
+        /// Scenario file (TOML); without it the embedded default.
+        scenario: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Coupling: exact, iterations or explicit.
+        #[arg(long, default_value = "exact")]
+        coupling: String,
+        /// Waiting strategy of both processes: busy, spin or block.
+        #[arg(long, default_value = "busy")]
+        wait: String,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -57,6 +128,7 @@ enum ScenarioCmd {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    railtrack::cosim::quiet_middleware_logs();
     let result = match cli.command {
         Command::Run {
             scenario,
@@ -64,6 +136,43 @@ fn main() -> ExitCode {
             sets,
             no_plots,
         } => cmd_run(scenario.as_deref(), &out, &sets, !no_plots),
+        Command::Serve {
+            scenario,
+            instance,
+            wait,
+            sets,
+            quiet,
+        } => cmd_serve(scenario.as_deref(), &instance, &wait, &sets, quiet),
+        Command::Vehicle {
+            scenario,
+            instance,
+            out,
+            speed,
+            coupling,
+            wait,
+            timeout,
+            stats,
+            shutdown,
+            sets,
+        } => cmd_vehicle(&VehicleArgs {
+            scenario,
+            instance,
+            out,
+            speed,
+            coupling,
+            wait,
+            timeout,
+            stats,
+            shutdown,
+            sets,
+        }),
+        Command::CosimDemo {
+            scenario,
+            out,
+            coupling,
+            wait,
+            sets,
+        } => cmd_cosim_demo(scenario.as_deref(), &out, &coupling, &wait, &sets),
         Command::Scenario { action } => match action {
             ScenarioCmd::Show { scenario, sets } => Scenario::load(scenario.as_deref(), &sets)
                 .map(|s| print!("{}", s.to_toml()))
@@ -219,5 +328,231 @@ fn write_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Result<(),
         plot::line_plot(&path, &what, x_label, ylabel, &series)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
+    Ok(())
+}
+
+fn parse_wait(s: &str) -> Result<WaitMode, String> {
+    WaitMode::from_name(s).ok_or_else(|| format!("--wait {s}: expected busy, spin or block"))
+}
+
+fn parse_coupling(s: &str) -> Result<VehicleCoupling, String> {
+    VehicleCoupling::from_name(s)
+        .ok_or_else(|| format!("--coupling {s}: expected exact, iterations or explicit"))
+}
+
+fn cmd_serve(
+    path: Option<&Path>,
+    instance: &str,
+    wait: &str,
+    sets: &[String],
+    quiet: bool,
+) -> Result<(), String> {
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let mut opts = ServeOptions::new(instance);
+    opts.wait = parse_wait(wait)?;
+    if !quiet {
+        eprintln!(
+            "railtrack serve: instance {instance:?}, {} m of track, Δt = {} s, {} wait",
+            scenario.track.modelled_length_m(),
+            scenario.solver.dt_s,
+            opts.wait.name()
+        );
+    }
+    let mut log = |line: &str| {
+        if !quiet {
+            eprintln!("railtrack serve: {line}");
+        }
+    };
+    let stats = serve(&scenario, &opts, &mut log).map_err(|e| e.to_string())?;
+    if !quiet {
+        eprintln!(
+            "railtrack serve: {} requests, {} sessions, {} clients lost",
+            stats.requests, stats.sessions, stats.clients_lost
+        );
+    }
+    Ok(())
+}
+
+struct VehicleArgs {
+    scenario: Option<PathBuf>,
+    instance: String,
+    out: PathBuf,
+    speed: Option<f64>,
+    coupling: String,
+    wait: String,
+    timeout: f64,
+    stats: Option<PathBuf>,
+    shutdown: bool,
+    sets: Vec<String>,
+}
+
+fn cmd_vehicle(a: &VehicleArgs) -> Result<(), String> {
+    let scenario = Scenario::load(a.scenario.as_deref(), &a.sets).map_err(|e| e.to_string())?;
+    let mode = parse_coupling(&a.coupling)?;
+    let wait = parse_wait(&a.wait)?;
+    if !(a.timeout.is_finite() && a.timeout > 0.0 && a.timeout <= 3600.0) {
+        return Err(format!("--timeout {}: must be in (0, 3600] s", a.timeout));
+    }
+    let speed = match a.speed {
+        Some(v) if v.is_finite() && v > 0.0 && v <= railtrack::scenario::MAX_SPEED_KMH => v,
+        Some(v) => {
+            return Err(format!(
+                "--speed {v}: must be in (0, {}] km/h",
+                railtrack::scenario::MAX_SPEED_KMH
+            ))
+        }
+        None => scenario
+            .run
+            .speeds_kmh
+            .iter()
+            .copied()
+            .fold(f64::MIN, f64::max),
+    };
+    let timeout = std::time::Duration::from_secs_f64(a.timeout);
+    let link = ClientLink::open(&a.instance, wait, timeout).map_err(|e| e.to_string())?;
+    link.wait_for_server(timeout).map_err(|e| e.to_string())?;
+    let steps = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
+    let mut timed = TimedLink::new(link, 2 * steps + 2);
+    let started = std::time::Instant::now();
+    let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode).map_err(|e| e.to_string())?;
+    let wall = started.elapsed().as_secs_f64();
+    if a.shutdown {
+        let mut req = railtrack::cosim::protocol::Request::default();
+        req.header.kind = railtrack::cosim::protocol::kind::SHUTDOWN;
+        timed.inner.round_trip(&req).map_err(|e| e.to_string())?;
+    }
+    output::write_history_csv(&a.out, &run.history)
+        .map_err(|e| format!("cannot write {}: {e}", a.out.display()))?;
+    let (p50, p99, max) = timed.percentiles_us();
+    eprintln!(
+        "railtrack vehicle: {} steps at {speed} km/h, {} exchanges in {wall:.3} s; round trip p50 {p50:.2} µs, p99 {p99:.2} µs, max {max:.1} µs",
+        run.history.len() - 1,
+        run.exchanges
+    );
+    if let Some(p) = &a.stats {
+        let v = serde_json::json!({
+            "steps": run.history.len() - 1,
+            "exchanges": run.exchanges,
+            "speed_kmh": speed,
+            "coupling": mode.name(),
+            "wall_time_s": wall,
+            "round_trip_us": {"p50": p50, "p99": p99, "max": max},
+        });
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn cmd_cosim_demo(
+    path: Option<&Path>,
+    out: &Path,
+    coupling: &str,
+    wait: &str,
+    sets: &[String],
+) -> Result<(), String> {
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let mode = parse_coupling(coupling)?;
+    parse_wait(wait)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let instance = format!("demo-{}", std::process::id());
+    let mut common: Vec<String> = Vec::new();
+    if let Some(p) = path {
+        common.push(p.display().to_string());
+    }
+    for s in sets {
+        common.push("--set".into());
+        common.push(s.clone());
+    }
+    let speed = scenario
+        .run
+        .speeds_kmh
+        .iter()
+        .copied()
+        .fold(f64::MIN, f64::max);
+    println!("cosim-demo: server and vehicle as two processes on instance {instance:?}, {speed} km/h, {} coupling, {wait} wait", mode.name());
+    let mut server = std::process::Command::new(&exe)
+        .arg("serve")
+        .args(&common)
+        .args(["--instance", &instance, "--wait", wait, "--quiet"])
+        .spawn()
+        .map_err(|e| format!("cannot start the server: {e}"))?;
+    let history = out.join("cosim_history.csv");
+    let stats = out.join("vehicle_stats.json");
+    let vehicle = std::process::Command::new(&exe)
+        .arg("vehicle")
+        .args(&common)
+        .args([
+            "--instance",
+            &instance,
+            "--wait",
+            wait,
+            "--coupling",
+            mode.name(),
+            "--shutdown",
+        ])
+        .arg("--out")
+        .arg(&history)
+        .arg("--stats")
+        .arg(&stats)
+        .arg("--speed")
+        .arg(speed.to_string())
+        .status();
+    let vehicle_ok = matches!(&vehicle, Ok(s) if s.success());
+    if !vehicle_ok {
+        let _ = server.kill();
+    }
+    let _ = server.wait();
+    if !vehicle_ok {
+        return Err(format!("the vehicle process failed: {vehicle:?}"));
+    }
+    let reference = run_speed(&scenario, speed, &mut |_, _| {}).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(&history).map_err(|e| e.to_string())?;
+    let mut worst = 0.0_f64;
+    let mut qmax = 0.0_f64;
+    let mut rows = 0;
+    for (line, r) in text.lines().skip(1).zip(&reference.history) {
+        let q: f64 = line
+            .split(',')
+            .nth(2)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| format!("bad row in {}: {line}", history.display()))?;
+        worst = worst.max((q - r.contact_force_n).abs());
+        qmax = qmax.max(q);
+        rows += 1;
+    }
+    let vs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?;
+    let summary = serde_json::json!({
+        "steps": rows - 1,
+        "coupling": mode.name(),
+        "wait": wait,
+        "speed_kmh": speed,
+        "max_contact_force_n": qmax,
+        "max_abs_contact_force_diff_n": worst,
+        "round_trip_us": vs["round_trip_us"],
+        "wall_time_s": vs["wall_time_s"],
+        "history_csv": "cosim_history.csv",
+    });
+    let path = out.join("cosim.json");
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n",
+    )
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    println!(
+        "cosim-demo: {} steps co-simulated in {:.3} s; max contact force {:.1} kN; max |ΔQ| vs in-process {worst:e} N; round trip p50 {} µs, p99 {} µs",
+        rows - 1,
+        vs["wall_time_s"].as_f64().unwrap_or(0.0),
+        qmax / 1e3,
+        vs["round_trip_us"]["p50"],
+        vs["round_trip_us"]["p99"]
+    );
+    println!("wrote {}", path.display());
     Ok(())
 }

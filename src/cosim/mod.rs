@@ -7,7 +7,15 @@
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
 
 pub mod protocol;
+pub mod server;
 pub mod session;
+pub mod transport;
 pub mod vehicle_client;
 
 pub use session::{Outcome, Session};
+
+/// Lowers iceoryx2's log level to errors (unless `IOX2_LOG_LEVEL` says otherwise), so that its
+/// notes about default configuration do not clutter the command line.
+pub fn quiet_middleware_logs() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+}

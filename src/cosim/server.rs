@@ -1,0 +1,114 @@
+//! `railtrack serve`: the session behind the iceoryx2 ports, with client-liveness checks.
+
+use std::time::{Duration, Instant};
+
+use super::protocol::{self, Request, Response};
+use super::session::{Outcome, Session};
+use super::transport::{ServerPorts, TransportError, WaitMode};
+use crate::scenario::Scenario;
+
+/// Server settings.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Instance name: the services are `railtrack/<instance>/…`.
+    pub instance: String,
+    /// How the server waits for requests.
+    pub wait: WaitMode,
+    /// Idle time after which the server checks whether its client is still alive (and runs
+    /// iceoryx2's dead-node cleanup): 200 ms bounds the time to notice a killed client.
+    pub liveness_check: Duration,
+}
+
+impl ServeOptions {
+    /// Busy-polling server of `instance` with a 200 ms liveness check.
+    #[must_use]
+    pub fn new(instance: &str) -> Self {
+        Self {
+            instance: instance.to_string(),
+            wait: WaitMode::Busy,
+            liveness_check: Duration::from_millis(200),
+        }
+    }
+}
+
+/// What a server run did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ServeStats {
+    /// Requests answered.
+    pub requests: u64,
+    /// Handshakes accepted.
+    pub sessions: u64,
+    /// Clients found dead while connected.
+    pub clients_lost: u64,
+}
+
+/// Serves `scenario`'s track until a shutdown request or a termination signal. `log` receives
+/// one line per session event.
+///
+/// # Errors
+/// iceoryx2 failures, or a scenario whose effective stiffness cannot be factorized.
+pub fn serve(
+    scenario: &Scenario,
+    opts: &ServeOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<ServeStats, TransportError> {
+    let mut session = Session::new(scenario, opts.wait.code())
+        .map_err(|e| TransportError::Iceoryx(format!("track: {e}")))?;
+    let ports = ServerPorts::open(&opts.instance, true)?;
+    let mut req = Box::new(Request::default());
+    let mut resp = Box::new(Response::default());
+    let mut stats = ServeStats::default();
+    loop {
+        let deadline = Instant::now() + opts.liveness_check;
+        match ports.receive(opts.wait, deadline, |_| true, &mut req) {
+            Ok(true) => {
+                let outcome = session.handle(&req, &mut resp);
+                stats.requests += 1;
+                if req.header.kind == protocol::kind::HANDSHAKE
+                    && resp.header.status == protocol::status::OK
+                {
+                    stats.sessions += 1;
+                    log(&format!(
+                        "session {}: {} wheel(s), coupling {}, client waits {}",
+                        stats.sessions,
+                        req.n_wheels,
+                        if req.coupling == protocol::coupling::FORCE {
+                            "force"
+                        } else {
+                            "displacement"
+                        },
+                        req.wait
+                    ));
+                } else if resp.header.status != protocol::status::OK {
+                    log(&format!(
+                        "refused request (kind {}, step {}): status {}: {}",
+                        req.header.kind,
+                        req.header.step_index,
+                        resp.header.status,
+                        resp.message_str()
+                    ));
+                }
+                ports.send(&resp, req.wait != protocol::wait::BUSY)?;
+                if outcome == Outcome::Shutdown {
+                    log("shutdown requested");
+                    return Ok(stats);
+                }
+            }
+            Ok(false) => {
+                if session.is_connected() {
+                    let _ = ports.node.try_cleanup_dead_nodes();
+                    if ports.peer_publishers() == 0 {
+                        session.disconnect();
+                        stats.clients_lost += 1;
+                        log("client gone (no publisher on the request service); waiting for a new handshake");
+                    }
+                }
+            }
+            Err(TransportError::Interrupted) => {
+                log("interrupted");
+                return Ok(stats);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}

@@ -1,0 +1,354 @@
+//! iceoryx2 ports of a server instance and of its client, and the waiting strategies.
+//!
+//! Pattern: two publish–subscribe services (request, response) plus two event services that
+//! wake a peer that blocks. A side only notifies a peer that said (in the handshake, or in every
+//! response) that it may block, so busy-polling pairs never pay for a system call.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use thiserror::Error;
+
+use super::protocol::{self, service_names, Request, Response};
+
+/// How a side waits for the other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Busy-poll (lowest latency; keeps one core busy).
+    Busy,
+    /// Busy-poll for `spin`, then block on the event service.
+    Spin,
+    /// Block on the event service.
+    Block,
+}
+
+impl WaitMode {
+    /// Busy-poll time of [`WaitMode::Spin`] before blocking: 50 µs covers a solver step of the
+    /// seed track many times over, so a lockstep peer rarely sleeps.
+    pub const SPIN_TIME: Duration = Duration::from_micros(50);
+
+    /// Protocol code ([`protocol::wait`]).
+    #[must_use]
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Busy => protocol::wait::BUSY,
+            Self::Spin => protocol::wait::SPIN,
+            Self::Block => protocol::wait::BLOCK,
+        }
+    }
+
+    /// Parses `busy`, `spin` or `block`.
+    #[must_use]
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "busy" => Some(Self::Busy),
+            "spin" => Some(Self::Spin),
+            "block" => Some(Self::Block),
+            _ => None,
+        }
+    }
+
+    /// The name of the mode.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Busy => "busy",
+            Self::Spin => "spin",
+            Self::Block => "block",
+        }
+    }
+}
+
+/// Errors of the transport.
+#[derive(Debug, Error)]
+pub enum TransportError {
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: {0}")]
+    Iceoryx(String),
+    /// No answer within the timeout (the peer is gone, hangs, or was killed).
+    #[error("no answer from the server within {0:?} (is `railtrack serve --instance …` running?)")]
+    Timeout(Duration),
+    /// The process received a termination request (Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
+    /// Bad instance name.
+    #[error("instance name {0:?}: {1}")]
+    InstanceName(String, String),
+}
+
+fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
+    move |e| TransportError::Iceoryx(format!("{what}: {e:?}"))
+}
+
+type Ipc = ipc::Service;
+
+/// The ports of one side.
+pub(crate) struct Ports<
+    Tx: std::fmt::Debug + ZeroCopySend + 'static,
+    Rx: std::fmt::Debug + ZeroCopySend + 'static,
+> {
+    pub node: Node<Ipc>,
+    pub tx_service: PubSubFactory<Ipc, Tx, ()>,
+    pub rx_service: PubSubFactory<Ipc, Rx, ()>,
+    pub tx: Publisher<Ipc, Tx, ()>,
+    pub rx: Subscriber<Ipc, Rx, ()>,
+    pub notifier: Notifier<Ipc>,
+    pub listener: Listener<Ipc>,
+}
+
+fn check_instance(instance: &str) -> Result<(), TransportError> {
+    let ok = !instance.is_empty()
+        && instance.len() <= 64
+        && instance
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.');
+    if ok {
+        Ok(())
+    } else {
+        Err(TransportError::InstanceName(
+            instance.to_string(),
+            "use 1–64 characters from A–Z, a–z, 0–9, '-', '_', '.'".to_string(),
+        ))
+    }
+}
+
+impl<Tx, Rx> Ports<Tx, Rx>
+where
+    Tx: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    Rx: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
+    /// Opens (or creates) the services of `instance`; `server` selects the direction.
+    pub fn open(instance: &str, server: bool) -> Result<Self, TransportError> {
+        check_instance(instance)?;
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Ipc>()
+            .map_err(ice("node"))?;
+        // Stale resources of crashed processes: iceoryx2's own dead-node cleanup.
+        let _ = node.try_cleanup_dead_nodes();
+        let [req, resp, req_ev, resp_ev] = service_names(instance);
+        let (tx_name, rx_name, tx_ev, rx_ev) = if server {
+            (resp, req, resp_ev, req_ev)
+        } else {
+            (req, resp, req_ev, resp_ev)
+        };
+        let name = |s: &str| -> Result<ServiceName, TransportError> {
+            s.try_into().map_err(ice("service name"))
+        };
+        let tx_service = node
+            .service_builder(&name(&tx_name)?)
+            .publish_subscribe::<Tx>()
+            .max_publishers(4)
+            .max_subscribers(4)
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+            .map_err(ice("open publish-subscribe service"))?;
+        let rx_service = node
+            .service_builder(&name(&rx_name)?)
+            .publish_subscribe::<Rx>()
+            .max_publishers(4)
+            .max_subscribers(4)
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+            .map_err(ice("open publish-subscribe service"))?;
+        let tx = tx_service
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(ice("publisher"))?;
+        let rx = rx_service
+            .subscriber_builder()
+            .create()
+            .map_err(ice("subscriber"))?;
+        let tx_event = node
+            .service_builder(&name(&tx_ev)?)
+            .event()
+            .open_or_create()
+            .map_err(ice("open event service"))?;
+        let rx_event = node
+            .service_builder(&name(&rx_ev)?)
+            .event()
+            .open_or_create()
+            .map_err(ice("open event service"))?;
+        let notifier = tx_event
+            .notifier_builder()
+            .create()
+            .map_err(ice("notifier"))?;
+        let listener = rx_event
+            .listener_builder()
+            .create()
+            .map_err(ice("listener"))?;
+        Ok(Self {
+            node,
+            tx_service,
+            rx_service,
+            tx,
+            rx,
+            notifier,
+            listener,
+        })
+    }
+
+    /// Publishes `value`; wakes the peer if it may block.
+    pub fn send(&self, value: &Tx, wake_peer: bool) -> Result<(), TransportError> {
+        let sample = self.tx.loan_uninit().map_err(ice("loan"))?;
+        let sample = sample.write_payload(*value);
+        sample.send().map_err(ice("send"))?;
+        if wake_peer {
+            self.notifier.notify().map_err(ice("notify"))?;
+        }
+        Ok(())
+    }
+
+    /// Waits for the next message accepted by `accept` (others are dropped) until `deadline`;
+    /// `None` on timeout. `Err(Interrupted)` on a termination request.
+    pub fn receive<F: FnMut(&Rx) -> bool>(
+        &self,
+        mode: WaitMode,
+        deadline: Instant,
+        mut accept: F,
+        out: &mut Rx,
+    ) -> Result<bool, TransportError> {
+        let spin_until = match mode {
+            WaitMode::Busy => deadline,
+            WaitMode::Spin => Instant::now() + WaitMode::SPIN_TIME,
+            WaitMode::Block => Instant::now(),
+        };
+        let mut polls: u32 = 0;
+        loop {
+            while let Some(sample) = self.rx.receive().map_err(ice("receive"))? {
+                if accept(sample.payload()) {
+                    *out = *sample.payload();
+                    return Ok(true);
+                }
+            }
+            polls = polls.wrapping_add(1);
+            if polls % 1024 == 0 || mode != WaitMode::Busy {
+                let now = Instant::now();
+                if now >= deadline {
+                    return Ok(false);
+                }
+                if polls % 65536 == 0 && self.node.wait(Duration::ZERO).is_err() {
+                    return Err(TransportError::Interrupted);
+                }
+                if now >= spin_until {
+                    let left = (deadline - now).min(Duration::from_millis(100));
+                    self.listener
+                        .timed_wait(|_| {}, left)
+                        .map_err(ice("wait for event"))?;
+                    if self.node.wait(Duration::ZERO).is_err() {
+                        return Err(TransportError::Interrupted);
+                    }
+                    continue;
+                }
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    /// Number of publishers on the receiving service besides this side's (the peer's).
+    pub fn peer_publishers(&self) -> usize {
+        self.rx_service.dynamic_config().number_of_publishers()
+    }
+
+    /// Number of subscribers on the sending service (the peer's, once it is up).
+    pub fn peer_subscribers(&self) -> usize {
+        self.tx_service.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// The client's ports and its last response.
+pub struct ClientLink {
+    ports: Ports<Request, Response>,
+    wait: WaitMode,
+    timeout: Duration,
+    server_blocks: bool,
+    sequence: u64,
+    response: Box<Response>,
+}
+
+impl std::fmt::Debug for ClientLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClientLink")
+            .field("wait", &self.wait)
+            .field("timeout", &self.timeout)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ClientLink {
+    /// Opens the client side of `instance`.
+    ///
+    /// # Errors
+    /// Bad instance name or iceoryx2 failures.
+    pub fn open(instance: &str, wait: WaitMode, timeout: Duration) -> Result<Self, TransportError> {
+        Ok(Self {
+            ports: Ports::open(instance, false)?,
+            wait,
+            timeout,
+            server_blocks: true,
+            sequence: 0,
+            response: Box::new(Response::default()),
+        })
+    }
+
+    /// Waits until a server subscribes to the request service (a request sent earlier would be
+    /// lost).
+    ///
+    /// # Errors
+    /// [`TransportError::Timeout`] if none appears within `timeout`.
+    pub fn wait_for_server(&self, timeout: Duration) -> Result<(), TransportError> {
+        let deadline = Instant::now() + timeout;
+        while self.ports.peer_subscribers() == 0 {
+            if Instant::now() >= deadline {
+                return Err(TransportError::Timeout(timeout));
+            }
+            if self.ports.node.wait(Duration::from_millis(2)).is_err() {
+                return Err(TransportError::Interrupted);
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends `request` (its sequence number is replaced) and waits for the matching response.
+    ///
+    /// # Errors
+    /// [`TransportError::Timeout`] if no answer arrives within the timeout.
+    pub fn round_trip(&mut self, request: &Request) -> Result<&Response, TransportError> {
+        self.sequence += 1;
+        let mut req = *request;
+        req.header.sequence = self.sequence;
+        req.wait = self.wait.code();
+        self.ports.send(&req, self.server_blocks)?;
+        let seq = self.sequence;
+        let deadline = Instant::now() + self.timeout;
+        let got = self.ports.receive(
+            self.wait,
+            deadline,
+            |r: &Response| r.header.sequence == seq,
+            &mut self.response,
+        )?;
+        if !got {
+            return Err(TransportError::Timeout(self.timeout));
+        }
+        self.server_blocks = self.response.wait != protocol::wait::BUSY;
+        Ok(&self.response)
+    }
+}
+
+impl super::vehicle_client::Exchange for ClientLink {
+    type Error = TransportError;
+    fn exchange(&mut self, request: &Request) -> Result<&Response, TransportError> {
+        self.round_trip(request)
+    }
+}
+
+/// Server-side ports.
+pub(crate) type ServerPorts = Ports<Response, Request>;
