@@ -1,0 +1,280 @@
+//! Co-simulation over iceoryx2 between processes: equivalence with the in-process run,
+//! determinism, faults (killed client, killed server, stale resources), parallel instances, and
+//! shared-memory permissions. Every service name is unique to the test and process; every wait
+//! is bounded by a timeout; servers are killed on drop.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use common::scenario;
+use railtrack::cosim::protocol::{kind, status, Request};
+use railtrack::cosim::transport::{ClientLink, TransportError, WaitMode};
+use railtrack::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
+use railtrack::simulation::{run_speed, HistoryRow};
+
+fn instance(name: &str) -> String {
+    format!("test-{}-{name}", std::process::id())
+}
+
+/// A `railtrack serve` child whose stderr lines are forwarded to a channel; killed on drop.
+struct Server {
+    child: Child,
+    log: mpsc::Receiver<String>,
+}
+
+impl Server {
+    fn start(instance: &str, sets: &[&str]) -> Self {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+        cmd.args(["serve", "--instance", instance]);
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+        let mut child = cmd
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start railtrack serve");
+        let stderr = child.stderr.take().unwrap();
+        let (tx, log) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { child, log }
+    }
+
+    /// Waits up to `timeout` for a log line containing `text`.
+    fn expect_log(&self, text: &str, timeout: Duration) -> Option<Duration> {
+        let start = Instant::now();
+        while let Some(left) = timeout.checked_sub(start.elapsed()) {
+            match self.log.recv_timeout(left) {
+                Ok(line) if line.contains(text) => return Some(start.elapsed()),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
+    }
+
+    fn kill9(&mut self) {
+        let _ = self.child.kill(); // SIGKILL
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.kill9();
+    }
+}
+
+fn client(instance: &str, timeout: Duration) -> ClientLink {
+    let link = ClientLink::open(instance, WaitMode::Busy, timeout).expect("client ports");
+    link.wait_for_server(Duration::from_secs(20))
+        .expect("server up");
+    link
+}
+
+fn shutdown(link: &mut ClientLink) {
+    let mut req = Request::default();
+    req.header.kind = kind::SHUTDOWN;
+    let r = link.round_trip(&req).expect("shutdown answered");
+    assert_eq!(r.header.status, status::OK);
+}
+
+fn short(sets: &[&str]) -> railtrack::scenario::Scenario {
+    let mut all = vec!["run.start_x_m=89.0", "solver.duration_s=0.03"];
+    all.extend_from_slice(sets);
+    scenario(&all)
+}
+
+fn forces(h: &[HistoryRow]) -> Vec<u64> {
+    h.iter().map(|r| r.contact_force_n.to_bits()).collect()
+}
+
+#[test]
+fn two_processes_reproduce_the_in_process_run_bit_identically() {
+    let name = instance("equiv");
+    let mut server = Server::start(&name, &[]);
+    let s = short(&[]);
+    let reference = run_speed(&s, 300.0, &mut |_, _| {}).unwrap();
+    let mut link = client(&name, Duration::from_secs(10));
+    let mut runs = Vec::new();
+    for mode in [
+        VehicleCoupling::Exact,
+        VehicleCoupling::Exact,
+        VehicleCoupling::Iterations,
+    ] {
+        let run = run_vehicle_2dof(&mut link, &s, 300.0, mode).unwrap();
+        assert_eq!(run.history.len(), reference.history.len());
+        let qmax = reference.summary.max_contact_force_n;
+        let dq = run
+            .history
+            .iter()
+            .zip(&reference.history)
+            .map(|(a, b)| (a.contact_force_n - b.contact_force_n).abs())
+            .fold(0.0, f64::max);
+        assert!(dq <= 1e-6 * qmax, "{mode:?}: {dq} N");
+        runs.push(forces(&run.history));
+    }
+    assert_eq!(runs[0], runs[1], "two identical co-simulation runs differ");
+    shutdown(&mut link);
+    assert!(server
+        .expect_log("shutdown requested", Duration::from_secs(10))
+        .is_some());
+    server.kill9();
+}
+
+#[test]
+fn a_killed_server_gives_a_timeout_error_never_a_hang() {
+    let name = instance("srvkill");
+    let mut server = Server::start(&name, &[]);
+    let mut link = client(&name, Duration::from_millis(500));
+    let s = short(&[]);
+    run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
+    server.kill9();
+    let started = Instant::now();
+    let err = run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap_err();
+    let waited = started.elapsed();
+    assert!(
+        err.to_string().contains("no answer from the server"),
+        "{err}"
+    );
+    assert!(waited < Duration::from_secs(5), "returned after {waited:?}");
+    // A server started after the crash cleans the stale resources and serves.
+    let mut server = Server::start(&name, &[]);
+    let mut link = client(&name, Duration::from_secs(10));
+    let run = run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
+    assert_eq!(run.history.len(), 301);
+    shutdown(&mut link);
+    server.kill9();
+}
+
+#[test]
+fn a_killed_client_is_noticed_and_a_new_client_is_accepted() {
+    let name = instance("clikill");
+    let server = Server::start(&name, &[]);
+    let out = std::env::temp_dir().join(format!("{name}.csv"));
+    let mut vehicle = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args([
+            "vehicle",
+            "--instance",
+            &name,
+            "--set",
+            "solver.duration_s=2",
+            "--out",
+        ])
+        .arg(&out)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(
+        server
+            .expect_log("session 1", Duration::from_secs(20))
+            .is_some(),
+        "client connected"
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    vehicle.kill().unwrap(); // SIGKILL mid-run
+    let _ = vehicle.wait();
+    let noticed = server.expect_log("client gone", Duration::from_secs(5));
+    assert!(
+        noticed.is_some(),
+        "the server did not notice the dead client"
+    );
+    let mut link = client(&name, Duration::from_secs(10));
+    let run = run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    assert_eq!(run.history.len(), 301);
+    shutdown(&mut link);
+    let _ = std::fs::remove_file(&out);
+}
+
+#[test]
+fn two_instances_run_side_by_side_without_interference() {
+    let (na, nb) = (instance("side-a"), instance("side-b"));
+    let _sa = Server::start(&na, &[]);
+    let _sb = Server::start(&nb, &["contact.model=hertz"]);
+    let (s_lin, s_hz) = (short(&[]), short(&["contact.model=hertz"]));
+    let ta = std::thread::spawn(move || {
+        let mut l = client(&na, Duration::from_secs(10));
+        let r = run_vehicle_2dof(&mut l, &s_lin, 300.0, VehicleCoupling::Exact).unwrap();
+        shutdown(&mut l);
+        r
+    });
+    let tb = std::thread::spawn(move || {
+        let mut l = client(&nb, Duration::from_secs(10));
+        let r = run_vehicle_2dof(&mut l, &s_hz, 300.0, VehicleCoupling::Exact).unwrap();
+        shutdown(&mut l);
+        r
+    });
+    let (ra, rb) = (ta.join().unwrap(), tb.join().unwrap());
+    let refa = run_speed(&short(&[]), 300.0, &mut |_, _| {}).unwrap();
+    let refb = run_speed(&short(&["contact.model=hertz"]), 300.0, &mut |_, _| {}).unwrap();
+    assert_eq!(forces(&ra.history), forces(&refa.history));
+    assert_eq!(forces(&rb.history), forces(&refb.history));
+}
+
+#[test]
+fn refused_requests_over_the_wire_keep_the_server_serving() {
+    let name = instance("refuse");
+    let _server = Server::start(&name, &[]);
+    let mut link = client(&name, Duration::from_secs(10));
+    let mut req = Request::default();
+    req.header.kind = kind::STEP;
+    let r = link.round_trip(&req).unwrap();
+    assert_eq!(r.header.status, status::NOT_CONNECTED);
+    req.header.kind = kind::HANDSHAKE;
+    req.header.version = 7;
+    let r = link.round_trip(&req).unwrap();
+    assert_eq!(r.header.status, status::VERSION_MISMATCH);
+    assert!(r.message_str().contains("header.version = 7"));
+    let run = run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    assert_eq!(run.history.len(), 301);
+    shutdown(&mut link);
+}
+
+#[test]
+fn shared_memory_is_not_accessible_to_other_users() {
+    use std::os::unix::fs::PermissionsExt;
+    let name = instance("perm");
+    let _server = Server::start(&name, &[]);
+    let mut link = client(&name, Duration::from_secs(10));
+    run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    // While the services are up, no iceoryx2 segment is readable or writable by "other". The
+    // one exception is iceoryx2's own global management segment (`*.global_mgmt`), which it
+    // creates world-accessible on purpose so that nodes of any user get unique ids; it holds a
+    // single node counter and no data of ours.
+    let mut checked = 0;
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        let n = e.file_name().to_string_lossy().to_string();
+        if n.starts_with("iox2_") && !n.ends_with(".global_mgmt") {
+            if let Ok(m) = e.metadata() {
+                let mode = m.permissions().mode();
+                assert_eq!(mode & 0o007, 0, "/dev/shm/{n} has mode {mode:o}");
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 0, "no iceoryx2 shared memory found");
+    shutdown(&mut link);
+}
+
+#[test]
+fn a_client_without_server_times_out() {
+    let link = ClientLink::open(
+        &instance("nobody"),
+        WaitMode::Busy,
+        Duration::from_millis(200),
+    )
+    .unwrap();
+    let e = link
+        .wait_for_server(Duration::from_millis(300))
+        .unwrap_err();
+    assert!(matches!(e, TransportError::Timeout(_)), "{e}");
+}
