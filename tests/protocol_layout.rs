@@ -1,0 +1,185 @@
+//! `interfaces/railtrack_cosim.h` and the Rust wire types agree: the header is compiled with the
+//! system C compiler (`cc`, C11), and size, alignment and every field offset of every struct, and
+//! every constant, are compared with the Rust side.
+
+use std::mem::{align_of, offset_of, size_of};
+use std::process::Command;
+
+use railtrack::cosim::protocol::*;
+
+macro_rules! layout {
+    ($($rs:ident / $c:literal : [$($field:ident),* $(,)?]);* $(;)?) => {{
+        let mut rust = Vec::new();
+        let mut c = String::new();
+        $(
+            rust.push(format!("{} size {}", $c, size_of::<$rs>()));
+            rust.push(format!("{} align {}", $c, align_of::<$rs>()));
+            c.push_str(&format!("printf(\"{0} size %zu\\n\", sizeof({0}));\n", $c));
+            c.push_str(&format!("printf(\"{0} align %zu\\n\", _Alignof({0}));\n", $c));
+            $(
+                rust.push(format!("{}.{} {}", $c, stringify!($field), offset_of!($rs, $field)));
+                c.push_str(&format!(
+                    "printf(\"{0}.{1} %zu\\n\", offsetof({0}, {1}));\n",
+                    $c,
+                    stringify!($field)
+                ));
+            )*
+        )*
+        (rust, c)
+    }};
+}
+
+#[test]
+fn c_header_matches_the_rust_types() {
+    let (mut rust, mut body) = layout! {
+        Header / "railtrack_header": [version, kind, sequence, step_index, time_s, flags, status];
+        WheelInput / "railtrack_wheel_input": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m, static_load_n, radius_m];
+        Request / "railtrack_request": [header, dt_s, contact_parameter, n_wheels, coupling, contact_model, wait, wheels, path];
+        WheelOutput / "railtrack_wheel_output": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m];
+        ProbeOutput / "railtrack_probe_output": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2];
+        Response / "railtrack_response": [header, dt_s, theta, track_length_m, n_dof, n_wheels, n_probes, wait, wheels, compliance, next_compliance, probes, message];
+    };
+    let consts: &[(&str, String)] = &[
+        ("RAILTRACK_PROTOCOL_VERSION", PROTOCOL_VERSION.to_string()),
+        ("RAILTRACK_MAX_WHEELS", MAX_WHEELS.to_string()),
+        ("RAILTRACK_MAX_PROBES", MAX_PROBES.to_string()),
+        ("RAILTRACK_MESSAGE_LEN", MESSAGE_LEN.to_string()),
+        ("RAILTRACK_PATH_LEN", PATH_LEN.to_string()),
+        ("RAILTRACK_KIND_HANDSHAKE", kind::HANDSHAKE.to_string()),
+        ("RAILTRACK_KIND_STEP", kind::STEP.to_string()),
+        ("RAILTRACK_KIND_RESET", kind::RESET.to_string()),
+        ("RAILTRACK_KIND_CHECKPOINT", kind::CHECKPOINT.to_string()),
+        ("RAILTRACK_KIND_RESTORE", kind::RESTORE.to_string()),
+        ("RAILTRACK_KIND_SHUTDOWN", kind::SHUTDOWN.to_string()),
+        (
+            "RAILTRACK_COUPLING_DISPLACEMENT",
+            coupling::DISPLACEMENT.to_string(),
+        ),
+        ("RAILTRACK_COUPLING_FORCE", coupling::FORCE.to_string()),
+        ("RAILTRACK_FLAG_TENTATIVE", flags::TENTATIVE.to_string()),
+        (
+            "RAILTRACK_FLAG_PREPARE_NEXT",
+            flags::PREPARE_NEXT.to_string(),
+        ),
+        (
+            "RAILTRACK_CONTACT_SCENARIO",
+            contact_model::SCENARIO.to_string(),
+        ),
+        (
+            "RAILTRACK_CONTACT_LINEAR",
+            contact_model::LINEAR.to_string(),
+        ),
+        ("RAILTRACK_CONTACT_HERTZ", contact_model::HERTZ.to_string()),
+        ("RAILTRACK_WAIT_BUSY", wait::BUSY.to_string()),
+        ("RAILTRACK_WAIT_SPIN", wait::SPIN.to_string()),
+        ("RAILTRACK_WAIT_BLOCK", wait::BLOCK.to_string()),
+        ("RAILTRACK_STATUS_OK", status::OK.to_string()),
+        (
+            "RAILTRACK_STATUS_VERSION_MISMATCH",
+            status::VERSION_MISMATCH.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_NOT_CONNECTED",
+            status::NOT_CONNECTED.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_OUT_OF_SEQUENCE",
+            status::OUT_OF_SEQUENCE.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_INVALID_VALUE",
+            status::INVALID_VALUE.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_WHEEL_COUNT",
+            status::WHEEL_COUNT.to_string(),
+        ),
+        ("RAILTRACK_STATUS_OFF_TRACK", status::OFF_TRACK.to_string()),
+        (
+            "RAILTRACK_STATUS_DT_MISMATCH",
+            status::DT_MISMATCH.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_UNKNOWN_KIND",
+            status::UNKNOWN_KIND.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_CONTACT_FAILED",
+            status::CONTACT_FAILED.to_string(),
+        ),
+        (
+            "RAILTRACK_STATUS_CHECKPOINT_FAILED",
+            status::CHECKPOINT_FAILED.to_string(),
+        ),
+    ];
+    for (name, value) in consts {
+        rust.push(format!("{name} {value}"));
+        body.push_str(&format!(
+            "printf(\"{name} %lld\\n\", (long long)({name}));\n"
+        ));
+    }
+    for (name, value) in [
+        ("RAILTRACK_REQUEST_TYPE_NAME", REQUEST_TYPE_NAME),
+        ("RAILTRACK_RESPONSE_TYPE_NAME", RESPONSE_TYPE_NAME),
+    ] {
+        rust.push(format!("{name} {value}"));
+        body.push_str(&format!("printf(\"{name} %s\\n\", {name});\n"));
+    }
+    let [req, resp, req_ev, resp_ev] = service_names("X");
+    for (name, value) in [
+        ("RAILTRACK_SERVICE_FORMAT_REQUEST", req),
+        ("RAILTRACK_SERVICE_FORMAT_RESPONSE", resp),
+        ("RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT", req_ev),
+        ("RAILTRACK_SERVICE_FORMAT_RESPONSE_EVENT", resp_ev),
+    ] {
+        rust.push(format!("{name} {value}"));
+        body.push_str(&format!(
+            "printf(\"{name} \"); printf({name}, \"X\"); printf(\"\\n\");\n"
+        ));
+    }
+    let dir = std::env::temp_dir().join(format!("railtrack-layout-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = dir.join("layout.c");
+    let header = concat!(env!("CARGO_MANIFEST_DIR"), "/interfaces/railtrack_cosim.h");
+    std::fs::write(
+        &src,
+        format!(
+            "#include <stddef.h>\n#include <stdio.h>\n#include \"{header}\"\nint main(void) {{\n{body}return 0;\n}}\n"
+        ),
+    )
+    .unwrap();
+    let exe = dir.join("layout");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
+    let out = Command::new(&cc)
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o"])
+        .arg(&exe)
+        .arg(&src)
+        .output()
+        .expect("a C compiler (cc) is needed for this test");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = Command::new(&exe).output().unwrap();
+    let c_lines: Vec<String> = String::from_utf8(run.stdout)
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(c_lines.len(), rust.len());
+    for (c, r) in c_lines.iter().zip(&rust) {
+        assert_eq!(c, r, "C header and Rust disagree");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn rust_type_names_are_the_documented_ones() {
+    use iceoryx2::prelude::ZeroCopySend;
+    // SAFETY: type_name only returns the static string of the derive.
+    unsafe {
+        assert_eq!(Request::type_name(), REQUEST_TYPE_NAME);
+        assert_eq!(Response::type_name(), RESPONSE_TYPE_NAME);
+    }
+}
