@@ -1,0 +1,88 @@
+//! An external 2-DOF vehicle process coupled to `railtrack serve` over iceoryx2.
+//!
+//! ```sh
+//! cargo run --release -- serve --instance demo &
+//! cargo run --release --example vehicle_2dof -- --instance demo --out vehicle.csv --shutdown
+//! ```
+//!
+//! By default it runs the embedded scenario's vehicle at its highest speed with the exact
+//! (compliance) coupling: each answer carries the rail compliance of the next step, the vehicle
+//! solves the contact itself and sends the force. The history CSV has the columns and time stamps
+//! of `railtrack run`, so the two can be compared row by row.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Parser;
+use railtrack::cosim::protocol::{kind, Request};
+use railtrack::cosim::transport::{ClientLink, WaitMode};
+use railtrack::cosim::vehicle_client::{run_vehicle_2dof, TimedLink, VehicleCoupling};
+use railtrack::scenario::Scenario;
+
+/// External 2-DOF vehicle for `railtrack serve`.
+#[derive(Parser)]
+struct Args {
+    /// Server instance.
+    #[arg(long)]
+    instance: String,
+    /// History CSV to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Scenario file (use the server's); default the embedded one.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Speed, km/h (default: the scenario's highest).
+    #[arg(long)]
+    speed: Option<f64>,
+    /// exact, iterations or explicit.
+    #[arg(long, default_value = "exact")]
+    coupling: String,
+    /// Ask the server to exit at the end.
+    #[arg(long)]
+    shutdown: bool,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    railtrack::cosim::quiet_middleware_logs();
+    let args = Args::parse();
+    let scenario = Scenario::load(args.scenario.as_deref(), &[])?;
+    let mode = VehicleCoupling::from_name(&args.coupling).ok_or_else(|| {
+        format!(
+            "--coupling {}: expected exact, iterations or explicit",
+            args.coupling
+        )
+    })?;
+    let speed = args.speed.unwrap_or_else(|| {
+        scenario
+            .run
+            .speeds_kmh
+            .iter()
+            .copied()
+            .fold(f64::MIN, f64::max)
+    });
+    let link = ClientLink::open(&args.instance, WaitMode::Busy, Duration::from_secs(5))?;
+    link.wait_for_server(Duration::from_secs(10))?;
+    let steps = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
+    let mut timed = TimedLink::new(link, 2 * steps + 2);
+    let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode)?;
+    if args.shutdown {
+        let mut req = Request::default();
+        req.header.kind = kind::SHUTDOWN;
+        timed.inner.round_trip(&req)?;
+    }
+    railtrack::output::write_history_csv(&args.out, &run.history)?;
+    let (p50, p99, max) = timed.percentiles_us();
+    let qmax = run
+        .history
+        .iter()
+        .map(|r| r.contact_force_n)
+        .fold(0.0, f64::max);
+    println!(
+        "{} steps at {speed} km/h ({} coupling): max contact force {:.1} kN; round trip p50 {p50:.2} µs, p99 {p99:.2} µs, max {max:.1} µs; wrote {}",
+        run.history.len() - 1,
+        mode.name(),
+        qmax / 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
