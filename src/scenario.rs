@@ -148,7 +148,17 @@ impl Scenario {
     pub fn to_toml(&self) -> String {
         let mut s = self.clone();
         s.irregularity.wheel_flat.impact_x_m = Some(self.flat_impact_x_m());
+        s.cosim.probes_x_m = Some(self.cosim_probes_x_m());
         toml::to_string_pretty(&s).unwrap_or_default()
+    }
+
+    /// Probe positions of the co-simulation server, m (the run's probe unless set).
+    #[must_use]
+    pub fn cosim_probes_x_m(&self) -> Vec<f64> {
+        self.cosim
+            .probes_x_m
+            .clone()
+            .unwrap_or_else(|| vec![self.run.probe_x_m])
     }
 
     /// Where the centre of the flat meets the rail, m (the probe unless set).
@@ -281,7 +291,7 @@ impl Scenario {
         }
         within("run.start_x_m", r.start_x_m, 0.0, len)?;
         within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
-        let probes = &self.cosim.probes_x_m;
+        let probes = self.cosim_probes_x_m();
         if probes.len() > crate::cosim::protocol::MAX_PROBES {
             return Err(range(
                 "cosim.probes_x_m",

@@ -20,6 +20,7 @@ fn embedded_default_is_valid_and_round_trips_through_show() {
     let back = Scenario::from_toml_layers(Some(&shown), "shown", &[]).unwrap();
     let mut expect = s.clone();
     expect.irregularity.wheel_flat.impact_x_m = Some(s.run.probe_x_m);
+    expect.cosim.probes_x_m = Some(vec![s.run.probe_x_m]);
     assert_eq!(back, expect);
 }
 
@@ -106,6 +107,7 @@ fn out_of_range_values_name_key_value_and_range() {
         ("run.speeds_kmh=[5000]", "run.speeds_kmh[0]"),
         ("run.start_x_m=-1", "run.start_x_m"),
         ("run.probe_x_m=181", "run.probe_x_m"),
+        ("cosim.probes_x_m=[10, 200]", "cosim.probes_x_m[1]"),
     ];
     for (set, key) in cases {
         let e = err_sets(&[set]);

@@ -92,7 +92,7 @@ impl Session {
         let theta = stepper.coefficients().collocation;
         let dofs = system.dofs();
         let mut probes = Vec::new();
-        for &x in &scenario.cosim.probes_x_m {
+        for x in scenario.cosim_probes_x_m() {
             probes.push(Probe {
                 x_m: x,
                 rail: system.locate(x)?,

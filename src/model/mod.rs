@@ -252,6 +252,8 @@ impl WheelFlatProfile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Cosim {
-    /// Probe positions whose rail and nearest-sleeper states come back every step, m (at most 16).
-    pub probes_x_m: Vec<f64>,
+    /// Probe positions whose rail and nearest-sleeper states come back every step, m (at most
+    /// 16). Absent: the run's probe `run.probe_x_m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probes_x_m: Option<Vec<f64>>,
 }
