@@ -278,3 +278,45 @@ fn a_client_without_server_times_out() {
         .unwrap_err();
     assert!(matches!(e, TransportError::Timeout(_)), "{e}");
 }
+
+#[test]
+fn the_client_builder_covers_every_request_kind() {
+    use railtrack::cosim::protocol::{coupling, WheelInput};
+    use railtrack::cosim::{Client, ClientError};
+    let name = instance("builder");
+    let _server = Server::start(&name, &[]);
+    let mut c = Client::builder()
+        .instance(&name)
+        .timeout(Duration::from_secs(5))
+        .connect_timeout(Duration::from_secs(20))
+        .connect()
+        .unwrap();
+    assert_eq!(c.ping().unwrap().header.status, status::OK);
+    let e = c.reset().unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ClientError::Refused {
+                status: status::NOT_CONNECTED,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let wheels = [WheelInput {
+        x_end_m: 40.0,
+        static_load_n: 8.4e4,
+        radius_m: 0.458,
+        ..Default::default()
+    }];
+    let e = c.handshake(3e-4, coupling::FORCE, &wheels).unwrap_err();
+    assert!(e.to_string().contains("dt_s = 0.0003"), "{e}");
+    let info = c.handshake(1e-4, coupling::FORCE, &wheels).unwrap();
+    assert!(info.wheels[0].rail_disp_m > 5e-4 && info.wheels[0].rail_disp_m < 8e-4);
+    let path = std::env::temp_dir().join(format!("{name}.cp"));
+    c.checkpoint(path.to_str().unwrap()).unwrap();
+    c.restore(path.to_str().unwrap()).unwrap();
+    c.reset().unwrap();
+    let _ = std::fs::remove_file(&path);
+    c.shutdown().unwrap();
+}

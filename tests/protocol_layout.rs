@@ -51,6 +51,7 @@ fn c_header_matches_the_rust_types() {
         ("RAILTRACK_KIND_CHECKPOINT", kind::CHECKPOINT.to_string()),
         ("RAILTRACK_KIND_RESTORE", kind::RESTORE.to_string()),
         ("RAILTRACK_KIND_SHUTDOWN", kind::SHUTDOWN.to_string()),
+        ("RAILTRACK_KIND_PING", kind::PING.to_string()),
         (
             "RAILTRACK_COUPLING_DISPLACEMENT",
             coupling::DISPLACEMENT.to_string(),

@@ -6,13 +6,16 @@
 //! - [`session`]: the server's transport-independent state machine;
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
 
+pub mod client;
 pub mod protocol;
 pub mod server;
 pub mod session;
 pub mod transport;
 pub mod vehicle_client;
 
+pub use client::{Client, ClientBuilder, ClientError};
 pub use session::{Outcome, Session};
+pub use transport::WaitMode;
 
 /// Lowers iceoryx2's log level to errors (unless `IOX2_LOG_LEVEL` says otherwise), so that its
 /// notes about default configuration do not clutter the command line.

@@ -51,6 +51,8 @@ pub mod kind {
     pub const RESTORE: u32 = 5;
     /// Ends the session; the server answers, then exits.
     pub const SHUTDOWN: u32 = 6;
+    /// Answered at once without solver work, in any state (liveness, transport latency).
+    pub const PING: u32 = 7;
 }
 
 /// Coupling modes (`Request::coupling`, fixed by the handshake).

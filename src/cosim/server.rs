@@ -55,18 +55,27 @@ pub fn serve(
     let mut session = Session::new(scenario, opts.wait.code())
         .map_err(|e| TransportError::Iceoryx(format!("track: {e}")))?;
     let ports = ServerPorts::open(&opts.instance, true)?;
-    let mut req = Box::new(Request::default());
-    let mut resp = Box::new(Response::default());
     let mut stats = ServeStats::default();
     loop {
         let deadline = Instant::now() + opts.liveness_check;
-        match ports.receive(opts.wait, deadline, |_| true, &mut req) {
-            Ok(true) => {
-                let outcome = session.handle(&req, &mut resp);
+        match ports.receive(opts.wait, deadline, |_| true) {
+            Ok(Some(sample)) => {
+                let req: &Request = sample.payload();
+                let mut outcome = Outcome::Continue;
+                let mut refusal = None;
+                ports.send_in_place(req.wait != protocol::wait::BUSY, |resp: &mut Response| {
+                    outcome = session.handle(req, resp);
+                    if resp.header.status != protocol::status::OK {
+                        refusal = Some((resp.header.status, resp.message_str().to_string()));
+                    }
+                })?;
                 stats.requests += 1;
-                if req.header.kind == protocol::kind::HANDSHAKE
-                    && resp.header.status == protocol::status::OK
-                {
+                if let Some((code, text)) = refusal {
+                    log(&format!(
+                        "refused request (kind {}, step {}): status {code}: {text}",
+                        req.header.kind, req.header.step_index
+                    ));
+                } else if req.header.kind == protocol::kind::HANDSHAKE {
                     stats.sessions += 1;
                     log(&format!(
                         "session {}: {} wheel(s), coupling {}, client waits {}",
@@ -79,22 +88,13 @@ pub fn serve(
                         },
                         req.wait
                     ));
-                } else if resp.header.status != protocol::status::OK {
-                    log(&format!(
-                        "refused request (kind {}, step {}): status {}: {}",
-                        req.header.kind,
-                        req.header.step_index,
-                        resp.header.status,
-                        resp.message_str()
-                    ));
                 }
-                ports.send(&resp, req.wait != protocol::wait::BUSY)?;
                 if outcome == Outcome::Shutdown {
                     log("shutdown requested");
                     return Ok(stats);
                 }
             }
-            Ok(false) => {
+            Ok(None) => {
                 if session.is_connected() {
                     let _ = ports.node.try_cleanup_dead_nodes();
                     if ports.peer_publishers() == 0 {

@@ -185,6 +185,11 @@ impl Session {
                 kind::RESET => self.reset(out),
                 kind::CHECKPOINT => self.checkpoint(req, out),
                 kind::RESTORE => self.restore(req, out),
+                kind::PING => {
+                    out.header.step_index = self.step_index;
+                    out.header.time_s = self.step_index as f64 * self.dt_s;
+                    Ok(())
+                }
                 kind::SHUTDOWN => {
                     self.disconnect();
                     out.header.step_index = self.step_index;
@@ -192,7 +197,7 @@ impl Session {
                 }
                 k => refuse(
                     status::UNKNOWN_KIND,
-                    format!("header.kind = {k}: expected 1 (handshake) … 6 (shutdown)"),
+                    format!("header.kind = {k}: expected 1 (handshake) … 7 (ping)"),
                 ),
             }
         };

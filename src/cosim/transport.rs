@@ -11,6 +11,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use thiserror::Error;
 
@@ -86,6 +87,16 @@ fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
 }
 
 type Ipc = ipc::Service;
+
+/// Plain data: `#[repr(C)]`, `Copy`, and valid for every bit pattern.
+///
+/// # Safety
+/// Only for types made of integers, floats and arrays of them, without padding invariants.
+pub(crate) unsafe trait Pod: Copy {}
+// SAFETY: both are repr(C) structs of f64, u32, i32, i64, u64 and u8 (arrays) only.
+unsafe impl Pod for Request {}
+// SAFETY: as above.
+unsafe impl Pod for Response {}
 
 /// The ports of one side.
 pub(crate) struct Ports<
@@ -196,10 +207,25 @@ where
         })
     }
 
-    /// Publishes `value`; wakes the peer if it may block.
-    pub fn send(&self, value: &Tx, wake_peer: bool) -> Result<(), TransportError> {
-        let sample = self.tx.loan_uninit().map_err(ice("loan"))?;
-        let sample = sample.write_payload(*value);
+    /// Loans a sample, lets `fill` write the fields the receiver will read directly into the
+    /// shared memory (no intermediate copy of the whole message), publishes it, and wakes the
+    /// peer if it may block.
+    pub fn send_in_place<F: FnOnce(&mut Tx)>(
+        &self,
+        wake_peer: bool,
+        fill: F,
+    ) -> Result<(), TransportError>
+    where
+        Tx: Pod,
+    {
+        let mut sample = self.tx.loan_uninit().map_err(ice("loan"))?;
+        // SAFETY: `Tx: Pod` is plain data for which every bit pattern is a valid value, and the
+        // publisher's data segment is shared memory that is zero-filled when created and only
+        // ever holds `Tx` values written by this publisher, so its bytes are initialized.
+        let payload: &mut Tx = unsafe { sample.payload_mut().assume_init_mut() };
+        fill(payload);
+        // SAFETY: as above; `fill` has written every field the protocol lets the receiver read.
+        let sample = unsafe { sample.assume_init() };
         sample.send().map_err(ice("send"))?;
         if wake_peer {
             self.notifier.notify().map_err(ice("notify"))?;
@@ -207,15 +233,15 @@ where
         Ok(())
     }
 
-    /// Waits for the next message accepted by `accept` (others are dropped) until `deadline`;
-    /// `None` on timeout. `Err(Interrupted)` on a termination request.
+    /// Waits for the next message accepted by `accept` (others are dropped) until `deadline`
+    /// and returns it in place in shared memory; `None` on timeout, `Err(Interrupted)` on a
+    /// termination request.
     pub fn receive<F: FnMut(&Rx) -> bool>(
         &self,
         mode: WaitMode,
         deadline: Instant,
         mut accept: F,
-        out: &mut Rx,
-    ) -> Result<bool, TransportError> {
+    ) -> Result<Option<Sample<Ipc, Rx, ()>>, TransportError> {
         let spin_until = match mode {
             WaitMode::Busy => deadline,
             WaitMode::Spin => Instant::now() + WaitMode::SPIN_TIME,
@@ -225,15 +251,14 @@ where
         loop {
             while let Some(sample) = self.rx.receive().map_err(ice("receive"))? {
                 if accept(sample.payload()) {
-                    *out = *sample.payload();
-                    return Ok(true);
+                    return Ok(Some(sample));
                 }
             }
             polls = polls.wrapping_add(1);
             if polls % 1024 == 0 || mode != WaitMode::Busy {
                 let now = Instant::now();
                 if now >= deadline {
-                    return Ok(false);
+                    return Ok(None);
                 }
                 if polls % 65536 == 0 && self.node.wait(Duration::ZERO).is_err() {
                     return Err(TransportError::Interrupted);
@@ -264,14 +289,14 @@ where
     }
 }
 
-/// The client's ports and its last response.
+/// The client's ports and its last response (held in shared memory until the next call).
 pub struct ClientLink {
     ports: Ports<Request, Response>,
     wait: WaitMode,
     timeout: Duration,
     server_blocks: bool,
     sequence: u64,
-    response: Box<Response>,
+    last: Option<Sample<Ipc, Response, ()>>,
 }
 
 impl std::fmt::Debug for ClientLink {
@@ -280,6 +305,28 @@ impl std::fmt::Debug for ClientLink {
             .field("wait", &self.wait)
             .field("timeout", &self.timeout)
             .finish_non_exhaustive()
+    }
+}
+
+/// Copies the parts of `src` a server reads for its kind into the loaned `dst`.
+fn copy_request(src: &Request, dst: &mut Request, sequence: u64, wait: u32) {
+    dst.header = src.header;
+    dst.header.sequence = sequence;
+    dst.dt_s = src.dt_s;
+    dst.contact_parameter = src.contact_parameter;
+    dst.n_wheels = src.n_wheels;
+    dst.coupling = src.coupling;
+    dst.contact_model = src.contact_model;
+    dst.wait = wait;
+    let n = (src.n_wheels as usize).min(protocol::MAX_WHEELS);
+    dst.wheels[..n].copy_from_slice(&src.wheels[..n]);
+    if matches!(
+        src.header.kind,
+        protocol::kind::CHECKPOINT | protocol::kind::RESTORE
+    ) {
+        dst.path = src.path;
+    } else {
+        dst.path[0] = 0;
     }
 }
 
@@ -295,7 +342,7 @@ impl ClientLink {
             timeout,
             server_blocks: true,
             sequence: 0,
-            response: Box::new(Response::default()),
+            last: None,
         })
     }
 
@@ -317,29 +364,24 @@ impl ClientLink {
         Ok(())
     }
 
-    /// Sends `request` (its sequence number is replaced) and waits for the matching response.
+    /// Sends `request` (with a fresh sequence number) and waits for the matching response,
+    /// which is read in place in shared memory.
     ///
     /// # Errors
     /// [`TransportError::Timeout`] if no answer arrives within the timeout.
     pub fn round_trip(&mut self, request: &Request) -> Result<&Response, TransportError> {
+        self.last = None;
         self.sequence += 1;
-        let mut req = *request;
-        req.header.sequence = self.sequence;
-        req.wait = self.wait.code();
-        self.ports.send(&req, self.server_blocks)?;
-        let seq = self.sequence;
+        let (seq, wait) = (self.sequence, self.wait.code());
+        self.ports
+            .send_in_place(self.server_blocks, |r| copy_request(request, r, seq, wait))?;
         let deadline = Instant::now() + self.timeout;
-        let got = self.ports.receive(
-            self.wait,
-            deadline,
-            |r: &Response| r.header.sequence == seq,
-            &mut self.response,
-        )?;
-        if !got {
-            return Err(TransportError::Timeout(self.timeout));
-        }
-        self.server_blocks = self.response.wait != protocol::wait::BUSY;
-        Ok(&self.response)
+        let sample = self
+            .ports
+            .receive(self.wait, deadline, |r: &Response| r.header.sequence == seq)?
+            .ok_or(TransportError::Timeout(self.timeout))?;
+        self.server_blocks = sample.payload().wait != protocol::wait::BUSY;
+        Ok(self.last.insert(sample).payload())
     }
 }
 

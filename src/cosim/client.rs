@@ -1,0 +1,226 @@
+//! The Rust client API: a builder that opens the ports of a server instance, and typed calls
+//! for every request kind. Every call returns a `Result`; every wait is bounded by the timeout.
+//!
+//! ```no_run
+//! use std::time::Duration;
+//! use railtrack::cosim::{Client, WaitMode};
+//! use railtrack::cosim::protocol::{coupling, WheelInput};
+//!
+//! # fn main() -> Result<(), railtrack::cosim::ClientError> {
+//! let mut client = Client::builder()
+//!     .instance("demo")
+//!     .wait(WaitMode::Busy)
+//!     .timeout(Duration::from_secs(2))
+//!     .connect()?;
+//! let wheels = [WheelInput { x_end_m: 10.0, static_load_n: 84e3, radius_m: 0.458, ..Default::default() }];
+//! let info = client.handshake(1e-4, coupling::FORCE, &wheels)?;
+//! println!("θ = {}, static rail deflection {} m", info.theta, info.wheels[0].rail_disp_m);
+//! client.shutdown()?;
+//! # Ok(()) }
+//! ```
+
+use std::time::Duration;
+
+use thiserror::Error;
+
+use super::protocol::{kind, status, Request, Response, WheelInput, MAX_WHEELS};
+use super::transport::{ClientLink, TransportError, WaitMode};
+
+/// Errors of client calls.
+#[derive(Debug, Error)]
+pub enum ClientError {
+    /// Transport failure (timeout, iceoryx2 error, interrupted).
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The server answered with an error status; its state is unchanged.
+    #[error("server refused the request (status {status}): {message}")]
+    Refused {
+        /// [`status`] code.
+        status: i32,
+        /// The server's explanation.
+        message: String,
+    },
+    /// The call's arguments cannot form a request.
+    #[error("{0}")]
+    InvalidArgument(String),
+}
+
+/// Builder of a [`Client`].
+#[derive(Debug, Clone)]
+#[must_use]
+pub struct ClientBuilder {
+    instance: String,
+    wait: WaitMode,
+    timeout: Duration,
+    connect_timeout: Duration,
+}
+
+impl Default for ClientBuilder {
+    fn default() -> Self {
+        Self {
+            instance: "railtrack".to_string(),
+            wait: WaitMode::Busy,
+            // 5 s: far above any step of a sane track, short enough to notice a dead server.
+            timeout: Duration::from_secs(5),
+            connect_timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+impl ClientBuilder {
+    /// Server instance name (default `railtrack`, as `railtrack serve`).
+    pub fn instance(mut self, name: &str) -> Self {
+        self.instance = name.to_string();
+        self
+    }
+
+    /// How to wait for answers (default busy-poll).
+    pub fn wait(mut self, mode: WaitMode) -> Self {
+        self.wait = mode;
+        self
+    }
+
+    /// Longest wait for one answer (default 5 s).
+    pub fn timeout(mut self, t: Duration) -> Self {
+        self.timeout = t;
+        self
+    }
+
+    /// Longest wait for the server to appear in [`Self::connect`] (default 10 s).
+    pub fn connect_timeout(mut self, t: Duration) -> Self {
+        self.connect_timeout = t;
+        self
+    }
+
+    /// Opens the ports and waits for the server.
+    ///
+    /// # Errors
+    /// Bad instance name, iceoryx2 failures, or no server within the connect timeout.
+    pub fn connect(self) -> Result<Client, ClientError> {
+        let link = ClientLink::open(&self.instance, self.wait, self.timeout)?;
+        link.wait_for_server(self.connect_timeout)?;
+        Ok(Client { link })
+    }
+}
+
+/// A connected client of a `railtrack serve` instance.
+#[derive(Debug)]
+pub struct Client {
+    link: ClientLink,
+}
+
+fn checked(r: &Response) -> Result<&Response, ClientError> {
+    if r.header.status == status::OK {
+        Ok(r)
+    } else {
+        Err(ClientError::Refused {
+            status: r.header.status,
+            message: r.message_str().to_string(),
+        })
+    }
+}
+
+impl Client {
+    /// A builder with the defaults.
+    pub fn builder() -> ClientBuilder {
+        ClientBuilder::default()
+    }
+
+    /// Sends any request and returns the answer whatever its status.
+    ///
+    /// # Errors
+    /// Transport failures only.
+    pub fn request(&mut self, req: &Request) -> Result<&Response, ClientError> {
+        Ok(self.link.round_trip(req)?)
+    }
+
+    /// Sends a request and returns the answer if its status is OK.
+    ///
+    /// # Errors
+    /// Transport failures, or [`ClientError::Refused`].
+    pub fn call(&mut self, req: &Request) -> Result<&Response, ClientError> {
+        checked(self.link.round_trip(req)?)
+    }
+
+    /// Opens a session: time step (s), [`super::protocol::coupling`] mode, and per wheel its
+    /// position at t = 0 (`x_end_m`), static load and radius (and `next_x_m` if the first step
+    /// should be prepared — then pass [`super::protocol::flags::PREPARE_NEXT`] through
+    /// [`Self::call`] instead). The scenario's contact law is used.
+    ///
+    /// # Errors
+    /// Transport failures or the server's refusal (Δt, counts, values).
+    pub fn handshake(
+        &mut self,
+        dt_s: f64,
+        coupling: u32,
+        wheels: &[WheelInput],
+    ) -> Result<&Response, ClientError> {
+        if wheels.is_empty() || wheels.len() > MAX_WHEELS {
+            return Err(ClientError::InvalidArgument(format!(
+                "{} wheels: must be 1..={MAX_WHEELS}",
+                wheels.len()
+            )));
+        }
+        let mut req = Request::default();
+        req.header.kind = kind::HANDSHAKE;
+        req.dt_s = dt_s;
+        req.coupling = coupling;
+        req.n_wheels = wheels.len() as u32;
+        req.wheels[..wheels.len()].copy_from_slice(wheels);
+        self.call(&req)
+    }
+
+    fn simple(&mut self, k: u32, path: Option<&str>) -> Result<&Response, ClientError> {
+        let mut req = Request::default();
+        req.header.kind = k;
+        if let Some(p) = path {
+            req.set_path(p).map_err(ClientError::InvalidArgument)?;
+        }
+        self.call(&req)
+    }
+
+    /// Back to the initial equilibrium, step 0.
+    ///
+    /// # Errors
+    /// Transport failures or a refusal (no session).
+    pub fn reset(&mut self) -> Result<&Response, ClientError> {
+        self.simple(kind::RESET, None)
+    }
+
+    /// Writes the server's full solver state to `path` (on the server's file system).
+    ///
+    /// # Errors
+    /// Transport failures or a refusal (I/O, no session).
+    pub fn checkpoint(&mut self, path: &str) -> Result<&Response, ClientError> {
+        self.simple(kind::CHECKPOINT, Some(path))
+    }
+
+    /// Restores a checkpoint of this session.
+    ///
+    /// # Errors
+    /// Transport failures or a refusal (I/O, another session's checkpoint).
+    pub fn restore(&mut self, path: &str) -> Result<&Response, ClientError> {
+        self.simple(kind::RESTORE, Some(path))
+    }
+
+    /// A round trip without solver work (liveness, transport latency).
+    ///
+    /// # Errors
+    /// Transport failures.
+    pub fn ping(&mut self) -> Result<&Response, ClientError> {
+        self.simple(kind::PING, None)
+    }
+
+    /// Asks the server to exit.
+    ///
+    /// # Errors
+    /// Transport failures.
+    pub fn shutdown(&mut self) -> Result<(), ClientError> {
+        self.simple(kind::SHUTDOWN, None).map(|_| ())
+    }
+
+    /// The underlying link (for [`super::vehicle_client::run_vehicle_2dof`]).
+    pub fn link(&mut self) -> &mut ClientLink {
+        &mut self.link
+    }
+}
