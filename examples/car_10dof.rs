@@ -18,6 +18,8 @@
 //! loads; the rail under the four wheels deflects slightly differently, so the contact forces
 //! start within 0.6 % of the static load and settle.
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the DOF numbering
+
 use std::path::PathBuf;
 use std::time::Duration;
 
