@@ -32,6 +32,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
 
+pub mod bench;
 pub mod codec;
 pub mod contact;
 pub mod cosim;

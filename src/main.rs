@@ -92,6 +92,30 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// Measure the solver step, the transport round trip (iceoryx2 and socket baselines) and
+    /// the whole seed run, in one run.
+    Bench {
+        /// Fewer samples (a quick look; the defaults are for reporting).
+        #[arg(long)]
+        quick: bool,
+        /// Round trips per transport (default 100 000, with --quick 10 000).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Write the results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Write the latency distributions (CDF) as PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Echo peer of `railtrack bench` (started by it).
+    #[command(hide = true)]
+    BenchPeer {
+        /// Transport name.
+        transport: String,
+        /// Endpoint.
+        endpoint: String,
+    },
     /// Start a server and an external vehicle as two processes, co-simulate the scenario at its
     /// highest speed, and compare with the in-process run.
     CosimDemo {
@@ -166,6 +190,18 @@ fn main() -> ExitCode {
             shutdown,
             sets,
         }),
+        Command::Bench {
+            quick,
+            steps,
+            json,
+            plot,
+        } => cmd_bench(quick, steps, json.as_deref(), plot.as_deref()),
+        Command::BenchPeer {
+            transport,
+            endpoint,
+        } => railtrack::bench::Transport::from_name(&transport)
+            .ok_or_else(|| format!("unknown transport {transport}"))
+            .and_then(|t| railtrack::bench::run_peer(t, &endpoint)),
         Command::CosimDemo {
             scenario,
             out,
@@ -554,5 +590,125 @@ fn cmd_cosim_demo(
         vs["round_trip_us"]["p99"]
     );
     println!("wrote {}", path.display());
+    Ok(())
+}
+
+fn cmd_bench(
+    quick: bool,
+    steps: Option<usize>,
+    json: Option<&Path>,
+    plot_path: Option<&Path>,
+) -> Result<(), String> {
+    use railtrack::bench::{end_to_end, latency, solver_case, transport_case, Transport};
+    let samples = steps.unwrap_or(if quick { 10_000 } else { 100_000 });
+    if !(1_000..=100_000_000).contains(&samples) {
+        return Err(format!("--steps {samples}: must be in 1000..=100000000"));
+    }
+    let solver_steps = if quick { 2_000 } else { 20_000 };
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    println!("solver: one time step (track + implicit contact), warm-up excluded");
+    println!(
+        "{:<22} {:>8} {:>7} {:>11} {:>11} {:>10}",
+        "case", "DOF", "wheels", "p50 (µs)", "p99 (µs)", "ns/DOF"
+    );
+    let cases: [(&str, f64, usize, usize); 7] = [
+        ("seed_1epb", 100.0, 1, 1),
+        ("seed_2epb", 100.0, 2, 1),
+        ("seed_4epb", 100.0, 4, 1),
+        ("1km_1epb", 1000.0, 1, 1),
+        ("10km_1epb", 10000.0, 1, 1),
+        ("seed_1epb_4wheels", 100.0, 1, 4),
+        ("seed_1epb_16wheels", 100.0, 1, 16),
+    ];
+    let mut solver = serde_json::Map::new();
+    for (name, len, epb, wheels) in cases {
+        // Scale the step count so that every case takes about the same time.
+        let n =
+            (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
+        let c = solver_case(len, epb, wheels, n);
+        println!(
+            "{name:<22} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+            c.dofs, c.wheels, c.step_us_p50, c.step_us_p99, c.ns_per_dof
+        );
+        solver.insert(
+            name.to_string(),
+            serde_json::to_value(&c).map_err(|e| e.to_string())?,
+        );
+    }
+    let mut transport = serde_json::Map::new();
+    let mut transport16 = serde_json::Map::new();
+    let mut curves = Vec::new();
+    for wheels in [1usize, 16] {
+        println!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
+        println!(
+            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            "transport", "p50 µs", "p90 µs", "p99 µs", "p99.9 µs", "max µs"
+        );
+        for t in Transport::ALL {
+            let h = transport_case(&exe, t, wheels, samples)?;
+            let l = latency(&h);
+            println!(
+                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
+                t.name(),
+                l.p50_us,
+                l.p90_us,
+                l.p99_us,
+                l.p999_us,
+                l.max_us
+            );
+            let v = serde_json::to_value(l).map_err(|e| e.to_string())?;
+            if wheels == 1 {
+                transport.insert(t.name().to_string(), v);
+                let pts: Vec<(f64, f64)> = (0..=400)
+                    .map(|i| {
+                        let q = i as f64 / 400.0 * 0.9999;
+                        ((h.value_at_quantile(q) as f64 / 1e3).log10(), q)
+                    })
+                    .collect();
+                curves.push(plot::Series {
+                    label: t.name().to_string(),
+                    points: pts,
+                });
+            } else {
+                transport16.insert(t.name().to_string(), v);
+            }
+        }
+    }
+    println!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
+    let (inp, cos, steps_run) = end_to_end(&exe)?;
+    let simulated = steps_run as f64 * 1e-4;
+    println!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
+    let out = serde_json::json!({
+        "samples": samples,
+        "solver": solver,
+        "transport": transport,
+        "transport_16_wheels": transport16,
+        "end_to_end": {
+            "in_process_s": inp,
+            "cosim_s": cos,
+            "simulated_s": simulated,
+            "in_process_real_time_factor": simulated / inp,
+            "cosim_real_time_factor": simulated / cos,
+        },
+    });
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&out).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
+    if let Some(p) = plot_path {
+        plot::line_plot(
+            p,
+            "Round trip of one step message (1 wheel), cumulative distribution",
+            "log10 round trip (µs)",
+            "fraction of round trips",
+            &curves,
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
     Ok(())
 }

@@ -1,0 +1,250 @@
+//! `railtrack bench`: the solver step, the transport round trip with the alternatives a user
+//! would otherwise pick, and the whole seed run, all measured in one run on the same payloads.
+//! Latencies go into HDR histograms (no sample vectors); every measurement warms up first.
+
+pub mod peer;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+use crate::contact::{ContactLaw, ContactSolver};
+use crate::cosim::transport::{ClientLink, WaitMode};
+use crate::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
+use crate::scenario::Scenario;
+use crate::simulation::run_speed;
+use crate::solver::{integrator_for, TrackState, TrackStepper, TrackSystem};
+
+pub use peer::{run_peer, Transport, WireRequest, WireResponse};
+
+/// Percentiles of a latency histogram, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Latency {
+    /// Median.
+    pub p50_us: f64,
+    /// 90th percentile.
+    pub p90_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest sample.
+    pub max_us: f64,
+    /// Number of samples.
+    pub samples: u64,
+}
+
+/// A histogram of durations in ns (1 ns … 60 s, 3 significant digits).
+#[must_use]
+pub fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
+}
+
+/// Percentiles of `h`.
+#[must_use]
+pub fn latency(h: &Histogram<u64>) -> Latency {
+    let q = |p: f64| h.value_at_quantile(p) as f64 / 1e3;
+    Latency {
+        p50_us: q(0.5),
+        p90_us: q(0.9),
+        p99_us: q(0.99),
+        p999_us: q(0.999),
+        max_us: h.max() as f64 / 1e3,
+        samples: h.len(),
+    }
+}
+
+/// One solver case.
+#[derive(Debug, Clone, Serialize)]
+pub struct SolverCase {
+    /// Track length, m.
+    pub length_m: f64,
+    /// Elements per bay.
+    pub elements_per_bay: usize,
+    /// Wheels on the track.
+    pub wheels: usize,
+    /// Degrees of freedom.
+    pub dofs: usize,
+    /// Median step time, µs.
+    pub step_us_p50: f64,
+    /// 99th percentile, µs.
+    pub step_us_p99: f64,
+    /// Cost per DOF at the median, ns.
+    pub ns_per_dof: f64,
+    /// Steps timed.
+    pub steps: usize,
+}
+
+/// Times `steps` steps (after a warm-up) of the paper's track of `length_m` at
+/// `elements_per_bay` with `wheels` wheels 2.5 m apart around mid-track: the contact-ready step
+/// (`begin`), the implicit Hertz/linear contact in `wheels` unknowns, and `finish`.
+///
+/// # Panics
+/// If the configuration is invalid (fixed by the caller).
+#[must_use]
+pub fn solver_case(
+    length_m: f64,
+    elements_per_bay: usize,
+    wheels: usize,
+    steps: usize,
+) -> SolverCase {
+    let sets = [
+        format!("track.length_m={length_m}"),
+        format!("track.elements_per_bay={elements_per_bay}"),
+        format!("run.start_x_m={}", length_m / 2.0),
+        format!("run.probe_x_m={}", length_m / 2.0),
+    ];
+    let s = Scenario::load(None, &sets).expect("bench scenario");
+    let sys = TrackSystem::new(&s.track);
+    let integ = integrator_for(s.solver.integrator, s.solver.theta);
+    let mut stepper =
+        TrackStepper::new(&sys, integ.as_ref(), s.solver.dt_s, wheels).expect("factor");
+    let p = s.vehicle.static_wheel_load_n();
+    let x0: Vec<f64> = (0..wheels)
+        .map(|j| length_m / 2.0 - 2.5 * (j as f64 - (wheels as f64 - 1.0) / 2.0))
+        .collect();
+    let loads: Vec<(f64, f64)> = x0.iter().map(|&x| (x, p)).collect();
+    let mut state = sys.static_state(&loads).expect("static");
+    let mut next = TrackState::zeros(sys.n_dof());
+    let law = ContactLaw::from_params(&s.contact);
+    let laws = vec![law; wheels];
+    let z: Vec<f64> = x0
+        .iter()
+        .map(|&x| {
+            sys.locate(x)
+                .map(|pt| pt.interpolate(&state.u))
+                .unwrap_or(0.0)
+                + law.penetration(p)
+        })
+        .collect();
+    let mut contact = ContactSolver::new(wheels);
+    let (mut x, mut d, mut q) = (x0.clone(), vec![0.0; wheels], vec![p; wheels]);
+    let warm = (steps / 10).max(50);
+    // Creep so that no wheel leaves the track whatever the number of steps; the cost of a
+    // step does not depend on the speed.
+    let v = 5.0 / ((steps + warm) as f64 * s.solver.dt_s);
+    let mut h = histogram();
+    for k in 0..steps + warm {
+        let t = Instant::now();
+        for j in 0..wheels {
+            x[j] = x0[j] + v * k as f64 * s.solver.dt_s;
+        }
+        stepper.begin(&sys, &state, &x).expect("on track");
+        for j in 0..wheels {
+            d[j] = z[j] - stepper.w_free()[j];
+        }
+        contact
+            .solve(&laws, &d, stepper.compliance(), &mut q)
+            .expect("contact");
+        stepper.finish(&state, &q, &mut next);
+        std::mem::swap(&mut state, &mut next);
+        let ns = t.elapsed().as_nanos() as u64;
+        if k >= warm {
+            let _ = h.record(ns.max(1));
+        }
+    }
+    let l = latency(&h);
+    SolverCase {
+        length_m,
+        elements_per_bay,
+        wheels,
+        dofs: sys.n_dof(),
+        step_us_p50: l.p50_us,
+        step_us_p99: l.p99_us,
+        ns_per_dof: l.p50_us * 1e3 / sys.n_dof() as f64,
+        steps,
+    }
+}
+
+/// A child process killed on drop.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Round trips of one step message with `wheels` wheels between this process and a
+/// `railtrack bench-peer` child (`exe`), `samples` recorded after a warm-up, over `transport`.
+/// The result histogram is returned for plotting.
+///
+/// # Errors
+/// The peer could not be started or reached.
+pub fn transport_case(
+    exe: &Path,
+    transport: Transport,
+    wheels: usize,
+    samples: usize,
+) -> Result<Histogram<u64>, String> {
+    let udp = if transport == Transport::UdpBlocking {
+        Some(peer::udp_client_socket()?)
+    } else {
+        None
+    };
+    let endpoint = match &udp {
+        Some((_, addr)) => addr.clone(),
+        None => peer::endpoint(transport, wheels),
+    };
+    let child = Command::new(exe)
+        .args(["bench-peer", transport.name(), &endpoint])
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(|e| format!("cannot start the bench peer: {e}"))?;
+    let _guard = Guard(child);
+    let mut client = match udp {
+        Some((sock, _)) => peer::udp_finish(sock, wheels)?,
+        None => peer::PeerClient::connect(transport, &endpoint, wheels)?,
+    };
+    let warm = (samples / 10).max(1000);
+    let mut h = histogram();
+    for k in 0..warm + samples {
+        let t = Instant::now();
+        client.round_trip(k as u64)?;
+        let ns = t.elapsed().as_nanos() as u64;
+        if k >= warm {
+            let _ = h.record(ns.max(1));
+        }
+    }
+    client.stop();
+    Ok(h)
+}
+
+/// Wall time of the seed scenario at its highest speed in-process and co-simulated over
+/// iceoryx2 (busy waits, exact coupling), s.
+///
+/// # Errors
+/// The server could not be started or reached, or the runs failed.
+pub fn end_to_end(exe: &Path) -> Result<(f64, f64, usize), String> {
+    let s = Scenario::paper2016();
+    let speed = s.run.speeds_kmh.iter().copied().fold(f64::MIN, f64::max);
+    let t = Instant::now();
+    let r = run_speed(&s, speed, &mut |_, _| {}).map_err(|e| e.to_string())?;
+    let in_process = t.elapsed().as_secs_f64();
+    let instance = format!("bench-e2e-{}", std::process::id());
+    let child = Command::new(exe)
+        .args(["serve", "--quiet", "--instance", &instance])
+        .spawn()
+        .map_err(|e| format!("cannot start the server: {e}"))?;
+    let _guard = Guard(child);
+    let mut link = ClientLink::open(&instance, WaitMode::Busy, Duration::from_secs(10))
+        .map_err(|e| e.to_string())?;
+    link.wait_for_server(Duration::from_secs(20))
+        .map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let run = run_vehicle_2dof(&mut link, &s, speed, VehicleCoupling::Exact)
+        .map_err(|e| e.to_string())?;
+    let cosim = t.elapsed().as_secs_f64();
+    let mut bye = crate::cosim::protocol::Request::default();
+    bye.header.kind = crate::cosim::protocol::kind::SHUTDOWN;
+    let _ = link.round_trip(&bye);
+    if run.history.len() != r.history.len() {
+        return Err("co-simulated and in-process runs differ in length".into());
+    }
+    Ok((in_process, cosim, r.summary.steps))
+}
