@@ -18,7 +18,7 @@ use crate::scenario::Scenario;
 use crate::simulation::run_speed;
 use crate::solver::{integrator_for, TrackState, TrackStepper, TrackSystem};
 
-pub use peer::{run_peer, Transport, WireRequest, WireResponse};
+pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};
 
 /// Percentiles of a latency histogram, µs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

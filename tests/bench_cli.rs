@@ -1,0 +1,76 @@
+//! `railtrack bench` writes the JSON keys and the plot that users and tools rely on. (Only the
+//! shape is checked: speed is reported, never asserted.)
+
+use std::process::Command;
+
+#[test]
+fn bench_writes_the_public_json_keys_and_a_plot() {
+    let dir = std::env::temp_dir().join(format!("railtrack-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, png) = (dir.join("bench.json"), dir.join("bench.png"));
+    let out = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["bench", "--quick", "--steps", "1000", "--json"])
+        .arg(&json)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let seed = &v["solver"]["seed_1epb"];
+    assert!(seed["step_us_p50"].as_f64().unwrap() > 0.0);
+    assert_eq!(seed["dofs"], 504);
+    assert_eq!(seed["wheels"], 1);
+    for name in [
+        "seed_2epb",
+        "seed_4epb",
+        "1km_1epb",
+        "10km_1epb",
+        "seed_1epb_4wheels",
+        "seed_1epb_16wheels",
+    ] {
+        assert!(
+            v["solver"][name]["step_us_p99"].as_f64().is_some(),
+            "{name}"
+        );
+    }
+    for name in [
+        "iceoryx2_busy",
+        "iceoryx2_spin",
+        "iceoryx2_block",
+        "uds_blocking",
+        "uds_spin",
+        "udp_blocking",
+    ] {
+        for key in ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+            assert!(
+                v["transport"][name][key].as_f64().unwrap() > 0.0,
+                "{name}.{key}"
+            );
+            assert!(
+                v["transport_16_wheels"][name][key].as_f64().unwrap() > 0.0,
+                "16 wheels {name}.{key}"
+            );
+        }
+        assert_eq!(v["transport"][name]["samples"], 1000);
+    }
+    assert!(v["end_to_end"]["in_process_s"].as_f64().unwrap() > 0.0);
+    assert!(v["end_to_end"]["cosim_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_rejects_a_bad_sample_count() {
+    let out = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["bench", "--steps", "5"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--steps 5"));
+}
