@@ -344,7 +344,7 @@ impl Session {
             *o = Default::default();
             o.contact_force_n = w.static_load_n;
             o.penetration_m = law.penetration(w.static_load_n);
-            self.report_rail(j, w.x_end_m, o);
+            self.report_rail(w.x_end_m, o);
         }
         self.report_probes(out);
         if prepare {
@@ -527,8 +527,7 @@ impl Session {
         Ok(())
     }
 
-    fn report_rail(&self, j: usize, x: f64, o: &mut super::protocol::WheelOutput) {
-        let _ = j;
+    fn report_rail(&self, x: f64, o: &mut super::protocol::WheelOutput) {
         if let Ok(pt) = self.system.locate(x) {
             o.rail_disp_m = pt.interpolate(&self.state.u);
             o.rail_vel_m_s = pt.interpolate(&self.state.v);
