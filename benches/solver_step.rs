@@ -41,7 +41,6 @@ mod faer_solve;
 
 /// `K̂` of the seed integrator for a track of `length_m` at `epb` elements per bay.
 fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::BandMatrix {
-    use railtrack::solver::banded::BandMatrix;
     use railtrack::solver::{integrator_for, TrackSystem};
     let s = Scenario::load(
         None,
@@ -55,13 +54,7 @@ fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::
     .unwrap();
     let sys = TrackSystem::new(&s.track);
     let c = integrator_for(s.solver.integrator, s.solver.theta).coefficients(s.solver.dt_s);
-    let m = &sys.matrices;
-    BandMatrix::combine(
-        1.0,
-        &m.stiffness,
-        1.0,
-        &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
-    )
+    sys.effective_stiffness(&c)
 }
 
 /// One full solve `K̂ x = r` with the banded Cholesky (forward + backward sweep).

@@ -7,7 +7,7 @@ mod common;
 mod faer_solve;
 
 use common::scenario;
-use railtrack::solver::banded::{BandCholesky, BandMatrix};
+use railtrack::solver::banded::BandCholesky;
 use railtrack::solver::{integrator_for, TrackSystem};
 
 #[test]
@@ -20,13 +20,7 @@ fn band_and_sparse_cholesky_give_the_same_solution() {
             ]);
             let sys = TrackSystem::new(&s.track);
             let c = integrator_for(s.solver.integrator, s.solver.theta).coefficients(s.solver.dt_s);
-            let m = &sys.matrices;
-            let khat = BandMatrix::combine(
-                1.0,
-                &m.stiffness,
-                1.0,
-                &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
-            );
+            let khat = sys.effective_stiffness(&c);
             let n = sys.n_dof();
             let r: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 - 50.0).collect();
             let mut x_band = r.clone();

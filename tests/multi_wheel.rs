@@ -34,12 +34,7 @@ fn several_wheels_match_a_dense_solve_of_the_step() {
 
     // Dense reference.
     let m = &sys.matrices;
-    let khat: BandMatrix = BandMatrix::combine(
-        1.0,
-        &m.stiffness,
-        1.0,
-        &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
-    );
+    let khat = sys.effective_stiffness(&c);
     let dense = |a: &BandMatrix| DMatrix::from_fn(n, n, |i, j| a.get(i, j));
     let lu = dense(&khat).lu();
     let mut p = DVector::zeros(n);

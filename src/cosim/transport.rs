@@ -112,6 +112,21 @@ pub(crate) struct Ports<
     pub listener: Listener<Ipc>,
 }
 
+/// A publish–subscribe service with the protocol's settings (PROTOCOL.md, "Transport").
+fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> Result<PubSubFactory<Ipc, T, ()>, TransportError> {
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .max_publishers(4)
+        .max_subscribers(4)
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(ice("open publish-subscribe service"))
+}
+
 fn check_instance(instance: &str) -> Result<(), TransportError> {
     let ok = !instance.is_empty()
         && instance.len() <= 64
@@ -151,24 +166,8 @@ where
         let name = |s: &str| -> Result<ServiceName, TransportError> {
             s.try_into().map_err(ice("service name"))
         };
-        let tx_service = node
-            .service_builder(&name(&tx_name)?)
-            .publish_subscribe::<Tx>()
-            .max_publishers(4)
-            .max_subscribers(4)
-            .history_size(0)
-            .subscriber_max_buffer_size(4)
-            .open_or_create()
-            .map_err(ice("open publish-subscribe service"))?;
-        let rx_service = node
-            .service_builder(&name(&rx_name)?)
-            .publish_subscribe::<Rx>()
-            .max_publishers(4)
-            .max_subscribers(4)
-            .history_size(0)
-            .subscriber_max_buffer_size(4)
-            .open_or_create()
-            .map_err(ice("open publish-subscribe service"))?;
+        let tx_service = open_pubsub::<Tx>(&node, &name(&tx_name)?)?;
+        let rx_service = open_pubsub::<Rx>(&node, &name(&rx_name)?)?;
         let tx = tx_service
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::DiscardData)

@@ -118,6 +118,18 @@ impl TrackSystem {
         })
     }
 
+    /// The effective stiffness `K̂ = K + c_M M + c_C C` of an implicit step.
+    #[must_use]
+    pub fn effective_stiffness(&self, c: &StepCoefficients) -> BandMatrix {
+        let m = &self.matrices;
+        BandMatrix::combine(
+            1.0,
+            &m.stiffness,
+            1.0,
+            &BandMatrix::combine(c.k_mass, &m.mass, c.k_damp, &m.damping),
+        )
+    }
+
     /// Static displacements `K⁻¹ Σ N(x_j) P_j` under point loads `(x_j, P_j)` (m, N), downward
     /// positive.
     ///
@@ -186,13 +198,7 @@ impl TrackStepper {
     ) -> Result<Self, TrackError> {
         let coeffs = integrator.coefficients(dt_s);
         let m = &system.matrices;
-        let khat = BandMatrix::combine(
-            1.0,
-            &m.stiffness,
-            1.0,
-            &BandMatrix::combine(coeffs.k_mass, &m.mass, coeffs.k_damp, &m.damping),
-        );
-        let factor = BandCholesky::factor(&khat)?;
+        let factor = BandCholesky::factor(&system.effective_stiffness(&coeffs))?;
         let n = system.n_dof();
         Ok(Self {
             coeffs,
