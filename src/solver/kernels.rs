@@ -261,13 +261,20 @@ fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start:
     assert!(ls.len() >= B * n && inv.len() >= n);
     let head = (start + B).min(n);
     forward_rows(B, ls, inv, y, start, start, head);
+    if head == n {
+        return;
+    }
+    // The last four results stay in registers: the critical path is one multiply–add per row,
+    // with no store-to-load round trip.
+    let (mut y4, mut y3, mut y2, mut y1) = (y[head - 4], y[head - 3], y[head - 2], y[head - 1]);
     for i in head..n {
         let l = &ls[i * B..i * B + B];
-        // Terms that do not wait for y[i−1] first; the critical path is one multiply–add.
-        let t = fmadd!(FMA, -l[0], y[i - 4], y[i] * inv[i]);
-        let t = fmadd!(FMA, -l[1], y[i - 3], t);
-        let t = fmadd!(FMA, -l[2], y[i - 2], t);
-        y[i] = fmadd!(FMA, -l[3], y[i - 1], t);
+        let t = fmadd!(FMA, -l[0], y4, y[i] * inv[i]);
+        let t = fmadd!(FMA, -l[1], y3, t);
+        let t = fmadd!(FMA, -l[2], y2, t);
+        let yi = fmadd!(FMA, -l[3], y1, t);
+        y[i] = yi;
+        (y4, y3, y2, y1) = (y3, y2, y1, yi);
     }
 }
 
@@ -315,12 +322,15 @@ fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
         }
         x[i] = s;
     }
+    let (mut x1, mut x2, mut x3, mut x4) = (x[n - B], x[n - B + 1], x[n - B + 2], x[n - B + 3]);
     for i in (0..n - B).rev() {
         let u = &us[i * B..i * B + B];
-        let t = fmadd!(FMA, -u[3], x[i + 4], x[i] * inv[i]);
-        let t = fmadd!(FMA, -u[2], x[i + 3], t);
-        let t = fmadd!(FMA, -u[1], x[i + 2], t);
-        x[i] = fmadd!(FMA, -u[0], x[i + 1], t);
+        let t = fmadd!(FMA, -u[3], x4, x[i] * inv[i]);
+        let t = fmadd!(FMA, -u[2], x3, t);
+        let t = fmadd!(FMA, -u[1], x2, t);
+        let xi = fmadd!(FMA, -u[0], x1, t);
+        x[i] = xi;
+        (x4, x3, x2, x1) = (x3, x2, x1, xi);
     }
 }
 
