@@ -76,12 +76,12 @@ impl Kernels {
         dispatch!(self, update_impl, update_fma, (c, s, uc, out))
     }
 
-    /// `y = A p + B q` for two band matrices stored by diagonals (see [`to_diagonals`]).
-    pub fn mul2(&self, b: usize, ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
-        if b == 4 {
-            dispatch!(self, mul2_impl4, mul2_fma4, (ad, p, bd, q, y))
+    /// `y = A p + B q` for the pair of band matrices `m`.
+    pub fn mul2(&self, m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
+        if m.b == 4 {
+            dispatch!(self, mul2_impl4, mul2_fma4, (m, p, q, y))
         } else {
-            mul2_generic(b, ad, p, bd, q, y);
+            mul2_generic(m.b, &m.ad, p, &m.bd, q, y);
         }
     }
 
@@ -121,6 +121,91 @@ pub fn to_diagonals(a: &super::banded::BandMatrix) -> Vec<f64> {
         }
     }
     out
+}
+
+/// Rows per register block of the band product.
+const LANES: usize = 8;
+
+/// Two band matrices of the same shape (mass and damping), stored by diagonals, with their
+/// periodic interior compressed.
+///
+/// A uniform track repeats every bay: away from the ends, row `i` equals row `i − P` (P = DOFs
+/// per bay) to the last bit. Those interior rows are read from a table of one period (a few
+/// hundred bytes that stay in L1), so the product streams only the vectors through the cache —
+/// at 10 km of track this halves the memory traffic of the step. Rows that do not repeat (the
+/// ends, or a track that is not uniform) are read from the full diagonals.
+#[derive(Debug, Clone)]
+pub struct PairedBands {
+    n: usize,
+    b: usize,
+    ad: Vec<f64>,
+    bd: Vec<f64>,
+    period: usize,
+    lo: usize,
+    hi: usize,
+    at: Vec<f64>,
+    bt: Vec<f64>,
+}
+
+impl PairedBands {
+    /// Stores `a` and `b` (same shape) and detects a period of `period` rows in their interior
+    /// (0 = do not look for one).
+    ///
+    /// # Panics
+    /// If the shapes differ.
+    #[must_use]
+    pub fn new(
+        a: &super::banded::BandMatrix,
+        b: &super::banded::BandMatrix,
+        period: usize,
+    ) -> Self {
+        assert!(a.dim() == b.dim() && a.half_bandwidth() == b.half_bandwidth());
+        let (n, hb) = (a.dim(), a.half_bandwidth());
+        let w = 2 * hb + 1;
+        let (ad, bd) = (to_diagonals(a), to_diagonals(b));
+        let same = |i: usize, j: usize| {
+            (0..w).all(|d| ad[d * n + i] == ad[d * n + j] && bd[d * n + i] == bd[d * n + j])
+        };
+        let (mut lo, mut hi) = (hb, n.saturating_sub(hb));
+        let mut found = 0;
+        if period > 0 && n > 3 * period + 2 * LANES {
+            let start = period.max(hb);
+            let mut end = start + period;
+            while end < n.saturating_sub(hb) && same(end, start + (end - start) % period) {
+                end += 1;
+            }
+            if end - start >= 2 * period + LANES {
+                (lo, hi, found) = (start, end, period);
+            }
+        }
+        let tw = found + LANES;
+        let (mut at, mut bt) = (vec![0.0; w * tw], vec![0.0; w * tw]);
+        if found > 0 {
+            for d in 0..w {
+                for k in 0..tw {
+                    at[d * tw + k] = ad[d * n + lo + k % found];
+                    bt[d * tw + k] = bd[d * n + lo + k % found];
+                }
+            }
+        }
+        Self {
+            n,
+            b: hb,
+            ad,
+            bd,
+            period: found,
+            lo,
+            hi,
+            at,
+            bt,
+        }
+    }
+
+    /// The detected period (0 = none).
+    #[must_use]
+    pub fn period(&self) -> usize {
+        self.period
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -204,26 +289,35 @@ fn mul2_row<const FMA: bool>(
 }
 
 #[inline(always)]
-fn mul2_impl4<const FMA: bool>(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
+fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
     const B: usize = 4;
     const W: usize = 2 * B + 1;
-    const LANES: usize = 8;
     let n = y.len();
-    assert!(ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
+    let (ad, bd) = (&m.ad[..], &m.bd[..]);
+    assert!(m.n == n && ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
     if n < 2 * B + LANES {
         mul2_generic(B, ad, p, bd, q, y);
         return;
     }
-    for i in 0..B {
+    let (lo, hi) = (m.lo, m.hi);
+    for i in 0..lo {
         y[i] = mul2_row::<FMA>(n, i, ad, p, bd, q);
     }
-    let mut i = B;
-    while i + LANES <= n - B {
+    let tw = m.period + LANES;
+    let mut i = lo;
+    while i + LANES <= hi {
         let mut acc = [0.0; LANES];
+        // Diagonal d of this block: full storage at d·n + i, or the period table at
+        // d·tw + phase.
+        let (asrc, bsrc, stride, off) = if m.period > 0 {
+            (&m.at[..], &m.bt[..], tw, (i - lo) % m.period)
+        } else {
+            (ad, bd, n, i)
+        };
         for d in 0..W {
-            // In bounds: d·n + i + LANES ≤ W·n and i + d − B + LANES ≤ n by the loop bounds.
-            let a: &[f64; LANES] = ad[d * n + i..d * n + i + LANES].try_into().unwrap();
-            let b: &[f64; LANES] = bd[d * n + i..d * n + i + LANES].try_into().unwrap();
+            let k = d * stride + off;
+            let a: &[f64; LANES] = asrc[k..k + LANES].try_into().unwrap();
+            let b: &[f64; LANES] = bsrc[k..k + LANES].try_into().unwrap();
             let pp: &[f64; LANES] = p[i + d - B..i + d - B + LANES].try_into().unwrap();
             let qq: &[f64; LANES] = q[i + d - B..i + d - B + LANES].try_into().unwrap();
             for l in 0..LANES {
@@ -361,8 +455,8 @@ unsafe fn update_fma(c: &StepCoefficients, s: [&[f64]; 3], uc: &[f64], out: [&mu
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn mul2_fma4(ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {
-    mul2_impl4::<true>(ad, p, bd, q, y);
+unsafe fn mul2_fma4(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
+    mul2_impl4::<true>(m, p, q, y);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -456,13 +550,60 @@ mod tests {
                 reference[i] += a.get(i, j) * p[j] + b.get(i, j) * q[j];
             }
         }
-        let (ad, bd) = (to_diagonals(&a), to_diagonals(&b));
+        let pair = PairedBands::new(&a, &b, 0);
         for k in [Kernels::baseline(), Kernels::detect()] {
             let mut y = vec![0.0; n];
-            k.mul2(4, &ad, &p, &bd, &q, &mut y);
+            k.mul2(&pair, &p, &q, &mut y);
             for i in 0..n {
                 assert!((y[i] - reference[i]).abs() < 1e-12, "{k:?} row {i}");
             }
+        }
+    }
+
+    /// A periodic band pair (every row alike but the ends) and its compressed product.
+    #[test]
+    fn periodic_interior_is_detected_and_gives_the_same_product() {
+        let n = 101;
+        let mut a = BandMatrix::zeros(n, 4);
+        let mut b = BandMatrix::zeros(n, 4);
+        for i in 0..n {
+            for j in i.saturating_sub(4)..=i {
+                let v = ((i % 3) * 5 + (i - j) * 3) as f64 * 0.1 + if i == j { 9.0 } else { 0.0 };
+                let (i0, j0) = (i, j);
+                if i0 != j0 {
+                    a.add(i0, j0, v);
+                    a.add(j0, i0, v);
+                    b.add(i0, j0, 2.0 * v);
+                    b.add(j0, i0, 2.0 * v);
+                } else {
+                    a.add(i0, i0, v);
+                    b.add(i0, i0, 0.5 * v);
+                }
+            }
+        }
+        let pair = PairedBands::new(&a, &b, 3);
+        assert_eq!(pair.period(), 3);
+        let plain = PairedBands::new(&a, &b, 0);
+        let p: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let q: Vec<f64> = (0..n).map(|i| (i as f64 * 0.2).cos()).collect();
+        for k in [Kernels::baseline(), Kernels::detect()] {
+            let (mut y1, mut y2) = (vec![0.0; n], vec![0.0; n]);
+            k.mul2(&pair, &p, &q, &mut y1);
+            k.mul2(&plain, &p, &q, &mut y2);
+            assert_eq!(y1, y2, "{k:?}");
+        }
+    }
+
+    #[test]
+    fn the_paper_track_is_periodic_bay_by_bay() {
+        for epb in 1..=4 {
+            let mut t = crate::scenario::Scenario::paper2016().track;
+            t.elements_per_bay = epb;
+            let m = crate::fem::assemble(&t);
+            let pair = PairedBands::new(&m.mass, &m.damping, 2 * epb + 1);
+            assert_eq!(pair.period(), 2 * epb + 1, "epb {epb}");
+            // Only the two ends are left to the full diagonals.
+            assert!(pair.lo <= 2 * (2 * epb + 1) && m.mass.dim() - pair.hi <= 3 * (2 * epb + 1));
         }
     }
 }

@@ -19,7 +19,7 @@ use thiserror::Error;
 
 use super::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
 use super::integrator::{Integrator, StepCoefficients};
-use super::kernels::{to_diagonals, FlushDenormals, Kernels};
+use super::kernels::{FlushDenormals, Kernels, PairedBands};
 use crate::fem::{assemble, DofMap, RailPoint, TrackMatrices};
 use crate::model::Track;
 
@@ -169,9 +169,7 @@ pub struct TrackStepper {
     coeffs: StepCoefficients,
     factor: BandCholesky,
     kernels: Kernels,
-    half_bandwidth: usize,
-    mass_diag: Vec<f64>,
-    damp_diag: Vec<f64>,
+    mass_damping: PairedBands,
     max_wheels: usize,
     // scratch, sized once
     p: Vec<f64>,
@@ -204,9 +202,7 @@ impl TrackStepper {
             coeffs,
             factor,
             kernels: Kernels::detect(),
-            half_bandwidth: m.mass.half_bandwidth(),
-            mass_diag: to_diagonals(&m.mass),
-            damp_diag: to_diagonals(&m.damping),
+            mass_damping: PairedBands::new(&m.mass, &m.damping, 2 * m.dofs.elements_per_bay + 1),
             max_wheels,
             p: vec![0.0; n],
             q: vec![0.0; n],
@@ -265,14 +261,7 @@ impl TrackStepper {
             &mut self.p,
             &mut self.q,
         );
-        k.mul2(
-            self.half_bandwidth,
-            &self.mass_diag,
-            &self.p,
-            &self.damp_diag,
-            &self.q,
-            &mut self.z,
-        );
+        k.mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
         self.factor.forward(&mut self.z);
         let n = self.z.len();
         self.extent.clear();
