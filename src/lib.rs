@@ -20,6 +20,13 @@
 //! displacement under every wheel is affine in the contact forces, so the contact law is solved
 //! exactly by Newton in as many unknowns as there are wheels ([`solver::track`]).
 //!
+//! ## Co-simulation
+//! [`cosim`] serves the track over iceoryx2 shared memory to an external vehicle simulator, one
+//! fixed-size message per time step each way, with the rail compliance `w = w_free + H Q` in
+//! every answer so that the client can solve the coupled contact exactly
+//! (`interfaces/PROTOCOL.md`, `interfaces/railtrack_cosim.h`). [`mod@bench`] measures the solver,
+//! the transport against socket baselines, and the whole run.
+//!
 //! ## Quick example
 //! ```
 //! use railtrack::{scenario::Scenario, simulation::run_speed};
