@@ -62,8 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
     let link = ClientLink::open(&args.instance, WaitMode::Busy, Duration::from_secs(5))?;
     link.wait_for_server(Duration::from_secs(10))?;
-    let steps = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
-    let mut timed = TimedLink::new(link, 2 * steps + 2);
+    let mut timed = TimedLink::new(link);
     let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode)?;
     if args.shutdown {
         let mut req = Request::default();

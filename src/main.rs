@@ -447,8 +447,7 @@ fn cmd_vehicle(a: &VehicleArgs) -> Result<(), String> {
     let timeout = std::time::Duration::from_secs_f64(a.timeout);
     let link = ClientLink::open(&a.instance, wait, timeout).map_err(|e| e.to_string())?;
     link.wait_for_server(timeout).map_err(|e| e.to_string())?;
-    let steps = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
-    let mut timed = TimedLink::new(link, 2 * steps + 2);
+    let mut timed = TimedLink::new(link);
     let started = std::time::Instant::now();
     let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode).map_err(|e| e.to_string())?;
     let wall = started.elapsed().as_secs_f64();

@@ -292,36 +292,35 @@ impl Exchange for DirectLink {
     }
 }
 
-/// Wraps an [`Exchange`] and records the duration of every round trip, ns (storage reserved up
-/// front, so recording does not allocate).
+/// Wraps an [`Exchange`] and records the duration of every round trip in an HDR histogram
+/// (ns, 3 significant digits; recording does not allocate).
 #[derive(Debug)]
 pub struct TimedLink<E> {
     /// The wrapped link.
     pub inner: E,
     /// Round-trip times, ns.
-    pub samples_ns: Vec<u64>,
+    pub histogram: hdrhistogram::Histogram<u64>,
 }
 
 impl<E> TimedLink<E> {
-    /// Wraps `inner`, reserving room for `expected` round trips.
+    /// Wraps `inner`.
     #[must_use]
-    pub fn new(inner: E, expected: usize) -> Self {
+    pub fn new(inner: E) -> Self {
         Self {
             inner,
-            samples_ns: Vec::with_capacity(expected),
+            histogram: crate::bench::histogram(),
         }
     }
 
     /// `(p50, p99, max)` of the recorded round trips, µs.
     #[must_use]
     pub fn percentiles_us(&self) -> (f64, f64, f64) {
-        let mut v = self.samples_ns.clone();
-        if v.is_empty() {
+        let h = &self.histogram;
+        if h.is_empty() {
             return (0.0, 0.0, 0.0);
         }
-        v.sort_unstable();
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
-        (at(0.5), at(0.99), *v.last().unwrap_or(&0) as f64 / 1e3)
+        let q = |p: f64| h.value_at_quantile(p) as f64 / 1e3;
+        (q(0.5), q(0.99), h.max() as f64 / 1e3)
     }
 }
 
@@ -330,9 +329,9 @@ impl<E: Exchange> Exchange for TimedLink<E> {
     fn exchange(&mut self, request: &Request) -> Result<&Response, E::Error> {
         let t = std::time::Instant::now();
         let r = self.inner.exchange(request);
-        if self.samples_ns.len() < self.samples_ns.capacity() {
-            self.samples_ns.push(t.elapsed().as_nanos() as u64);
-        }
+        let _ = self
+            .histogram
+            .record((t.elapsed().as_nanos() as u64).max(1));
         r
     }
 }
