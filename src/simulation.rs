@@ -261,7 +261,14 @@ impl InProcess {
     pub fn advance(&mut self) -> Result<(), SimError> {
         let t = self.time_s();
         let x_c = self.wheel_x_at(t + self.theta * self.dt_s);
-        self.stepper.begin(&self.system, &self.track, &[x_c])?;
+        // The track state is only ever the last finish's output (or the initial one): continue
+        // from the history computed there.
+        match self.stepper.begin_continuing(&self.system, &[x_c]) {
+            Err(TrackError::NotContinuing) => {
+                self.stepper.begin(&self.system, &self.track, &[x_c])?
+            }
+            r => r?,
+        }
         let (z_free, h_v) = self.vehicle.begin(&self.wheel);
         let d = z_free - self.stepper.w_free()[0] - self.flat.depth_at(x_c);
         let a = self.stepper.compliance()[0] + h_v;

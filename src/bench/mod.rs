@@ -132,7 +132,12 @@ pub fn solver_case(
         for j in 0..wheels {
             x[j] = x0[j] + v * k as f64 * s.solver.dt_s;
         }
-        stepper.begin(&sys, &state, &x).expect("on track");
+        if k == 0 {
+            stepper.begin(&sys, &state, &x).expect("on track");
+        } else {
+            // As the in-process run and the server do: continue from the last finish.
+            stepper.begin_continuing(&sys, &x).expect("on track");
+        }
         for j in 0..wheels {
             d[j] = z[j] - stepper.w_free()[j];
         }

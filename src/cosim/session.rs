@@ -348,7 +348,7 @@ impl Session {
         }
         self.report_probes(out);
         if prepare {
-            self.prepare(req, out)?;
+            self.prepare(req, out, false)?;
         }
         Ok(())
     }
@@ -504,21 +504,26 @@ impl Session {
         out.header.step_index = h.step_index + 1;
         out.header.time_s = (h.step_index + 1) as f64 * self.dt_s;
         if prepare {
-            self.prepare(req, out)?;
+            // PREPARE_NEXT comes only with a committing step: the state is the last finish's.
+            self.prepare(req, out, true)?;
         }
         Ok(())
     }
 
-    /// `begin` for the next collocation positions from the committed state.
-    fn prepare(&mut self, req: &Request, out: &mut Response) -> Check<()> {
+    /// `begin` for the next collocation positions from the committed state; `just_committed`
+    /// when that state is the one the stepper's last `finish` wrote.
+    fn prepare(&mut self, req: &Request, out: &mut Response, just_committed: bool) -> Check<()> {
         let n = self.n_wheels;
         let mut px = [0.0; MAX_WHEELS];
         for j in 0..n {
             px[j] = req.wheels[j].next_x_m;
         }
-        self.stepper
-            .begin(&self.system, &self.state, &px[..n])
-            .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
+        let done = if just_committed {
+            self.stepper.begin_continuing(&self.system, &px[..n])
+        } else {
+            self.stepper.begin(&self.system, &self.state, &px[..n])
+        };
+        done.map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
         self.prepared = Some(px);
         for j in 0..n {
             out.wheels[j].next_w_free_m = self.stepper.w_free()[j];

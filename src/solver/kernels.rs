@@ -71,9 +71,17 @@ impl Kernels {
         dispatch!(self, history_impl, history_fma, (c, s, p, q))
     }
 
-    /// New state from the old one and the collocation displacement `uc`.
-    pub fn update(&self, c: &StepCoefficients, s: [&[f64]; 3], uc: &[f64], out: [&mut [f64]; 3]) {
-        dispatch!(self, update_impl, update_fma, (c, s, uc, out))
+    /// New state from the old one and the collocation displacement `uc`, and the history terms
+    /// `(p, q)` of the new state for the next step (the same arithmetic as [`Self::history`]).
+    pub fn update(
+        &self,
+        c: &StepCoefficients,
+        s: [&[f64]; 3],
+        uc: &[f64],
+        out: [&mut [f64]; 3],
+        hist: [&mut [f64]; 2],
+    ) {
+        dispatch!(self, update_impl, update_fma, (c, s, uc, out, hist))
     }
 
     /// `y = A p + B q` for the pair of band matrices `m`.
@@ -233,10 +241,13 @@ fn update_impl<const FMA: bool>(
     s: [&[f64]; 3],
     uc: &[f64],
     out: [&mut [f64]; 3],
+    hist: [&mut [f64]; 2],
 ) {
     let [u, v, a] = s;
     let [nu, nv, na] = out;
+    let [hp, hq] = hist;
     let n = uc.len();
+    let (hp, hq) = (&mut hp[..n], &mut hq[..n]);
     let (u, v, a, nu, nv, na) = (
         &u[..n],
         &v[..n],
@@ -263,6 +274,8 @@ fn update_impl<const FMA: bool>(
         nu[i] = u1;
         nv[i] = v1;
         na[i] = a1;
+        hp[i] = fmadd!(FMA, c.p[2], a1, fmadd!(FMA, c.p[1], v1, c.p[0] * u1));
+        hq[i] = fmadd!(FMA, c.q[2], a1, fmadd!(FMA, c.q[1], v1, c.q[0] * u1));
     }
 }
 
@@ -449,8 +462,14 @@ unsafe fn history_fma(c: &StepCoefficients, s: [&[f64]; 3], p: &mut [f64], q: &m
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn update_fma(c: &StepCoefficients, s: [&[f64]; 3], uc: &[f64], out: [&mut [f64]; 3]) {
-    update_impl::<true>(c, s, uc, out);
+unsafe fn update_fma(
+    c: &StepCoefficients,
+    s: [&[f64]; 3],
+    uc: &[f64],
+    out: [&mut [f64]; 3],
+    hist: [&mut [f64]; 2],
+) {
+    update_impl::<true>(c, s, uc, out, hist);
 }
 
 #[cfg(target_arch = "x86_64")]

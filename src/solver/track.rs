@@ -42,6 +42,9 @@ pub enum TrackError {
         /// Capacity.
         max: usize,
     },
+    /// [`TrackStepper::begin_continuing`] without a preceding [`TrackStepper::finish`].
+    #[error("no step to continue from: use begin() with the state")]
+    NotContinuing,
     /// The (effective) stiffness matrix could not be factorized.
     #[error("factorization failed: {0}")]
     Factorization(#[from] NotPositiveDefinite),
@@ -174,7 +177,10 @@ pub struct TrackStepper {
     // scratch, sized once
     p: Vec<f64>,
     q: Vec<f64>,
+    /// `p`, `q` hold the history of the state the last `finish` wrote.
+    continuing: bool,
     z: Vec<f64>,
+    uc: Vec<f64>,
     y: Vec<f64>,
     points: Vec<RailPoint>,
     extent: Vec<(usize, usize)>,
@@ -206,7 +212,9 @@ impl TrackStepper {
             max_wheels,
             p: vec![0.0; n],
             q: vec![0.0; n],
+            continuing: false,
             z: vec![0.0; n],
+            uc: vec![0.0; n],
             y: vec![0.0; n * max_wheels],
             points: Vec::with_capacity(max_wheels),
             extent: Vec::with_capacity(max_wheels),
@@ -240,6 +248,40 @@ impl TrackStepper {
         state: &TrackState,
         wheel_x_m: &[f64],
     ) -> Result<(), TrackError> {
+        self.locate_wheels(system, wheel_x_m)?;
+        let _ftz = FlushDenormals::new();
+        self.kernels.history(
+            &self.coeffs,
+            [&state.u, &state.v, &state.a],
+            &mut self.p,
+            &mut self.q,
+        );
+        self.continuing = false;
+        self.begin_common(system);
+        Ok(())
+    }
+
+    /// As [`Self::begin`] from the state the last [`Self::finish`] wrote (its history terms
+    /// were computed there, so the state is not read again).
+    ///
+    /// # Errors
+    /// As [`Self::begin`], and [`TrackError::NotContinuing`] if no `finish` came since the last
+    /// `begin` from an explicit state.
+    pub fn begin_continuing(
+        &mut self,
+        system: &TrackSystem,
+        wheel_x_m: &[f64],
+    ) -> Result<(), TrackError> {
+        if !self.continuing {
+            return Err(TrackError::NotContinuing);
+        }
+        self.locate_wheels(system, wheel_x_m)?;
+        let _ftz = FlushDenormals::new();
+        self.begin_common(system);
+        Ok(())
+    }
+
+    fn locate_wheels(&mut self, system: &TrackSystem, wheel_x_m: &[f64]) -> Result<(), TrackError> {
         let m = wheel_x_m.len();
         if m > self.max_wheels {
             return Err(TrackError::TooManyWheels {
@@ -253,15 +295,14 @@ impl TrackStepper {
             self.points.push(pt);
         }
         self.n_wheels = m;
-        let _ftz = FlushDenormals::new();
-        let k = self.kernels;
-        k.history(
-            &self.coeffs,
-            [&state.u, &state.v, &state.a],
-            &mut self.p,
-            &mut self.q,
-        );
-        k.mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
+        Ok(())
+    }
+
+    /// Everything of `begin` after the history terms are in `p`, `q`.
+    fn begin_common(&mut self, _system: &TrackSystem) {
+        let m = self.n_wheels;
+        self.kernels
+            .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
         self.factor.forward(&mut self.z);
         let n = self.z.len();
         self.extent.clear();
@@ -295,7 +336,6 @@ impl TrackStepper {
                 self.h[j * m + i] = hij;
             }
         }
-        Ok(())
     }
 
     /// Rail displacement under each wheel without contact forces, m (after [`Self::begin`]).
@@ -315,7 +355,7 @@ impl TrackStepper {
     pub fn finish(&mut self, state: &TrackState, q_n: &[f64], next: &mut TrackState) {
         let _ftz = FlushDenormals::new();
         let n = self.z.len();
-        let uc = &mut self.p; // reuse scratch
+        let uc = &mut self.uc;
         uc.copy_from_slice(&self.z);
         for (j, &qj) in q_n.iter().enumerate().take(self.n_wheels) {
             if qj != 0.0 {
@@ -332,7 +372,9 @@ impl TrackStepper {
             [&state.u, &state.v, &state.a],
             uc,
             [&mut next.u, &mut next.v, &mut next.a],
+            [&mut self.p, &mut self.q],
         );
+        self.continuing = true;
     }
 }
 
