@@ -86,3 +86,32 @@ fn several_wheels_match_a_dense_solve_of_the_step() {
         );
     }
 }
+
+#[test]
+fn continuing_from_the_last_finish_is_bit_identical_to_a_fresh_begin() {
+    let s = scenario(&["track.length_m=30", "run.start_x_m=0", "run.probe_x_m=0"]);
+    let sys = TrackSystem::new(&s.track);
+    let integ = integrator_for(s.solver.integrator, s.solver.theta);
+    let init = sys.static_state(&[(10.0, 8e4), (12.5, 8e4)]).unwrap();
+    let run = |continuing: bool| {
+        let mut st = init.clone();
+        let mut next = TrackState::zeros(sys.n_dof());
+        let mut stepper = TrackStepper::new(&sys, integ.as_ref(), s.solver.dt_s, 2).unwrap();
+        assert!(matches!(
+            stepper.begin_continuing(&sys, &[10.0, 12.5]),
+            Err(railtrack::solver::TrackError::NotContinuing)
+        ));
+        for k in 0..200 {
+            let x = [10.0 + 0.008 * k as f64, 12.5 + 0.008 * k as f64];
+            if continuing && k > 0 {
+                stepper.begin_continuing(&sys, &x).unwrap();
+            } else {
+                stepper.begin(&sys, &st, &x).unwrap();
+            }
+            stepper.finish(&st, &[7e4, 9e4], &mut next);
+            std::mem::swap(&mut st, &mut next);
+        }
+        st.u.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    };
+    assert_eq!(run(true), run(false));
+}
