@@ -4,6 +4,14 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+/// `println!` that ignores a closed standard output (e.g. piped into `head`).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
 use indicatif::{ProgressBar, ProgressStyle};
 
 use railtrack::cosim::server::{serve, ServeOptions};
@@ -211,10 +219,14 @@ fn main() -> ExitCode {
         } => cmd_cosim_demo(scenario.as_deref(), &out, &coupling, &wait, &sets),
         Command::Scenario { action } => match action {
             ScenarioCmd::Show { scenario, sets } => Scenario::load(scenario.as_deref(), &sets)
-                .map(|s| print!("{}", s.to_toml()))
+                .map(|s| {
+                    use std::io::Write as _;
+                    let _ = write!(std::io::stdout(), "{}", s.to_toml());
+                })
                 .map_err(|e| e.to_string()),
             ScenarioCmd::Default => {
-                print!("{}", railtrack::scenario::PAPER2016_TOML);
+                use std::io::Write as _;
+                let _ = write!(std::io::stdout(), "{}", railtrack::scenario::PAPER2016_TOML);
                 Ok(())
             }
         },
@@ -256,7 +268,7 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
         output::write_history_csv(&csv, &run.history)
             .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
         let s = &run.summary;
-        println!(
+        out!(
             "{:>7} km/h: {} steps in {:.3} s | probe: max |w| {:.3} mm, |v| {:.4} m/s, |a| {:.1} m/s² | contact force {:.1}..{:.1} kN, no contact {:.2} ms",
             speed,
             s.steps,
@@ -277,7 +289,7 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
     if plots {
         write_plots(&scenario, &runs, out)?;
     }
-    println!("wrote {}", out.display());
+    out!("wrote {}", out.display());
     Ok(())
 }
 
@@ -509,7 +521,7 @@ fn cmd_cosim_demo(
         .iter()
         .copied()
         .fold(f64::MIN, f64::max);
-    println!("cosim-demo: server and vehicle as two processes on instance {instance:?}, {speed} km/h, {} coupling, {wait} wait", mode.name());
+    out!("cosim-demo: server and vehicle as two processes on instance {instance:?}, {speed} km/h, {} coupling, {wait} wait", mode.name());
     let mut server = std::process::Command::new(&exe)
         .arg("serve")
         .args(&common)
@@ -580,7 +592,7 @@ fn cmd_cosim_demo(
         serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n",
     )
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    println!(
+    out!(
         "cosim-demo: {} steps co-simulated in {:.3} s; max contact force {:.1} kN; max |ΔQ| vs in-process {worst:e} N; round trip p50 {} µs, p99 {} µs",
         rows - 1,
         vs["wall_time_s"].as_f64().unwrap_or(0.0),
@@ -588,7 +600,7 @@ fn cmd_cosim_demo(
         vs["round_trip_us"]["p50"],
         vs["round_trip_us"]["p99"]
     );
-    println!("wrote {}", path.display());
+    out!("wrote {}", path.display());
     Ok(())
 }
 
@@ -605,10 +617,15 @@ fn cmd_bench(
     }
     let solver_steps = if quick { 2_000 } else { 20_000 };
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    println!("solver: one time step (track + implicit contact), warm-up excluded");
-    println!(
+    out!("solver: one time step (track + implicit contact), warm-up excluded");
+    out!(
         "{:<22} {:>8} {:>7} {:>11} {:>11} {:>10}",
-        "case", "DOF", "wheels", "p50 (µs)", "p99 (µs)", "ns/DOF"
+        "case",
+        "DOF",
+        "wheels",
+        "p50 (µs)",
+        "p99 (µs)",
+        "ns/DOF"
     );
     let cases: [(&str, f64, usize, usize); 7] = [
         ("seed_1epb", 100.0, 1, 1),
@@ -625,28 +642,41 @@ fn cmd_bench(
         let n =
             (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
         let c = solver_case(len, epb, wheels, n);
-        println!(
+        out!(
             "{name:<22} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
-            c.dofs, c.wheels, c.step_us_p50, c.step_us_p99, c.ns_per_dof
+            c.dofs,
+            c.wheels,
+            c.step_us_p50,
+            c.step_us_p99,
+            c.ns_per_dof
         );
         solver.insert(
             name.to_string(),
             serde_json::to_value(&c).map_err(|e| e.to_string())?,
         );
     }
+    out!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
+    let (inp, cos, steps_run) = end_to_end(&exe)?;
+    let simulated = steps_run as f64 * 1e-4;
+    out!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
     let mut transport = serde_json::Map::new();
     let mut transport16 = serde_json::Map::new();
     let mut curves = Vec::new();
     for wheels in [1usize, 16] {
-        println!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
-        println!(
+        out!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
+        out!(
             "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10}",
-            "transport", "p50 µs", "p90 µs", "p99 µs", "p99.9 µs", "max µs"
+            "transport",
+            "p50 µs",
+            "p90 µs",
+            "p99 µs",
+            "p99.9 µs",
+            "max µs"
         );
         for t in Transport::ALL {
             let h = transport_case(&exe, t, wheels, samples)?;
             let l = latency(&h);
-            println!(
+            out!(
                 "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
                 t.name(),
                 l.p50_us,
@@ -673,10 +703,6 @@ fn cmd_bench(
             }
         }
     }
-    println!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
-    let (inp, cos, steps_run) = end_to_end(&exe)?;
-    let simulated = steps_run as f64 * 1e-4;
-    println!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
     let out = serde_json::json!({
         "samples": samples,
         "solver": solver,
@@ -696,7 +722,7 @@ fn cmd_bench(
             serde_json::to_string_pretty(&out).unwrap_or_default() + "\n",
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
-        println!("wrote {}", p.display());
+        out!("wrote {}", p.display());
     }
     if let Some(p) = plot_path {
         plot::line_plot(
@@ -707,7 +733,7 @@ fn cmd_bench(
             &curves,
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
-        println!("wrote {}", p.display());
+        out!("wrote {}", p.display());
     }
     Ok(())
 }
