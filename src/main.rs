@@ -68,38 +68,7 @@ enum Command {
         quiet: bool,
     },
     /// Run the scenario's 2-DOF vehicle as an external co-simulation client of `railtrack serve`.
-    Vehicle {
-        /// Scenario file (TOML); without it the embedded default (use the server's).
-        scenario: Option<PathBuf>,
-        /// Instance of the server.
-        #[arg(long, default_value = "railtrack")]
-        instance: String,
-        /// History CSV to write (the columns of `railtrack run`).
-        #[arg(long)]
-        out: PathBuf,
-        /// Speed, km/h (default: the scenario's highest).
-        #[arg(long)]
-        speed: Option<f64>,
-        /// Coupling: exact (compliance, one exchange per step), iterations (tentative + commit)
-        /// or explicit (displacement-driven with the previous force).
-        #[arg(long, default_value = "exact")]
-        coupling: String,
-        /// How the client waits for answers: busy, spin or block.
-        #[arg(long, default_value = "busy")]
-        wait: String,
-        /// Seconds to wait for the server and for each answer.
-        #[arg(long, default_value_t = 5.0)]
-        timeout: f64,
-        /// Write round-trip statistics (JSON) here.
-        #[arg(long)]
-        stats: Option<PathBuf>,
-        /// Ask the server to shut down at the end.
-        #[arg(long)]
-        shutdown: bool,
-        /// Override a scenario key (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-    },
+    Vehicle(VehicleArgs),
     /// Measure the solver step, the transport round trip (iceoryx2 and socket baselines) and
     /// the whole seed run, in one run.
     Bench {
@@ -175,29 +144,7 @@ fn main() -> ExitCode {
             sets,
             quiet,
         } => cmd_serve(scenario.as_deref(), &instance, &wait, &sets, quiet),
-        Command::Vehicle {
-            scenario,
-            instance,
-            out,
-            speed,
-            coupling,
-            wait,
-            timeout,
-            stats,
-            shutdown,
-            sets,
-        } => cmd_vehicle(&VehicleArgs {
-            scenario,
-            instance,
-            out,
-            speed,
-            coupling,
-            wait,
-            timeout,
-            stats,
-            shutdown,
-            sets,
-        }),
+        Command::Vehicle(args) => cmd_vehicle(&args),
         Command::Bench {
             quick,
             steps,
@@ -421,16 +368,38 @@ fn cmd_serve(
     Ok(())
 }
 
+/// Arguments of `railtrack vehicle`.
+#[derive(Debug, clap::Args)]
 struct VehicleArgs {
+    /// Scenario file (TOML); without it the embedded default (use the server's).
     scenario: Option<PathBuf>,
+    /// Instance of the server.
+    #[arg(long, default_value = "railtrack")]
     instance: String,
+    /// History CSV to write (the columns of `railtrack run`).
+    #[arg(long)]
     out: PathBuf,
+    /// Speed, km/h (default: the scenario's highest).
+    #[arg(long)]
     speed: Option<f64>,
+    /// Coupling: exact (compliance, one exchange per step), iterations (tentative + commit)
+    /// or explicit (displacement-driven with the previous force).
+    #[arg(long, default_value = "exact")]
     coupling: String,
+    /// How the client waits for answers: busy, spin or block.
+    #[arg(long, default_value = "busy")]
     wait: String,
+    /// Seconds to wait for the server and for each answer.
+    #[arg(long, default_value_t = 5.0)]
     timeout: f64,
+    /// Write round-trip statistics (JSON) here.
+    #[arg(long)]
     stats: Option<PathBuf>,
+    /// Ask the server to shut down at the end.
+    #[arg(long)]
     shutdown: bool,
+    /// Override a scenario key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
 }
 
