@@ -135,7 +135,8 @@ fn two_processes_reproduce_the_in_process_run_bit_identically() {
 fn a_killed_server_gives_a_timeout_error_never_a_hang() {
     let name = instance("srvkill");
     let mut server = Server::start(&name, &[]);
-    let mut link = client(&name, Duration::from_millis(500));
+    // 1.5 s per answer: generous when many busy-polling test processes share two cores.
+    let mut link = client(&name, Duration::from_millis(1500));
     let s = short(&[]);
     run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
     server.kill9();
@@ -146,7 +147,7 @@ fn a_killed_server_gives_a_timeout_error_never_a_hang() {
         err.to_string().contains("no answer from the server"),
         "{err}"
     );
-    assert!(waited < Duration::from_secs(5), "returned after {waited:?}");
+    assert!(waited < Duration::from_secs(8), "returned after {waited:?}");
     // A server started after the crash cleans the stale resources and serves.
     let mut server = Server::start(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
