@@ -34,9 +34,10 @@ fn several_wheels_match_a_dense_solve_of_the_step() {
 
     // Dense reference.
     let m = &sys.matrices;
-    let khat = sys.effective_stiffness(&c);
     let dense = |a: &BandMatrix| DMatrix::from_fn(n, n, |i, j| a.get(i, j));
-    let lu = dense(&khat).lu();
+    // K̂ built here from the assembled matrices, independently of the solver's own.
+    let khat = dense(&m.stiffness) + dense(&m.mass) * c.k_mass + dense(&m.damping) * c.k_damp;
+    let lu = khat.lu();
     let mut p = DVector::zeros(n);
     let mut qv = DVector::zeros(n);
     for i in 0..n {

@@ -122,26 +122,6 @@ impl BandMatrix {
             .map(|(a, b)| a * b)
             .sum()
     }
-
-    /// `y = A p + B q` in one pass over both matrices (same shape).
-    pub fn mul2_vec(ma: &Self, p: &[f64], mb: &Self, q: &[f64], y: &mut [f64]) {
-        debug_assert!(ma.n == mb.n && ma.b == mb.b);
-        let (n, b) = (ma.n, ma.b);
-        let w = 2 * b + 1;
-        for (i, yi) in y.iter_mut().enumerate().take(n) {
-            let lo = i.saturating_sub(b);
-            let hi = (i + b + 1).min(n);
-            let off = i * w + lo + b - i;
-            let len = hi - lo;
-            let ra = &ma.data[off..off + len];
-            let rb = &mb.data[off..off + len];
-            let mut s = 0.0;
-            for k in 0..len {
-                s += ra[k] * p[lo + k] + rb[k] * q[lo + k];
-            }
-            *yi = s;
-        }
-    }
 }
 
 /// Cholesky factor `A = L Lᵀ` of a symmetric positive definite band matrix.
@@ -342,20 +322,5 @@ mod tests {
         a.add(2, 2, 1.0);
         let e = BandCholesky::factor(&a).unwrap_err();
         assert_eq!(e.row, 1);
-    }
-
-    #[test]
-    fn mul2_equals_two_products() {
-        let a = sample(20, 2);
-        let c = BandMatrix::combine(0.5, &a, 2.0, &sample(20, 2));
-        let p: Vec<f64> = (0..20).map(|i| i as f64).collect();
-        let q: Vec<f64> = (0..20).map(|i| 1.0 / (1.0 + i as f64)).collect();
-        let (mut y1, mut y2, mut y) = (vec![0.0; 20], vec![0.0; 20], vec![0.0; 20]);
-        a.mul_vec(&p, &mut y1);
-        c.mul_vec(&q, &mut y2);
-        BandMatrix::mul2_vec(&a, &p, &c, &q, &mut y);
-        for i in 0..20 {
-            assert!((y[i] - y1[i] - y2[i]).abs() < 1e-12);
-        }
     }
 }

@@ -257,7 +257,7 @@ impl TrackStepper {
             &mut self.q,
         );
         self.continuing = false;
-        self.begin_common(system);
+        self.begin_common();
         Ok(())
     }
 
@@ -277,7 +277,7 @@ impl TrackStepper {
         }
         self.locate_wheels(system, wheel_x_m)?;
         let _ftz = FlushDenormals::new();
-        self.begin_common(system);
+        self.begin_common();
         Ok(())
     }
 
@@ -299,7 +299,7 @@ impl TrackStepper {
     }
 
     /// Everything of `begin` after the history terms are in `p`, `q`.
-    fn begin_common(&mut self, _system: &TrackSystem) {
+    fn begin_common(&mut self) {
         let m = self.n_wheels;
         self.kernels
             .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
