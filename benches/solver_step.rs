@@ -21,7 +21,7 @@ fn setup(length_m: f64, epb: usize) -> InProcess {
     let s = Scenario::load(None, &sets).unwrap();
     // 0.1 km/h: the wheel moves 2.8 µm per step, so any number of iterations stays on the track;
     // the cost of a step does not depend on the speed.
-    InProcess::new(&s, 0.1).unwrap()
+    InProcess::from_scenario(&s, 0.1).unwrap()
 }
 
 #[divan::bench(args = [1, 2, 4])]

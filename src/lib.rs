@@ -18,7 +18,8 @@
 //!
 //! The effective stiffness of the implicit step is factorized once; within a step the rail
 //! displacement under every wheel is affine in the contact forces, so the contact law is solved
-//! exactly by Newton in as many unknowns as there are wheels ([`solver::track`]).
+//! exactly by Newton in as many unknowns as there are wheels ([`solver::track`]); [`sim`]
+//! holds the one coupled step (vehicle, irregularities, contact, track) that every run uses.
 //!
 //! ## Co-simulation
 //! [`cosim`] serves the track over iceoryx2 shared memory to an external vehicle simulator, one
@@ -44,8 +45,11 @@ pub mod codec;
 pub mod contact;
 pub mod cosim;
 pub mod fem;
+pub mod irregularity;
 pub mod model;
 pub mod output;
 pub mod scenario;
+pub mod sim;
 pub mod simulation;
 pub mod solver;
+pub mod vehicle;

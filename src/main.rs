@@ -212,7 +212,7 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
         std::fs::create_dir_all(&dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let csv = dir.join("history.csv");
-        output::write_history_csv(&csv, &run.history)
+        output::write_history_csv_wheels(&csv, &run.history, run.n_wheels, &run.wheel_forces_n)
             .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
         let s = &run.summary;
         out!(
@@ -437,7 +437,7 @@ fn cmd_vehicle(a: &VehicleArgs) -> Result<(), String> {
         req.header.kind = railtrack::cosim::protocol::kind::SHUTDOWN;
         timed.inner.round_trip(&req).map_err(|e| e.to_string())?;
     }
-    output::write_history_csv(&a.out, &run.history)
+    output::write_history_csv_wheels(&a.out, &run.history, run.n_wheels, &run.wheel_forces_n)
         .map_err(|e| format!("cannot write {}: {e}", a.out.display()))?;
     let (p50, p99, max) = timed.percentiles_us();
     eprintln!(

@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::model::{Contact, Cosim, Irregularity, Run, Solver, Track, Vehicle2Dof};
+use crate::model::{Contact, Cosim, Irregularity, Run, Solver, Track, Vehicle};
 use crate::solver::integrator::{WILSON_THETA_MAX, WILSON_THETA_MIN};
 
 /// The embedded default scenario (the seed paper), TOML text with comments.
@@ -19,6 +19,8 @@ pub const PAPER2016_TOML: &str = include_str!("../scenarios/paper2016.toml");
 pub const MAX_ELEMENTS_PER_BAY: usize = 64;
 /// Most time steps per run accepted (keeps memory for the history bounded: ~0.8 GB).
 pub const MAX_STEPS: f64 = 1.0e7;
+/// Most cars in a built-in train (64 wheels in-process; a co-simulation carries at most 16).
+pub const MAX_CARS: usize = 16;
 /// Highest speed accepted, km/h.
 pub const MAX_SPEED_KMH: f64 = 1000.0;
 
@@ -32,7 +34,7 @@ pub struct Scenario {
     /// Track.
     pub track: Track,
     /// Built-in vehicle.
-    pub vehicle: Vehicle2Dof,
+    pub vehicle: Vehicle,
     /// Contact law.
     pub contact: Contact,
     /// Irregularities.
@@ -217,6 +219,7 @@ impl Scenario {
         )?;
         non_negative("vehicle.suspension_damping_ns_m", v.suspension_damping_ns_m)?;
         positive("vehicle.wheel_radius_m", v.wheel_radius_m)?;
+        self.validate_vehicle_kind()?;
         positive(
             "contact.linear_stiffness_n_m",
             self.contact.linear_stiffness_n_m,
@@ -290,6 +293,17 @@ impl Scenario {
             }
         }
         within("run.start_x_m", r.start_x_m, 0.0, len)?;
+        let span = self.wheel_span_m();
+        if r.start_x_m - span < 0.0 {
+            return Err(range(
+                "run.start_x_m",
+                r.start_x_m,
+                format!(
+                    "must be at least {span} m (run.start_x_m is the leading wheel; the \
+                     vehicle's last wheel is {span} m behind it and must start on the track)"
+                ),
+            ));
+        }
         within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
         let probes = self.cosim_probes_x_m();
         if probes.len() > crate::cosim::protocol::MAX_PROBES {
@@ -302,6 +316,107 @@ impl Scenario {
         for (i, &x) in probes.iter().enumerate() {
             within(&format!("cosim.probes_x_m[{i}]"), x, 0.0, len)?;
         }
+        Ok(())
+    }
+}
+
+impl Scenario {
+    /// Distance from the leading to the last wheel of the built-in vehicle, m.
+    #[must_use]
+    pub fn wheel_span_m(&self) -> f64 {
+        let v = &self.vehicle;
+        match v.kind {
+            crate::model::VehicleKind::TwoDof => 0.0,
+            crate::model::VehicleKind::HalfCar => {
+                let h = &v.half_car;
+                2.0 * (h.bogie_pivot_half_distance_m + h.wheelbase_m / 2.0)
+                    + (v.cars.max(1) - 1) as f64 * v.car_length_m
+            }
+        }
+    }
+
+    fn validate_vehicle_kind(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        if !(1..=MAX_CARS).contains(&v.cars) {
+            return Err(range(
+                "vehicle.cars",
+                v.cars,
+                format!("must be an integer in 1..={MAX_CARS}"),
+            ));
+        }
+        if v.kind == crate::model::VehicleKind::TwoDof {
+            if v.cars != 1 {
+                return Err(range(
+                    "vehicle.cars",
+                    v.cars,
+                    "a train needs vehicle.kind = \"half-car\" (the 2-DOF vehicle is one wheel)"
+                        .to_string(),
+                ));
+            }
+            return Ok(());
+        }
+        let h = &v.half_car;
+        for (key, value) in [
+            ("vehicle.half_car.car_body_mass_kg", h.car_body_mass_kg),
+            (
+                "vehicle.half_car.car_body_pitch_inertia_kg_m2",
+                h.car_body_pitch_inertia_kg_m2,
+            ),
+            ("vehicle.half_car.bogie_mass_kg", h.bogie_mass_kg),
+            (
+                "vehicle.half_car.bogie_pitch_inertia_kg_m2",
+                h.bogie_pitch_inertia_kg_m2,
+            ),
+            ("vehicle.half_car.wheelset_mass_kg", h.wheelset_mass_kg),
+            (
+                "vehicle.half_car.primary_stiffness_n_m",
+                h.primary_stiffness_n_m,
+            ),
+            (
+                "vehicle.half_car.secondary_stiffness_n_m",
+                h.secondary_stiffness_n_m,
+            ),
+            (
+                "vehicle.half_car.bogie_pivot_half_distance_m",
+                h.bogie_pivot_half_distance_m,
+            ),
+            ("vehicle.half_car.wheelbase_m", h.wheelbase_m),
+        ] {
+            positive(key, value)?;
+        }
+        non_negative(
+            "vehicle.half_car.primary_damping_ns_m",
+            h.primary_damping_ns_m,
+        )?;
+        non_negative(
+            "vehicle.half_car.secondary_damping_ns_m",
+            h.secondary_damping_ns_m,
+        )?;
+        if h.wheelbase_m / 2.0 >= h.bogie_pivot_half_distance_m {
+            return Err(range(
+                "vehicle.half_car.wheelbase_m",
+                h.wheelbase_m,
+                format!(
+                    "must be less than the bogie pivot distance 2 × \
+                     vehicle.half_car.bogie_pivot_half_distance_m = {} m (the bogies would \
+                     overlap)",
+                    2.0 * h.bogie_pivot_half_distance_m
+                ),
+            ));
+        }
+        let car_span = 2.0 * (h.bogie_pivot_half_distance_m + h.wheelbase_m / 2.0);
+        if v.cars > 1 && !(v.car_length_m.is_finite() && v.car_length_m > car_span) {
+            return Err(range(
+                "vehicle.car_length_m",
+                v.car_length_m,
+                format!(
+                    "must exceed one car's wheel span {car_span} m (consecutive cars' wheels \
+                     would overlap)"
+                ),
+            ));
+        }
+        non_negative("vehicle.coupler_stiffness_n_m", v.coupler_stiffness_n_m)?;
+        non_negative("vehicle.coupler_damping_ns_m", v.coupler_damping_ns_m)?;
         Ok(())
     }
 }

@@ -45,6 +45,10 @@ fn run_writes_summary_history_and_plots_with_the_public_names() {
         "max_contact_force_n",
         "min_contact_force_n",
         "loss_of_contact_s",
+        "max_pad_force_n",
+        "max_ballast_force_n",
+        "max_rail_moment_n_m",
+        "max_contact_force_per_wheel_n",
         "steps",
         "wall_time_s",
     ] {
@@ -58,13 +62,14 @@ fn run_writes_summary_history_and_plots_with_the_public_names() {
         assert_eq!(
             lines.next().unwrap(),
             "t_s,wheel_x_m,contact_force_n,wheel_disp_m,rail_disp_contact_m,rail_disp_probe_m,\
-             rail_vel_probe_m_s,rail_acc_probe_m_s2,sleeper_disp_probe_m,irregularity_m"
+             rail_vel_probe_m_s,rail_acc_probe_m_s2,sleeper_disp_probe_m,irregularity_m,\
+             pad_force_probe_n,ballast_force_probe_n,rail_moment_probe_n_m"
         );
         let rows: Vec<Vec<f64>> = lines
             .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
             .collect();
         assert_eq!(rows.len(), 101);
-        assert!(rows.iter().all(|r| r.len() == 10));
+        assert!(rows.iter().all(|r| r.len() == 13));
         assert!((rows[100][0] - 0.01).abs() < 1e-12);
     }
     for png in [

@@ -51,16 +51,16 @@ fn lifted_wheel_flies_freely_with_zero_force() {
         "solver.duration_s=0.005",
     ]);
     let v = &s.vehicle;
-    let mut sim = InProcess::new(&s, 100.0).unwrap();
-    let mut st = *sim.vehicle_state();
+    let mut sim = InProcess::from_scenario(&s, 100.0).unwrap();
+    let mut st = sim.vehicle_state().clone();
     let lift = 2e-3;
     st.u[0] -= lift;
     st.u[1] -= lift;
     // Consistent accelerations of the released state: the suspension preload m_s g now pushes
     // the unsprung mass down with nothing holding it.
     let g = railtrack::model::GRAVITY_M_S2;
-    st.a = [0.0, g * (1.0 + v.sprung_mass_kg / v.unsprung_mass_kg)];
-    sim.set_vehicle_state(st);
+    st.a = vec![0.0, g * (1.0 + v.sprung_mass_kg / v.unsprung_mass_kg)];
+    sim.set_vehicle_state(st.clone()).unwrap();
     let (ms, mu) = (v.sprung_mass_kg, v.unsprung_mass_kg);
     let mt = ms + mu;
     let mu_red = ms * mu / mt;
@@ -73,7 +73,7 @@ fn lifted_wheel_flies_freely_with_zero_force() {
     for _ in 0..500 {
         sim.advance().unwrap();
         let t = sim.time_s();
-        let row = sim.row().unwrap();
+        let row = sim.row();
         assert_eq!(row.contact_force_n, 0.0, "t {t}: the wheel is in the air");
         assert!(
             row.wheel_disp_m < row.rail_disp_contact_m,

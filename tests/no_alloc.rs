@@ -36,13 +36,13 @@ fn advancing_the_in_process_run_does_not_allocate() {
         .map(|s| (*s).to_string())
         .collect();
     let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
-    let mut sim = railtrack::simulation::InProcess::new(&s, 300.0).unwrap();
+    let mut sim = railtrack::simulation::InProcess::from_scenario(&s, 300.0).unwrap();
     sim.advance().unwrap();
     let before = ALLOCATIONS.with(Cell::get);
     let mut lost_contact = false;
     for _ in 0..2000 {
         sim.advance().unwrap();
-        lost_contact |= sim.collocation_force_n() == 0.0;
+        lost_contact |= sim.collocation_forces_n()[0] == 0.0;
     }
     let after = ALLOCATIONS.with(Cell::get);
     assert!(lost_contact, "the window should include the flat impact");

@@ -2,8 +2,9 @@
 //! header) produces the same contact forces as the Rust client against the same server: within
 //! 1e-9 of the peak (observed ≈ 5e-12: the same formulas in another language's rounding).
 //!
-//! Needs `python3` with `iceoryx2==0.10.0` (installed by `.ci/run`); set
-//! `RAILTRACK_SKIP_PYTHON=1` to skip on a machine without it.
+//! Needs `python3` with `iceoryx2==0.10.0`. Without it the test is skipped with a message on
+//! stderr, so `cargo test` passes on a fresh machine; `.ci/run` installs the package and sets
+//! `RAILTRACK_REQUIRE_PYTHON=1`, which turns the skip into a failure.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -45,14 +46,18 @@ fn forces(path: &std::path::Path) -> Vec<(f64, f64)> {
 
 #[test]
 fn python_client_matches_the_rust_client() {
-    if std::env::var_os("RAILTRACK_SKIP_PYTHON").is_some() {
-        eprintln!("skipped: RAILTRACK_SKIP_PYTHON is set");
+    if !python_available() {
+        assert!(
+            std::env::var_os("RAILTRACK_REQUIRE_PYTHON").is_none(),
+            "RAILTRACK_REQUIRE_PYTHON is set, but python3 cannot import iceoryx2 \
+             (pip install iceoryx2==0.10.0)"
+        );
+        eprintln!(
+            "SKIPPED python_client_matches_the_rust_client: python3 cannot import iceoryx2 \
+             (pip install iceoryx2==0.10.0 to run it)"
+        );
         return;
     }
-    assert!(
-        python_available(),
-        "python3 with iceoryx2==0.10.0 is needed (pip install iceoryx2==0.10.0), or set RAILTRACK_SKIP_PYTHON=1"
-    );
     let exe = env!("CARGO_BIN_EXE_railtrack");
     let dir = std::env::temp_dir().join(format!("railtrack-py-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -2,7 +2,8 @@
 //!
 //! Penetration `δ = z_w − w_r(x_w) − r(x_w)` (downward positive; `r` is the irregularity, e.g.
 //! the depth of a wheel flat). Within one implicit step both the rail under the wheels and the
-//! wheels themselves respond affinely to the contact forces (DESIGN §2):
+//! wheels themselves respond affinely to the contact forces (`docs/ARCHITECTURE.md`, "The
+//! compliance method"):
 //! `w = w_free + H Q` and `z = z_free − V Q`, so
 //!
 //! ```text
@@ -113,6 +114,8 @@ pub struct ContactSolver {
     rhs: Vec<f64>,
     delta: Vec<f64>,
     trial: Vec<f64>,
+    d: Vec<f64>,
+    a: Vec<f64>,
     /// Iteration limit.
     pub max_iterations: usize,
 }
@@ -127,6 +130,8 @@ impl ContactSolver {
             rhs: vec![0.0; max_wheels],
             delta: vec![0.0; max_wheels],
             trial: vec![0.0; max_wheels],
+            d: vec![0.0; max_wheels],
+            a: vec![0.0; max_wheels * max_wheels],
             max_iterations: 60,
         }
     }
@@ -195,6 +200,48 @@ impl ContactSolver {
             iterations: self.max_iterations,
             residual_n: res,
         })
+    }
+
+    /// The compliance method in one call: with the rail `w = w_free + H Q` and the wheels
+    /// `z = z_free − V Q` (`v = None`: wheels with prescribed displacement, `V = 0`), solves
+    /// `Q_j = f_j(d_j − Σ_k A_jk Q_k)` with `d = z_free − w_free − r` and `A = H + V`.
+    /// All slices have the `m` wheels of `z_free`; `h` and `v` are row-major `m × m`.
+    ///
+    /// # Errors
+    /// [`ContactNotConverged`].
+    ///
+    /// # Panics
+    /// If the slices disagree in length or exceed the capacity.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_compliance(
+        &mut self,
+        laws: &[ContactLaw],
+        z_free: &[f64],
+        w_free: &[f64],
+        r: &[f64],
+        h: &[f64],
+        v: Option<&[f64]>,
+        q: &mut [f64],
+    ) -> Result<usize, ContactNotConverged> {
+        let m = z_free.len();
+        assert!(m <= self.max_wheels && w_free.len() == m && r.len() == m && h.len() == m * m);
+        let mut d = std::mem::take(&mut self.d);
+        let mut a = std::mem::take(&mut self.a);
+        for j in 0..m {
+            d[j] = z_free[j] - w_free[j] - r[j];
+        }
+        match v {
+            Some(v) => {
+                for k in 0..m * m {
+                    a[k] = h[k] + v[k];
+                }
+            }
+            None => a[..m * m].copy_from_slice(h),
+        }
+        let out = self.solve(laws, &d[..m], &a[..m * m], q);
+        self.d = d;
+        self.a = a;
+        out
     }
 
     /// Penetrations `δ` of the last solution, m.

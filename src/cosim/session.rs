@@ -9,9 +9,9 @@ use super::protocol::{
     PROTOCOL_VERSION,
 };
 use crate::contact::{ContactLaw, ContactSolver};
-use crate::fem::RailPoint;
 use crate::scenario::Scenario;
-use crate::solver::{integrator_for, TrackError, TrackState, TrackStepper, TrackSystem};
+use crate::sim::LocalTrack;
+use crate::solver::{integrator_for, TrackError, TrackState};
 
 /// What the server loop does after a request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,13 +32,6 @@ fn refuse<T>(code: i32, text: String) -> Check<T> {
     Err(Refusal(code, text))
 }
 
-#[derive(Debug, Clone)]
-struct Probe {
-    x_m: f64,
-    rail: RailPoint,
-    sleeper_dof: usize,
-}
-
 /// Full solver state of a session, as written by a checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Checkpoint {
@@ -55,29 +48,24 @@ struct Checkpoint {
 /// The co-simulation session of one server.
 #[derive(Debug, Clone)]
 pub struct Session {
-    system: TrackSystem,
-    stepper: TrackStepper,
+    track: LocalTrack,
     contact: ContactSolver,
     dt_s: f64,
     theta: f64,
     server_wait: u32,
     scenario_contact: crate::model::Contact,
-    probes: Vec<Probe>,
     // session
     connected: bool,
     n_wheels: usize,
     coupling: u32,
     client_wait: u32,
     laws: Vec<ContactLaw>,
-    initial: TrackState,
-    state: TrackState,
-    next: TrackState,
     step_index: i64,
     prepared: Option<[f64; MAX_WHEELS]>,
     x: [f64; MAX_WHEELS],
     q: [f64; MAX_WHEELS],
-    d: [f64; MAX_WHEELS],
-    a: Vec<f64>,
+    irr: [f64; MAX_WHEELS],
+    disp: [f64; MAX_WHEELS],
 }
 
 impl Session {
@@ -86,43 +74,33 @@ impl Session {
     /// # Errors
     /// A probe off the track or a singular effective stiffness.
     pub fn new(scenario: &Scenario, server_wait: u32) -> Result<Self, TrackError> {
-        let system = TrackSystem::new(&scenario.track);
         let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
-        let stepper = TrackStepper::new(&system, integ.as_ref(), scenario.solver.dt_s, MAX_WHEELS)?;
-        let theta = stepper.coefficients().collocation;
-        let dofs = system.dofs();
-        let mut probes = Vec::new();
-        for x in scenario.cosim_probes_x_m() {
-            probes.push(Probe {
-                x_m: x,
-                rail: system.locate(x)?,
-                sleeper_dof: dofs.sleeper[dofs.nearest_sleeper(x)],
-            });
-        }
-        let n = system.n_dof();
+        let track = LocalTrack::new(
+            &scenario.track,
+            integ.as_ref(),
+            scenario.solver.dt_s,
+            MAX_WHEELS,
+            &scenario.cosim_probes_x_m(),
+        )?;
+        let theta = track.stepper().coefficients().collocation;
         Ok(Self {
-            stepper,
+            track,
             contact: ContactSolver::new(MAX_WHEELS),
             dt_s: scenario.solver.dt_s,
             theta,
             server_wait,
             scenario_contact: scenario.contact.clone(),
-            probes,
             connected: false,
             n_wheels: 0,
             coupling: coupling::DISPLACEMENT,
             client_wait: wait::BUSY,
             laws: Vec::with_capacity(MAX_WHEELS),
-            initial: TrackState::zeros(n),
-            state: TrackState::zeros(n),
-            next: TrackState::zeros(n),
             step_index: 0,
             prepared: None,
             x: [0.0; MAX_WHEELS],
             q: [0.0; MAX_WHEELS],
-            d: [0.0; MAX_WHEELS],
-            a: vec![0.0; MAX_WHEELS * MAX_WHEELS],
-            system,
+            irr: [0.0; MAX_WHEELS],
+            disp: [0.0; MAX_WHEELS],
         })
     }
 
@@ -147,7 +125,7 @@ impl Session {
     /// The committed track state.
     #[must_use]
     pub fn track_state(&self) -> &TrackState {
-        &self.state
+        self.track.state()
     }
 
     /// Forgets the client (e.g. after it died); a new handshake starts a new session.
@@ -164,8 +142,8 @@ impl Session {
         out.header.status = status::OK;
         out.dt_s = self.dt_s;
         out.theta = self.theta;
-        out.track_length_m = self.system.length_m();
-        out.n_dof = self.system.n_dof() as u32;
+        out.track_length_m = self.track.system().length_m();
+        out.n_dof = self.track.system().n_dof() as u32;
         out.wait = self.server_wait;
         out.n_wheels = 0;
         out.n_probes = 0;
@@ -212,7 +190,7 @@ impl Session {
     }
 
     fn on_track(&self, what: &str, j: usize, x: f64) -> Check<()> {
-        let len = self.system.length_m();
+        let len = self.track.system().length_m();
         if !x.is_finite() {
             return refuse(
                 status::INVALID_VALUE,
@@ -320,13 +298,11 @@ impl Session {
             }
             loads[j] = (w.x_end_m, w.static_load_n);
         }
-        let initial = self
-            .system
-            .static_state(&loads[..n])
+        // Accepted: the new session replaces any previous one (set_static changes nothing when
+        // it fails).
+        self.track
+            .set_static(&loads[..n])
             .map_err(|e| Refusal(status::INVALID_VALUE, e.to_string()))?;
-        // Accepted: the new session replaces any previous one.
-        self.initial = initial;
-        self.state.clone_from(&self.initial);
         self.step_index = 0;
         self.n_wheels = n;
         self.coupling = req.coupling;
@@ -348,7 +324,7 @@ impl Session {
         }
         self.report_probes(out);
         if prepare {
-            self.prepare(req, out, false)?;
+            self.prepare(req, out)?;
         }
         Ok(())
     }
@@ -437,26 +413,32 @@ impl Session {
         }
         let reuse = matches!(self.prepared, Some(p) if p[..n] == self.x[..n]);
         if !reuse {
-            self.stepper
-                .begin(&self.system, &self.state, &self.x[..n])
+            self.track
+                .begin(&self.x[..n])
                 .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
             let mut px = [0.0; MAX_WHEELS];
             px[..n].copy_from_slice(&self.x[..n]);
             self.prepared = Some(px);
         }
-        let w_free = self.stepper.w_free();
-        let hm = self.stepper.compliance();
-        if self.coupling == coupling::DISPLACEMENT {
+        let displacement = self.coupling == coupling::DISPLACEMENT;
+        if displacement {
             for j in 0..n {
                 let w = &req.wheels[j];
-                self.d[j] = w.disp_m - w_free[j] - w.irregularity_m;
+                self.disp[j] = w.disp_m;
+                self.irr[j] = w.irregularity_m;
                 self.q[j] = self.q[j].max(0.0);
             }
-            self.a[..n * n].copy_from_slice(hm);
-            if let Err(e) =
-                self.contact
-                    .solve(&self.laws, &self.d[..n], &self.a[..n * n], &mut self.q[..n])
-            {
+            // The wheels' displacements are prescribed (V = 0): the compliance method with the
+            // rail's compliance alone.
+            if let Err(e) = self.contact.solve_compliance(
+                &self.laws,
+                &self.disp[..n],
+                self.track.w_free(),
+                &self.irr[..n],
+                self.track.compliance(),
+                None,
+                &mut self.q[..n],
+            ) {
                 return refuse(status::CONTACT_FAILED, e.to_string());
             }
         } else {
@@ -464,6 +446,8 @@ impl Session {
                 self.q[j] = req.wheels[j].force_n;
             }
         }
+        let w_free = self.track.w_free();
+        let hm = self.track.compliance();
         out.n_wheels = n as u32;
         for j in 0..n {
             let o = &mut out.wheels[j];
@@ -472,8 +456,8 @@ impl Session {
                 hq += hm[j * n + k] * self.q[k];
             }
             o.contact_force_n = self.q[j];
-            o.penetration_m = if self.coupling == coupling::DISPLACEMENT {
-                self.d[j] - hq
+            o.penetration_m = if displacement {
+                self.disp[j] - w_free[j] - self.irr[j] - hq
             } else {
                 0.0
             };
@@ -482,62 +466,57 @@ impl Session {
             o.next_w_free_m = 0.0;
         }
         out.compliance[..n * n].copy_from_slice(hm);
-        self.stepper
-            .finish(&self.state, &self.q[..n], &mut self.next);
+        self.track.finish(&self.q[..n]);
         if !tentative {
-            std::mem::swap(&mut self.state, &mut self.next);
+            self.track.commit();
             self.step_index += 1;
             self.prepared = None;
         }
-        let reported = if tentative { &self.next } else { &self.state };
         for j in 0..n {
-            let pt = self
-                .system
-                .locate(req.wheels[j].x_end_m)
+            let (u, v, a) = self
+                .track
+                .rail_at(req.wheels[j].x_end_m, tentative)
                 .map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
             let o = &mut out.wheels[j];
-            o.rail_disp_m = pt.interpolate(&reported.u);
-            o.rail_vel_m_s = pt.interpolate(&reported.v);
-            o.rail_acc_m_s2 = pt.interpolate(&reported.a);
+            o.rail_disp_m = u;
+            o.rail_vel_m_s = v;
+            o.rail_acc_m_s2 = a;
         }
         self.report_probes_of(tentative, out);
         out.header.step_index = h.step_index + 1;
         out.header.time_s = (h.step_index + 1) as f64 * self.dt_s;
         if prepare {
             // PREPARE_NEXT comes only with a committing step: the state is the last finish's.
-            self.prepare(req, out, true)?;
+            self.prepare(req, out)?;
         }
         Ok(())
     }
 
-    /// `begin` for the next collocation positions from the committed state; `just_committed`
-    /// when that state is the one the stepper's last `finish` wrote.
-    fn prepare(&mut self, req: &Request, out: &mut Response, just_committed: bool) -> Check<()> {
+    /// `begin` for the next collocation positions from the committed state.
+    fn prepare(&mut self, req: &Request, out: &mut Response) -> Check<()> {
         let n = self.n_wheels;
         let mut px = [0.0; MAX_WHEELS];
         for j in 0..n {
             px[j] = req.wheels[j].next_x_m;
         }
-        let done = if just_committed {
-            self.stepper.begin_continuing(&self.system, &px[..n])
-        } else {
-            self.stepper.begin(&self.system, &self.state, &px[..n])
-        };
+        // After a commit the stepper continues from the history terms it wrote; otherwise
+        // `begin` starts from the committed state.
+        let done = self.track.begin(&px[..n]);
         done.map_err(|e| Refusal(status::OFF_TRACK, e.to_string()))?;
         self.prepared = Some(px);
         for j in 0..n {
-            out.wheels[j].next_w_free_m = self.stepper.w_free()[j];
+            out.wheels[j].next_w_free_m = self.track.w_free()[j];
         }
-        out.next_compliance[..n * n].copy_from_slice(self.stepper.compliance());
+        out.next_compliance[..n * n].copy_from_slice(self.track.compliance());
         Ok(())
     }
 
     fn report_rail(&self, x: f64, o: &mut super::protocol::WheelOutput) {
-        if let Ok(pt) = self.system.locate(x) {
-            o.rail_disp_m = pt.interpolate(&self.state.u);
-            o.rail_vel_m_s = pt.interpolate(&self.state.v);
-            o.rail_acc_m_s2 = pt.interpolate(&self.state.a);
-            o.rail_disp_colloc_m = o.rail_disp_m;
+        if let Ok((u, v, a)) = self.track.rail_at(x, false) {
+            o.rail_disp_m = u;
+            o.rail_vel_m_s = v;
+            o.rail_acc_m_s2 = a;
+            o.rail_disp_colloc_m = u;
         }
     }
 
@@ -546,24 +525,25 @@ impl Session {
     }
 
     fn report_probes_of(&self, tentative: bool, out: &mut Response) {
-        let s = if tentative { &self.next } else { &self.state };
-        out.n_probes = self.probes.len() as u32;
-        for (p, o) in self.probes.iter().zip(out.probes.iter_mut()) {
+        let probes = self.track.probes();
+        out.n_probes = probes.len() as u32;
+        for (i, o) in out.probes.iter_mut().take(probes.len()).enumerate() {
+            let p = self.track.probe_values(i, tentative);
             *o = ProbeOutput {
                 x_m: p.x_m,
-                rail_disp_m: p.rail.interpolate(&s.u),
-                rail_vel_m_s: p.rail.interpolate(&s.v),
-                rail_acc_m_s2: p.rail.interpolate(&s.a),
-                sleeper_disp_m: s.u[p.sleeper_dof],
-                sleeper_vel_m_s: s.v[p.sleeper_dof],
-                sleeper_acc_m_s2: s.a[p.sleeper_dof],
+                rail_disp_m: p.rail_disp_m,
+                rail_vel_m_s: p.rail_vel_m_s,
+                rail_acc_m_s2: p.rail_acc_m_s2,
+                sleeper_disp_m: p.sleeper_disp_m,
+                sleeper_vel_m_s: p.sleeper_vel_m_s,
+                sleeper_acc_m_s2: p.sleeper_acc_m_s2,
             };
         }
     }
 
     fn reset(&mut self, out: &mut Response) -> Check<()> {
         self.require_connected()?;
-        self.state.clone_from(&self.initial);
+        self.track.reset();
         self.step_index = 0;
         self.prepared = None;
         out.header.step_index = 0;
@@ -581,12 +561,12 @@ impl Session {
         let cp = Checkpoint {
             protocol: PROTOCOL_VERSION,
             dt_s: self.dt_s,
-            n_dof: self.system.n_dof(),
+            n_dof: self.track.system().n_dof(),
             n_wheels: self.n_wheels,
             coupling: self.coupling,
             step_index: self.step_index,
-            state: self.state.clone(),
-            initial: self.initial.clone(),
+            state: self.track.state().clone(),
+            initial: self.track.initial_state().clone(),
         };
         let bytes = crate::codec::encode(&cp).map_err(|e| Refusal(status::CHECKPOINT_FAILED, e))?;
         std::fs::write(path, bytes)
@@ -603,7 +583,7 @@ impl Session {
             .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
         let cp: Checkpoint = crate::codec::decode(&bytes)
             .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
-        let n = self.system.n_dof();
+        let n = self.track.system().n_dof();
         if cp.protocol != PROTOCOL_VERSION
             || cp.dt_s != self.dt_s
             || cp.n_dof != n
@@ -627,8 +607,9 @@ impl Session {
                 ),
             );
         }
-        self.state = cp.state;
-        self.initial = cp.initial;
+        self.track
+            .set_states(cp.state, cp.initial)
+            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
         self.step_index = cp.step_index;
         self.prepared = None;
         out.header.step_index = self.step_index;

@@ -254,12 +254,12 @@ where
                 }
             }
             polls = polls.wrapping_add(1);
-            if polls % 1024 == 0 || mode != WaitMode::Busy {
+            if polls.is_multiple_of(1024) || mode != WaitMode::Busy {
                 let now = Instant::now();
                 if now >= deadline {
                     return Ok(None);
                 }
-                if polls % 65536 == 0 && self.node.wait(Duration::ZERO).is_err() {
+                if polls.is_multiple_of(65536) && self.node.wait(Duration::ZERO).is_err() {
                     return Err(TransportError::Interrupted);
                 }
                 if now >= spin_until {

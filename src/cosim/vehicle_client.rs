@@ -1,21 +1,22 @@
-//! An external 2-DOF vehicle (the seed's, integrated with the server's scheme) driving a
-//! co-simulation server through any [`Exchange`]: the body of `examples/vehicle_2dof.rs`, of
-//! `railtrack cosim-demo` and of the co-simulation tests.
+//! The scenario's built-in vehicle (2-DOF, half car or a train of them) driving a co-simulation
+//! server through any [`Exchange`]: the body of `examples/vehicle_2dof.rs`, of `railtrack
+//! vehicle`, `railtrack cosim-demo` and of the co-simulation tests.
 //!
-//! Time points: the server's integrator collocates at `t + θΔt` (θ from the handshake), so the
-//! client evaluates its own contact inputs there — wheel position `x_c`, flat depth `r(x_c)`, and
-//! the wheel's free displacement and compliance from its own step. The history rows are at
-//! `t + Δt`, with the contact force evaluated on the reported wheel and rail displacements,
-//! exactly like the in-process run.
+//! The coupled step is [`crate::sim::Coupled`], the same as in-process; only the track side
+//! differs: [`RemoteTrack`] gets `w_free` and the compliance from the server and sends the
+//! solved contact forces back. Time points are those of the in-process run (collocation at
+//! `t + θΔt` with θ from the handshake, rows at `t + Δt`).
 
 use thiserror::Error;
 
-use super::protocol::{coupling, flags, kind, status, Request, Response, PROTOCOL_VERSION};
-use crate::contact::{ContactLaw, ContactNotConverged, ContactSolver};
-use crate::model::WheelFlatProfile;
+use super::protocol::{
+    coupling, flags, kind, status, Request, Response, MAX_WHEELS, PROTOCOL_VERSION,
+};
+use crate::contact::ContactNotConverged;
 use crate::scenario::Scenario;
-use crate::simulation::HistoryRow;
-use crate::solver::{integrator_for, VehicleStepper};
+use crate::sim::{
+    run_coupled, scenario_vehicle, Coupled, Coupling, HistoryRow, ProbeValues, SimError, TrackSide,
+};
 
 /// How the vehicle couples to the track.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,13 +85,21 @@ pub enum VehicleError {
     /// The client's contact solve failed.
     #[error(transparent)]
     Contact(#[from] ContactNotConverged),
+    /// The vehicle model cannot be used.
+    #[error("vehicle model: {0}")]
+    Model(String),
 }
 
 /// Result of a vehicle run.
 #[derive(Debug, Clone)]
 pub struct VehicleRun {
-    /// One row per step, including `t = 0`, with the columns of `railtrack run`.
+    /// One row per step, including `t = 0`, with the columns of `railtrack run` (the pad,
+    /// ballast and moment columns are NaN: protocol 1 does not carry them).
     pub history: Vec<HistoryRow>,
+    /// Number of wheels.
+    pub n_wheels: usize,
+    /// Contact force of every wheel at every row, N, row-major.
+    pub wheel_forces_n: Vec<f64>,
     /// Round trips made.
     pub exchanges: usize,
 }
@@ -107,155 +116,319 @@ fn check(what: &str, r: &Response) -> Result<(), VehicleError> {
     }
 }
 
+/// A co-simulation server as the track side of [`Coupled`].
+#[derive(Debug)]
+pub struct RemoteTrack<'a, E: Exchange> {
+    link: &'a mut E,
+    mode: VehicleCoupling,
+    theta: f64,
+    dt_s: f64,
+    req: Request,
+    n: usize,
+    length_m: f64,
+    step: i64,
+    prepared: bool,
+    w_free: [f64; MAX_WHEELS],
+    h: [f64; MAX_WHEELS * MAX_WHEELS],
+    rail_disp: [f64; MAX_WHEELS],
+    probe: ProbeValues,
+    /// Round trips made.
+    pub exchanges: usize,
+}
+
+impl<'a, E: Exchange> RemoteTrack<'a, E> {
+    /// The server behind `link`, to be coupled in `mode` with a vehicle integrated with
+    /// collocation `theta` and step `dt_s` (the handshake checks both against the server's).
+    pub fn new(link: &'a mut E, mode: VehicleCoupling, theta: f64, dt_s: f64) -> Self {
+        Self {
+            link,
+            mode,
+            theta,
+            dt_s,
+            req: Request::default(),
+            n: 0,
+            length_m: 0.0,
+            step: 0,
+            prepared: false,
+            w_free: [0.0; MAX_WHEELS],
+            h: [0.0; MAX_WHEELS * MAX_WHEELS],
+            rail_disp: [0.0; MAX_WHEELS],
+            probe: ProbeValues::nan(),
+            exchanges: 0,
+        }
+    }
+
+    fn exchange(&mut self, what: &str) -> Result<&Response, VehicleError> {
+        self.exchanges += 1;
+        let r = self
+            .link
+            .exchange(&self.req)
+            .map_err(|e| VehicleError::Transport(Box::new(e)))?;
+        check(what, r)?;
+        Ok(r)
+    }
+
+    fn take_prepared(&mut self, r_next_w_free: &[f64], r_next_h: &[f64]) {
+        let n = self.n;
+        self.w_free[..n].copy_from_slice(&r_next_w_free[..n]);
+        self.h[..n * n].copy_from_slice(&r_next_h[..n * n]);
+    }
+}
+
+fn probe_of(r: &Response) -> ProbeValues {
+    if r.n_probes == 0 {
+        return ProbeValues::nan();
+    }
+    let p = &r.probes[0];
+    ProbeValues {
+        x_m: p.x_m,
+        rail_disp_m: p.rail_disp_m,
+        rail_vel_m_s: p.rail_vel_m_s,
+        rail_acc_m_s2: p.rail_acc_m_s2,
+        sleeper_disp_m: p.sleeper_disp_m,
+        sleeper_vel_m_s: p.sleeper_vel_m_s,
+        sleeper_acc_m_s2: p.sleeper_acc_m_s2,
+        pad_force_n: f64::NAN,
+        ballast_force_n: f64::NAN,
+        rail_moment_n_m: f64::NAN,
+    }
+}
+
+impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
+    type Error = VehicleError;
+
+    fn length_m(&self) -> f64 {
+        self.length_m
+    }
+
+    fn start(
+        &mut self,
+        x_m: &[f64],
+        loads_n: &[f64],
+        radius_m: f64,
+        next_x_c: &[f64],
+    ) -> Result<(), VehicleError> {
+        let n = x_m.len();
+        let req = &mut self.req;
+        *req = Request::default();
+        req.header.kind = kind::HANDSHAKE;
+        req.header.flags = if self.mode == VehicleCoupling::Exact {
+            flags::PREPARE_NEXT
+        } else {
+            0
+        };
+        req.dt_s = self.dt_s;
+        req.n_wheels = n as u32;
+        req.coupling = if self.mode == VehicleCoupling::Explicit {
+            coupling::DISPLACEMENT
+        } else {
+            coupling::FORCE
+        };
+        req.contact_model = super::protocol::contact_model::SCENARIO;
+        for j in 0..n.min(MAX_WHEELS) {
+            let w = &mut req.wheels[j];
+            w.x_end_m = x_m[j];
+            w.static_load_n = loads_n[j];
+            w.radius_m = radius_m;
+            w.next_x_m = next_x_c[j];
+        }
+        self.n = n;
+        let theta = self.theta;
+        let r = self.exchange("handshake")?;
+        if (r.theta - theta).abs() > 1e-15 {
+            return Err(VehicleError::Refused {
+                what: "handshake".into(),
+                status: status::INVALID_VALUE,
+                message: format!(
+                    "server collocates at θ = {}, this vehicle integrates with θ = {theta}: use \
+                     the same scenario on both sides",
+                    r.theta
+                ),
+            });
+        }
+        let length = r.track_length_m;
+        let probe = probe_of(r);
+        let mut rail = [0.0; MAX_WHEELS];
+        let (mut wf, mut h) = ([0.0; MAX_WHEELS], [0.0; MAX_WHEELS * MAX_WHEELS]);
+        for j in 0..n {
+            rail[j] = r.wheels[j].rail_disp_m;
+            wf[j] = r.wheels[j].next_w_free_m;
+        }
+        h[..n * n].copy_from_slice(&r.next_compliance[..n * n]);
+        self.length_m = length;
+        self.probe = probe;
+        self.rail_disp = rail;
+        self.take_prepared(&wf, &h);
+        self.prepared = self.mode == VehicleCoupling::Exact;
+        self.step = 0;
+        self.req.header.kind = kind::STEP;
+        Ok(())
+    }
+
+    fn begin(&mut self, x_c: &[f64]) -> Result<(), VehicleError> {
+        let n = self.n;
+        for j in 0..n {
+            self.req.wheels[j].x_m = x_c[j];
+        }
+        if self.prepared {
+            return Ok(());
+        }
+        // Tentative step with no force: this step's free rail response and compliance.
+        self.req.header.step_index = self.step;
+        self.req.header.time_s = self.step as f64 * self.dt_s;
+        self.req.header.sequence += 1;
+        self.req.header.flags = flags::TENTATIVE;
+        for j in 0..n {
+            self.req.wheels[j].force_n = 0.0;
+        }
+        let r = self.exchange("tentative step")?;
+        let (mut wf, mut h) = ([0.0; MAX_WHEELS], [0.0; MAX_WHEELS * MAX_WHEELS]);
+        for j in 0..n {
+            wf[j] = r.wheels[j].w_free_m;
+        }
+        h[..n * n].copy_from_slice(&r.compliance[..n * n]);
+        self.take_prepared(&wf, &h);
+        Ok(())
+    }
+
+    fn w_free(&self) -> &[f64] {
+        &self.w_free[..self.n]
+    }
+
+    fn compliance(&self) -> &[f64] {
+        &self.h[..self.n * self.n]
+    }
+
+    fn finish(
+        &mut self,
+        q_n: &[f64],
+        x_end: &[f64],
+        next_x_c: Option<&[f64]>,
+    ) -> Result<(), VehicleError> {
+        let n = self.n;
+        let prepare = self.mode == VehicleCoupling::Exact && next_x_c.is_some();
+        let h = &mut self.req.header;
+        h.step_index = self.step;
+        h.time_s = self.step as f64 * self.dt_s;
+        h.sequence += 1;
+        h.flags = if prepare { flags::PREPARE_NEXT } else { 0 };
+        for j in 0..n {
+            let w = &mut self.req.wheels[j];
+            w.x_end_m = x_end[j];
+            w.force_n = q_n[j];
+            w.next_x_m = next_x_c.map_or(0.0, |x| x[j]);
+        }
+        let r = self.exchange("step")?;
+        let probe = probe_of(r);
+        let mut rail = [0.0; MAX_WHEELS];
+        let (mut wf, mut hm) = ([0.0; MAX_WHEELS], [0.0; MAX_WHEELS * MAX_WHEELS]);
+        for j in 0..n {
+            rail[j] = r.wheels[j].rail_disp_m;
+            wf[j] = r.wheels[j].next_w_free_m;
+        }
+        hm[..n * n].copy_from_slice(&r.next_compliance[..n * n]);
+        self.probe = probe;
+        self.rail_disp = rail;
+        if prepare {
+            self.take_prepared(&wf, &hm);
+        }
+        self.prepared = prepare;
+        self.step += 1;
+        Ok(())
+    }
+
+    fn finish_displacement(
+        &mut self,
+        x_c: &[f64],
+        z_m: &[f64],
+        r_m: &[f64],
+        x_end: &[f64],
+        q_n: &mut [f64],
+    ) -> Option<Result<(), VehicleError>> {
+        let n = self.n;
+        let h = &mut self.req.header;
+        h.step_index = self.step;
+        h.time_s = self.step as f64 * self.dt_s;
+        h.sequence += 1;
+        h.flags = 0;
+        for j in 0..n {
+            let w = &mut self.req.wheels[j];
+            w.x_m = x_c[j];
+            w.x_end_m = x_end[j];
+            w.disp_m = z_m[j];
+            w.irregularity_m = r_m[j];
+        }
+        let r = match self.exchange("step") {
+            Ok(r) => r,
+            Err(e) => return Some(Err(e)),
+        };
+        let probe = probe_of(r);
+        let mut rail = [0.0; MAX_WHEELS];
+        for j in 0..n {
+            rail[j] = r.wheels[j].rail_disp_m;
+            q_n[j] = r.wheels[j].contact_force_n;
+        }
+        self.probe = probe;
+        self.rail_disp = rail;
+        self.step += 1;
+        Some(Ok(()))
+    }
+
+    fn rail_disp(&self) -> &[f64] {
+        &self.rail_disp[..self.n]
+    }
+
+    fn probe(&self) -> ProbeValues {
+        self.probe
+    }
+}
+
 /// Runs the scenario's built-in vehicle at `speed_kmh` as an external client for
-/// `solver.duration_s` (or until the wheel would leave the track).
+/// `solver.duration_s` (or until a wheel would leave the track).
 ///
 /// # Errors
-/// Transport failures, refusals, or a contact solve that did not converge.
+/// Transport failures, refusals, the vehicle model, or a contact solve that did not converge.
+pub fn run_vehicle<E: Exchange>(
+    link: &mut E,
+    scenario: &Scenario,
+    speed_kmh: f64,
+    mode: VehicleCoupling,
+) -> Result<VehicleRun, VehicleError> {
+    let (vehicle, wheels, coeffs) =
+        scenario_vehicle(scenario, speed_kmh).map_err(|e| VehicleError::Model(e.to_string()))?;
+    let track = RemoteTrack::new(link, mode, coeffs.collocation, coeffs.dt_s);
+    let coupling = if mode == VehicleCoupling::Explicit {
+        Coupling::Explicit
+    } else {
+        Coupling::Implicit
+    };
+    let unwrap = |e: SimError<VehicleError>| match e {
+        SimError::Track(e) => e,
+        SimError::Contact { source, .. } => VehicleError::Contact(source),
+        e => VehicleError::Model(e.to_string()),
+    };
+    let mut sim = Coupled::new(track, vehicle, wheels, coeffs, coupling).map_err(unwrap)?;
+    let total = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
+    let rec = run_coupled(&mut sim, total, speed_kmh, &mut |_, _| {}).map_err(unwrap)?;
+    Ok(VehicleRun {
+        history: rec.history,
+        n_wheels: sim.n_wheels(),
+        wheel_forces_n: rec.wheel_forces_n,
+        exchanges: sim.track.exchanges,
+    })
+}
+
+/// [`run_vehicle`] under its former name.
+///
+/// # Errors
+/// As [`run_vehicle`].
 pub fn run_vehicle_2dof<E: Exchange>(
     link: &mut E,
     scenario: &Scenario,
     speed_kmh: f64,
     mode: VehicleCoupling,
 ) -> Result<VehicleRun, VehicleError> {
-    let tr = |e: E::Error| VehicleError::Transport(Box::new(e));
-    let dt = scenario.solver.dt_s;
-    let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
-    let coeffs = integ.coefficients(dt);
-    let theta = coeffs.collocation;
-    let mut vehicle = VehicleStepper::new(&scenario.vehicle, coeffs);
-    let law = ContactLaw::from_params(&scenario.contact);
-    let laws = [law];
-    let flat = WheelFlatProfile::new(
-        scenario.irregularity.wheel_flat.length_m,
-        scenario.vehicle.wheel_radius_m,
-        scenario.flat_impact_x_m(),
-    );
-    let v = speed_kmh / 3.6;
-    let x0 = scenario.run.start_x_m;
-    let x_at = |t: f64| x0 + v * t;
-    let p = scenario.vehicle.static_wheel_load_n();
-    let total = (scenario.solver.duration_s / dt).round() as usize;
-    let mut contact = ContactSolver::new(1);
-    let mut exchanges = 0;
-
-    let mut req = Request::default();
-    req.header.kind = kind::HANDSHAKE;
-    req.header.flags = if mode == VehicleCoupling::Exact {
-        flags::PREPARE_NEXT
-    } else {
-        0
-    };
-    req.dt_s = dt;
-    req.n_wheels = 1;
-    req.coupling = if mode == VehicleCoupling::Explicit {
-        coupling::DISPLACEMENT
-    } else {
-        coupling::FORCE
-    };
-    req.contact_model = super::protocol::contact_model::SCENARIO;
-    req.wheels[0].x_end_m = x0;
-    req.wheels[0].static_load_n = p;
-    req.wheels[0].radius_m = scenario.vehicle.wheel_radius_m;
-    req.wheels[0].next_x_m = x_at(theta * dt);
-    let r = link.exchange(&req).map_err(tr)?;
-    exchanges += 1;
-    check("handshake", r)?;
-    if (r.theta - theta).abs() > 1e-15 {
-        return Err(VehicleError::Refused {
-            what: "handshake".into(),
-            status: status::INVALID_VALUE,
-            message: format!(
-                "server collocates at θ = {}, this vehicle integrates with θ = {theta}: use the same scenario on both sides",
-                r.theta
-            ),
-        });
-    }
-    let len = r.track_length_m;
-    let w0 = r.wheels[0].rail_disp_m;
-    let mut wheel = vehicle.static_state(w0 + flat.depth_at(x0) + law.penetration(p));
-    let mut next_w_free = r.wheels[0].next_w_free_m;
-    let mut next_h = r.next_compliance[0];
-    let row = |t: f64, z: f64, r: &Response| {
-        let x = x_at(t);
-        let w = r.wheels[0].rail_disp_m;
-        let irr = flat.depth_at(x);
-        let pr = &r.probes[0];
-        HistoryRow {
-            t_s: t,
-            wheel_x_m: x,
-            contact_force_n: law.force(z - w - irr),
-            wheel_disp_m: z,
-            rail_disp_contact_m: w,
-            rail_disp_probe_m: pr.rail_disp_m,
-            rail_vel_probe_m_s: pr.rail_vel_m_s,
-            rail_acc_probe_m_s2: pr.rail_acc_m_s2,
-            sleeper_disp_probe_m: pr.sleeper_disp_m,
-            irregularity_m: irr,
-        }
-    };
-    let mut history = Vec::with_capacity(total + 1);
-    history.push(row(0.0, wheel.u[1], r));
-    let mut q_c = p;
-    req.header.kind = kind::STEP;
-    req.n_wheels = 1;
-    for k in 0..total {
-        let t = k as f64 * dt;
-        let x_c = x_at(t + theta * dt);
-        if !(0.0..=len).contains(&x_c) {
-            break;
-        }
-        req.header.step_index = k as i64;
-        req.header.time_s = t;
-        req.header.sequence += 1;
-        let w = &mut req.wheels[0];
-        w.x_m = x_c;
-        let t1 = (k + 1) as f64 * dt; // as the in-process run counts time
-        w.x_end_m = x_at(t1);
-        let (z_free, h_v) = vehicle.begin(&wheel);
-        let r_c = flat.depth_at(x_c);
-        match mode {
-            VehicleCoupling::Exact | VehicleCoupling::Iterations => {
-                if mode == VehicleCoupling::Iterations {
-                    // Tentative step with no force: this step's free rail response and compliance.
-                    req.header.flags = flags::TENTATIVE;
-                    req.wheels[0].force_n = 0.0;
-                    let r = link.exchange(&req).map_err(tr)?;
-                    exchanges += 1;
-                    check("tentative step", r)?;
-                    next_w_free = r.wheels[0].w_free_m;
-                    next_h = r.compliance[0];
-                }
-                let d = z_free - next_w_free - r_c;
-                let a = next_h + h_v;
-                let mut q = [q_c];
-                contact.solve(&laws, &[d], &[a], &mut q)?;
-                q_c = q[0];
-                let w = &mut req.wheels[0];
-                w.force_n = q_c;
-                w.next_x_m = x_at(t1 + theta * dt);
-                let prepare = mode == VehicleCoupling::Exact && w.next_x_m <= len && k + 1 < total;
-                req.header.flags = if prepare { flags::PREPARE_NEXT } else { 0 };
-            }
-            VehicleCoupling::Explicit => {
-                let w = &mut req.wheels[0];
-                w.disp_m = z_free - h_v * q_c;
-                w.irregularity_m = r_c;
-                req.header.flags = 0;
-            }
-        }
-        let r = link.exchange(&req).map_err(tr)?;
-        exchanges += 1;
-        check("step", r)?;
-        if mode == VehicleCoupling::Explicit {
-            q_c = r.wheels[0].contact_force_n;
-        }
-        wheel = vehicle.finish(&wheel, q_c);
-        next_w_free = r.wheels[0].next_w_free_m;
-        next_h = r.next_compliance[0];
-        history.push(row(t1, wheel.u[1], r));
-    }
-    Ok(VehicleRun { history, exchanges })
+    run_vehicle(link, scenario, speed_kmh, mode)
 }
 
 /// An [`Exchange`] that calls a [`super::Session`] directly (no transport): for tests and as a

@@ -66,6 +66,42 @@ pub fn hermite_shape(xi: f64, l_m: f64) -> [f64; 4] {
     ]
 }
 
+/// Second derivatives `d²N/dx²` of the Hermite shape functions at `ξ` of an element of length
+/// `l`, 1/m (for `w`) and 1/m·m (for `θ`): `w''(x) = Σ N_k'' u_k`.
+#[must_use]
+pub fn hermite_curvature(xi: f64, l_m: f64) -> [f64; 4] {
+    let l2 = l_m * l_m;
+    [
+        (-6.0 + 12.0 * xi) / l2,
+        (-4.0 + 6.0 * xi) / l_m,
+        (6.0 - 12.0 * xi) / l2,
+        (6.0 * xi - 2.0) / l_m,
+    ]
+}
+
+/// A linear functional of the rail DOFs over at most two elements (e.g. the bending moment at
+/// a point, averaged over the two elements that meet at a node).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailFunctional {
+    /// Global DOF indices.
+    pub dofs: [usize; 8],
+    /// Weights (zero where unused).
+    pub weights: [f64; 8],
+}
+
+impl RailFunctional {
+    /// `Σ weight_k u[dof_k]`.
+    #[inline]
+    #[must_use]
+    pub fn apply(&self, u: &[f64]) -> f64 {
+        self.dofs
+            .iter()
+            .zip(&self.weights)
+            .map(|(&d, &w)| w * u[d])
+            .sum()
+    }
+}
+
 /// Where a point of the rail sits in the mesh: the four DOFs of its element and their weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RailPoint {
@@ -165,6 +201,49 @@ impl DofMap {
             dofs: [a, a + 1, b, b + 1],
             weights: hermite_shape(xi, le),
         })
+    }
+
+    /// The rail bending moment `M = −EI w''(x)` at `x` as a functional of the DOFs (N·m,
+    /// sagging positive: with `w` downward positive a sag has `w'' < 0`). At a node, the mean of
+    /// the two elements meeting there (in statics both are exact and equal: a Hermite element
+    /// without load inside it reproduces the cubic exactly). `None` outside `[0, length]`.
+    #[must_use]
+    pub fn bending_moment_at(&self, x_m: f64, ei_nm2: f64) -> Option<RailFunctional> {
+        let len = self.length_m();
+        if !(0.0..=len).contains(&x_m) {
+            return None;
+        }
+        let le = self.element_length_m;
+        let ne = self.n_elements();
+        let s = x_m / le;
+        let node = s.round();
+        let mut out = RailFunctional {
+            dofs: [0; 8],
+            weights: [0.0; 8],
+        };
+        let mut put = |slot: usize, e: usize, xi: f64, share: f64| {
+            let (a, b) = (self.rail_w[e], self.rail_w[e + 1]);
+            let c = hermite_curvature(xi, le);
+            for (k, d) in [a, a + 1, b, b + 1].into_iter().enumerate() {
+                out.dofs[slot + k] = d;
+                out.weights[slot + k] = -ei_nm2 * c[k] * share;
+            }
+        };
+        if (s - node).abs() < 1e-9 {
+            let k = node as usize;
+            match (k > 0, k < ne) {
+                (true, true) => {
+                    put(0, k - 1, 1.0, 0.5);
+                    put(4, k, 0.0, 0.5);
+                }
+                (true, false) => put(0, k - 1, 1.0, 1.0),
+                _ => put(0, k, 0.0, 1.0),
+            }
+        } else {
+            let e = (s.floor() as usize).min(ne - 1);
+            put(0, e, (s - e as f64).clamp(0.0, 1.0), 1.0);
+        }
+        Some(out)
     }
 
     /// Index of the sleeper nearest to `x`.

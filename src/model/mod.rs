@@ -97,27 +97,135 @@ impl Track {
     }
 }
 
-/// The built-in 2-DOF vehicle: sprung mass on a suspension over the unsprung mass.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Vehicle2Dof {
-    /// Sprung mass (car body share) per wheel, kg.
-    pub sprung_mass_kg: f64,
-    /// Unsprung mass (wheel plus bogie share) per wheel, kg.
-    pub unsprung_mass_kg: f64,
-    /// Suspension stiffness between the two masses, N/m.
-    pub suspension_stiffness_n_m: f64,
-    /// Suspension damping between the two masses, N·s/m.
-    pub suspension_damping_ns_m: f64,
-    /// Wheel rolling radius, m.
-    pub wheel_radius_m: f64,
+/// Which built-in vehicle a scenario runs (`vehicle.kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum VehicleKind {
+    /// The seed's 2-DOF wheel (sprung mass on a suspension over the unsprung mass), the keys
+    /// `vehicle.sprung_mass_kg` … `vehicle.suspension_damping_ns_m`.
+    #[default]
+    #[serde(rename = "2dof")]
+    TwoDof,
+    /// The 10-DOF half car of Zhai & Sun (1994) on four wheels, `[vehicle.half_car]`; with
+    /// `vehicle.cars > 1` a train of them.
+    #[serde(rename = "half-car")]
+    HalfCar,
 }
 
-impl Vehicle2Dof {
-    /// Static wheel load `(m_s + m_u) g`, N.
+/// The 10-DOF half car on one rail (`[vehicle.half_car]`): car body bounce and pitch, two
+/// bogies' bounce and pitch, four wheelsets' bounce, primary (bogie–wheelset) and secondary
+/// (car body–bogie) suspensions. Every value is the share of one rail (half the vehicle).
+///
+/// Defaults: the seed's Table 1 (TGV power car after Lei 2008) where it gives the value — car
+/// body 53.5 t, bogie 3.6 t, wheelset 2.0 t, primary 1.31 MN/m and 30 kN·s/m per axle box,
+/// secondary 3.8 MN/m and 90 kN·s/m per bogie side, wheelbase 3.0 m; assumed where it does
+/// not — pitch inertias of uniform slender bodies (car body 22 m long: `m L²/12`; bogie 3 m)
+/// and a bogie pivot spacing of 14 m (the TGV power car's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HalfCar {
+    /// Car body mass carried by one rail, kg (default 53.5 t / 2).
+    pub car_body_mass_kg: f64,
+    /// Car body pitch inertia (one rail's share), kg·m² (default 53.5 t · 22² / 12 / 2).
+    pub car_body_pitch_inertia_kg_m2: f64,
+    /// Bogie mass (one rail's share), kg (default 3.6 t / 2).
+    pub bogie_mass_kg: f64,
+    /// Bogie pitch inertia (one rail's share), kg·m² (default 3.6 t · 3² / 12 / 2).
+    pub bogie_pitch_inertia_kg_m2: f64,
+    /// Wheelset mass (one rail's share: one wheel), kg (default 2.0 t / 2).
+    pub wheelset_mass_kg: f64,
+    /// Primary stiffness per wheel, N/m (default 1.31 MN/m).
+    pub primary_stiffness_n_m: f64,
+    /// Primary damping per wheel, N·s/m (default 30 kN·s/m).
+    pub primary_damping_ns_m: f64,
+    /// Secondary stiffness per bogie (one rail), N/m (default 3.8 MN/m).
+    pub secondary_stiffness_n_m: f64,
+    /// Secondary damping per bogie (one rail), N·s/m (default 90 kN·s/m).
+    pub secondary_damping_ns_m: f64,
+    /// Half the distance between the bogie pivots, m (default 7.0).
+    pub bogie_pivot_half_distance_m: f64,
+    /// Bogie wheelbase, m (default 3.0).
+    pub wheelbase_m: f64,
+}
+
+impl Default for HalfCar {
+    fn default() -> Self {
+        Self {
+            car_body_mass_kg: 53.5e3 / 2.0,
+            car_body_pitch_inertia_kg_m2: 53.5e3 * 22.0 * 22.0 / 12.0 / 2.0,
+            bogie_mass_kg: 3.6e3 / 2.0,
+            bogie_pitch_inertia_kg_m2: 3.6e3 * 9.0 / 12.0 / 2.0,
+            wheelset_mass_kg: 2.0e3 / 2.0,
+            primary_stiffness_n_m: 1.31e6,
+            primary_damping_ns_m: 3.0e4,
+            secondary_stiffness_n_m: 3.8e6,
+            secondary_damping_ns_m: 9.0e4,
+            bogie_pivot_half_distance_m: 7.0,
+            wheelbase_m: 3.0,
+        }
+    }
+}
+
+fn default_cars() -> usize {
+    1
+}
+
+fn default_car_length_m() -> f64 {
+    22.0
+}
+
+/// The built-in vehicle (scenario table `[vehicle]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vehicle {
+    /// Which model (default `"2dof"`).
+    #[serde(default)]
+    pub kind: VehicleKind,
+    /// 2-DOF: sprung mass (car body share) per wheel, kg.
+    pub sprung_mass_kg: f64,
+    /// 2-DOF: unsprung mass (wheel plus bogie share) per wheel, kg.
+    pub unsprung_mass_kg: f64,
+    /// 2-DOF: suspension stiffness between the two masses, N/m.
+    pub suspension_stiffness_n_m: f64,
+    /// 2-DOF: suspension damping between the two masses, N·s/m.
+    pub suspension_damping_ns_m: f64,
+    /// Wheel rolling radius, m (every wheel).
+    pub wheel_radius_m: f64,
+    /// Half car: its parameters.
+    #[serde(default)]
+    pub half_car: HalfCar,
+    /// Half car: number of cars in the train (default 1).
+    #[serde(default = "default_cars")]
+    pub cars: usize,
+    /// Half car: distance between the centres of consecutive cars, m (default 22.0, the car body
+    /// length assumed for its pitch inertia).
+    #[serde(default = "default_car_length_m")]
+    pub car_length_m: f64,
+    /// Half car: vertical coupler stiffness between the ends of consecutive car bodies, N/m
+    /// (default 0: uncoupled cars).
+    #[serde(default)]
+    pub coupler_stiffness_n_m: f64,
+    /// Half car: vertical coupler damping, N·s/m (default 0).
+    #[serde(default)]
+    pub coupler_damping_ns_m: f64,
+}
+
+/// The former name of [`Vehicle`].
+pub type Vehicle2Dof = Vehicle;
+
+impl Vehicle {
+    /// Static load of the leading wheel on a rigid rail, N: `(m_s + m_u) g` for the 2-DOF
+    /// vehicle; a quarter of one half car's weight for the half car.
     #[must_use]
     pub fn static_wheel_load_n(&self) -> f64 {
-        (self.sprung_mass_kg + self.unsprung_mass_kg) * GRAVITY_M_S2
+        match self.kind {
+            VehicleKind::TwoDof => (self.sprung_mass_kg + self.unsprung_mass_kg) * GRAVITY_M_S2,
+            VehicleKind::HalfCar => {
+                let h = &self.half_car;
+                (h.car_body_mass_kg + 2.0 * h.bogie_mass_kg + 4.0 * h.wheelset_mass_kg)
+                    * GRAVITY_M_S2
+                    / 4.0
+            }
+        }
     }
 }
 
@@ -200,53 +308,7 @@ pub struct Run {
     pub probe_x_m: f64,
 }
 
-/// The geometry of a wheel flat on a rolling wheel (seed Eq. 14).
-///
-/// On the wheel, the flat is `r(y) = ½ D [1 − cos(2π y / L)]` for `0 ≤ y ≤ L` with depth
-/// `D = L²/(16 R)`. As the wheel rolls without slip, the flat meets the rail once per revolution
-/// (every `2πR` of travel), centred on `impact_x_m + k·2πR` for integer `k`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WheelFlatProfile {
-    /// Flat length `L`, m.
-    pub length_m: f64,
-    /// Maximum depth `D = L²/(16R)`, m.
-    pub depth_m: f64,
-    /// Wheel circumference `2πR`, m.
-    pub circumference_m: f64,
-    /// A track position where the centre of the flat touches the rail, m.
-    pub impact_x_m: f64,
-}
-
-impl WheelFlatProfile {
-    /// A flat of length `length_m` on a wheel of radius `wheel_radius_m`, centred on the rail at
-    /// `impact_x_m`.
-    #[must_use]
-    pub fn new(length_m: f64, wheel_radius_m: f64, impact_x_m: f64) -> Self {
-        Self {
-            length_m,
-            depth_m: length_m * length_m / (16.0 * wheel_radius_m),
-            circumference_m: 2.0 * std::f64::consts::PI * wheel_radius_m,
-            impact_x_m,
-        }
-    }
-
-    /// Depth of the flat under the contact when the wheel is at `x_m`, m (≥ 0).
-    #[must_use]
-    pub fn depth_at(&self, x_m: f64) -> f64 {
-        if self.length_m <= 0.0 {
-            return 0.0;
-        }
-        let c = self.circumference_m;
-        // Rolled distance from an impact centre, folded into [−c/2, c/2).
-        let s = (x_m - self.impact_x_m + 0.5 * c).rem_euclid(c) - 0.5 * c;
-        let y = s + 0.5 * self.length_m;
-        if (0.0..=self.length_m).contains(&y) {
-            0.5 * self.depth_m * (1.0 - (2.0 * std::f64::consts::PI * y / self.length_m).cos())
-        } else {
-            0.0
-        }
-    }
-}
+pub use crate::irregularity::WheelFlatProfile;
 
 /// Co-simulation server settings (scenario table `[cosim]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

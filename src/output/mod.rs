@@ -35,12 +35,39 @@ fn format_number(v: f64) -> String {
 /// # Errors
 /// I/O errors.
 pub fn write_history_csv(path: &Path, rows: &[HistoryRow]) -> std::io::Result<()> {
+    write_history_csv_wheels(path, rows, 1, &[])
+}
+
+/// Writes a history as CSV: [`HistoryRow::COLUMNS`], then, for a vehicle of more than one
+/// wheel, `contact_force_w<j>_n` for every wheel `j = 0, 1, …` (leading wheel first) from
+/// `wheel_forces_n` (row-major, `n_wheels` per row).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_history_csv_wheels(
+    path: &Path,
+    rows: &[HistoryRow],
+    n_wheels: usize,
+    wheel_forces_n: &[f64],
+) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "{}", HistoryRow::COLUMNS.join(","))?;
-    for r in rows {
+    let per_wheel = n_wheels > 1 && wheel_forces_n.len() == rows.len() * n_wheels;
+    let mut header = HistoryRow::COLUMNS.join(",");
+    if per_wheel {
+        for j in 0..n_wheels {
+            header.push_str(&format!(",contact_force_w{j}_n"));
+        }
+    }
+    writeln!(w, "{header}")?;
+    for (i, r) in rows.iter().enumerate() {
         let v = r.values();
+        let extra = if per_wheel {
+            &wheel_forces_n[i * n_wheels..(i + 1) * n_wheels]
+        } else {
+            &[]
+        };
         let mut first = true;
-        for x in v {
+        for &x in v.iter().chain(extra) {
             if !first {
                 w.write_all(b",")?;
             }
@@ -55,7 +82,9 @@ pub fn write_history_csv(path: &Path, rows: &[HistoryRow]) -> std::io::Result<()
 /// Shortest round-trip text of `x`: plain notation for moderate magnitudes, exponent otherwise.
 fn write_number(w: &mut impl Write, x: f64) -> std::io::Result<()> {
     let a = x.abs();
-    if x == 0.0 {
+    if x.is_nan() {
+        w.write_all(b"NaN")
+    } else if x == 0.0 {
         w.write_all(b"0")
     } else if (1e-4..1e7).contains(&a) {
         write!(w, "{x}")

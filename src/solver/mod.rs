@@ -19,5 +19,3 @@ pub fn integrator_for(kind: IntegratorKind, theta: f64) -> Box<dyn Integrator> {
         IntegratorKind::Newmark => Box::new(Newmark::average_acceleration()),
     }
 }
-pub mod vehicle;
-pub use vehicle::{VehicleState, VehicleStepper};

@@ -1,6 +1,6 @@
 //! The track as a linear time-invariant system, its state, and the contact-ready step.
 //!
-//! # The step (DESIGN §2)
+//! # The step (`docs/ARCHITECTURE.md`, "The compliance method")
 //! With `K̂ = L Lᵀ` factorized once, one step with wheels at `x_j` (collocation time) is
 //!
 //! ```text
@@ -45,6 +45,14 @@ pub enum TrackError {
     /// [`TrackStepper::begin_continuing`] without a preceding [`TrackStepper::finish`].
     #[error("no step to continue from: use begin() with the state")]
     NotContinuing,
+    /// A state vector of the wrong size (e.g. a checkpoint of another track).
+    #[error("state of {got} DOFs, but the track has {expected}")]
+    StateSize {
+        /// DOFs of the state.
+        got: usize,
+        /// DOFs of the track.
+        expected: usize,
+    },
     /// The (effective) stiffness matrix could not be factorized.
     #[error("factorization failed: {0}")]
     Factorization(#[from] NotPositiveDefinite),
@@ -279,6 +287,12 @@ impl TrackStepper {
         let _ftz = FlushDenormals::new();
         self.begin_common();
         Ok(())
+    }
+
+    /// Forgets the history terms of the last `finish` (the next step must start with
+    /// [`Self::begin`] from an explicit state).
+    pub fn invalidate(&mut self) {
+        self.continuing = false;
     }
 
     fn locate_wheels(&mut self, system: &TrackSystem, wheel_x_m: &[f64]) -> Result<(), TrackError> {

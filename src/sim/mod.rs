@@ -1,0 +1,833 @@
+//! The one coupled step: a vehicle, its wheels' irregularities and contact laws, and a track —
+//! solved together by the compliance method (`docs/ARCHITECTURE.md`). The track is anything
+//! that implements [`TrackSide`]: the track of this process ([`LocalTrack`], the in-process run)
+//! or a co-simulation server reached over a transport (`cosim::vehicle_client::RemoteTrack`).
+//!
+//! # Time points
+//! Each step solves the contact law at the integrator's collocation time `t + θΔt` (θ = 1 for
+//! Newmark): the wheel positions, the irregularities, the rail compliance and the vehicle are
+//! all taken there, so the contact forces that load the rail over the step are consistent with
+//! both bodies. The reported quantities are at `t + Δt`; the reported contact force is the
+//! contact law evaluated on the reported wheel and rail displacements, so the columns of a
+//! history row are mutually consistent (for Newmark it equals the collocation force exactly).
+
+mod local;
+
+pub use local::{LocalTrack, Probe};
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::contact::{ContactLaw, ContactNotConverged, ContactSolver};
+use crate::irregularity::{Irregularities, WheelFlatProfile};
+use crate::scenario::Scenario;
+use crate::solver::{integrator_for, StepCoefficients, TrackError};
+use crate::vehicle::{builtin, LinearVehicle, VehicleError, VehicleState, VehicleStepper};
+
+/// Rail, sleeper and support values at a probe (m, m/s, m/s², N, N·m; downward positive,
+/// support forces compressive positive, moment sagging positive).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProbeValues {
+    /// Probe position, m.
+    pub x_m: f64,
+    /// Rail displacement at the probe, m.
+    pub rail_disp_m: f64,
+    /// Rail velocity, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Displacement of the nearest sleeper, m.
+    pub sleeper_disp_m: f64,
+    /// Its velocity, m/s.
+    pub sleeper_vel_m_s: f64,
+    /// Its acceleration, m/s².
+    pub sleeper_acc_m_s2: f64,
+    /// Rail pad force at the nearest sleeper `k_p (w_r − z_s) + c_p (ẇ_r − ż_s)`, N.
+    pub pad_force_n: f64,
+    /// Ballast force under the nearest sleeper `k_b z_s + c_b ż_s`, N.
+    pub ballast_force_n: f64,
+    /// Rail bending moment at the probe `−EI w''`, N·m.
+    pub rail_moment_n_m: f64,
+}
+
+impl ProbeValues {
+    /// Every value NaN (a probe the track side does not report).
+    #[must_use]
+    pub fn nan() -> Self {
+        Self {
+            x_m: f64::NAN,
+            rail_disp_m: f64::NAN,
+            rail_vel_m_s: f64::NAN,
+            rail_acc_m_s2: f64::NAN,
+            sleeper_disp_m: f64::NAN,
+            sleeper_vel_m_s: f64::NAN,
+            sleeper_acc_m_s2: f64::NAN,
+            pad_force_n: f64::NAN,
+            ballast_force_n: f64::NAN,
+            rail_moment_n_m: f64::NAN,
+        }
+    }
+}
+
+/// The track as seen by the coupled step: the compliance form `w = w_free + H Q` of the next
+/// step under the wheels, and the commit of a step with known contact forces.
+pub trait TrackSide {
+    /// Failure of the track side (a solver error, a transport failure or a refusal).
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// Length of the modelled rail, m.
+    fn length_m(&self) -> f64;
+
+    /// Puts the track into static equilibrium under wheel loads `loads_n` (N) at `x_m` (m);
+    /// `next_x_c` are the collocation positions of the first step (a remote track prepares the
+    /// compliance for them). Afterwards [`Self::rail_disp`] holds the rail under each wheel.
+    ///
+    /// # Errors
+    /// Positions off the track, too many wheels, or the transport.
+    fn start(
+        &mut self,
+        x_m: &[f64],
+        loads_n: &[f64],
+        radius_m: f64,
+        next_x_c: &[f64],
+    ) -> Result<(), Self::Error>;
+
+    /// First half of a step with the wheels at the collocation positions `x_c`.
+    ///
+    /// # Errors
+    /// Positions off the track or the transport.
+    fn begin(&mut self, x_c: &[f64]) -> Result<(), Self::Error>;
+
+    /// Rail displacement under each wheel without contact forces, m (after `begin`).
+    fn w_free(&self) -> &[f64];
+
+    /// Rail compliance under the wheels, row-major `m × m`, m/N (after `begin`).
+    fn compliance(&self) -> &[f64];
+
+    /// Commits the step with contact forces `q_n` (N); `x_end` are the wheel positions at
+    /// `t + Δt`, `next_x_c` the collocation positions of the next step if there is one.
+    ///
+    /// # Errors
+    /// Positions off the track or the transport.
+    fn finish(
+        &mut self,
+        q_n: &[f64],
+        x_end: &[f64],
+        next_x_c: Option<&[f64]>,
+    ) -> Result<(), Self::Error>;
+
+    /// A track side that solves the contact itself from prescribed wheel displacements
+    /// (explicit coupling): commits the step with wheel displacements `z_m` and irregularities
+    /// `r_m` at `x_c`, writing the contact forces into `q_n`. `None`: not supported.
+    ///
+    /// # Errors
+    /// As [`Self::finish`].
+    #[allow(unused_variables)]
+    fn finish_displacement(
+        &mut self,
+        x_c: &[f64],
+        z_m: &[f64],
+        r_m: &[f64],
+        x_end: &[f64],
+        q_n: &mut [f64],
+    ) -> Option<Result<(), Self::Error>> {
+        None
+    }
+
+    /// Rail displacement under each wheel at its last reported position, m.
+    fn rail_disp(&self) -> &[f64];
+
+    /// The (first) probe in the committed state.
+    fn probe(&self) -> ProbeValues;
+}
+
+/// Errors of a coupled run.
+#[derive(Debug, Error)]
+pub enum SimError<E: std::error::Error + 'static> {
+    /// The track side failed.
+    #[error(transparent)]
+    Track(E),
+    /// The vehicle model cannot be used.
+    #[error(transparent)]
+    Vehicle(#[from] VehicleError),
+    /// The contact did not converge at time `t_s`.
+    #[error("at t = {t_s} s: {source}")]
+    Contact {
+        /// Time of the failing step, s.
+        t_s: f64,
+        /// Details.
+        source: ContactNotConverged,
+    },
+    /// The track side does not offer what the coupling needs.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// How the vehicle couples to the track.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coupling {
+    /// The contact of each step solved with the track's compliance (exact).
+    Implicit,
+    /// The track side solves the contact with the wheel displacements predicted from the
+    /// previous step's forces (first order in Δt).
+    Explicit,
+}
+
+/// Steady motion of the wheels: the leading wheel at `start_x_m + speed t`, the others at fixed
+/// offsets behind it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kinematics {
+    /// Leading wheel at t = 0, m.
+    pub start_x_m: f64,
+    /// Speed, m/s.
+    pub speed_m_s: f64,
+    /// Offset of each wheel from the leading wheel, m (≤ 0).
+    pub offsets_m: Vec<f64>,
+}
+
+impl Kinematics {
+    /// Position of wheel `j` at `t_s`, m.
+    #[inline]
+    #[must_use]
+    pub fn x(&self, j: usize, t_s: f64) -> f64 {
+        self.start_x_m + self.offsets_m[j] + self.speed_m_s * t_s
+    }
+
+    fn fill(&self, t_s: f64, out: &mut [f64]) {
+        for (j, x) in out.iter_mut().enumerate() {
+            *x = self.x(j, t_s);
+        }
+    }
+}
+
+/// The wheels of a vehicle and what they meet: irregularities and contact laws.
+#[derive(Debug, Clone)]
+pub struct WheelSet {
+    /// Motion.
+    pub kinematics: Kinematics,
+    /// Irregularities under each wheel.
+    pub irregularities: Irregularities,
+    /// Contact law of each wheel.
+    pub laws: Vec<ContactLaw>,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// Newton iterations of the contact solve (0 with explicit coupling).
+    pub contact_iterations: usize,
+}
+
+/// A vehicle coupled to a track, advanced step by step (no allocation per step).
+#[derive(Debug)]
+pub struct Coupled<T: TrackSide> {
+    /// The track side.
+    pub track: T,
+    vehicle: LinearVehicle,
+    stepper: VehicleStepper,
+    state: VehicleState,
+    next: VehicleState,
+    wheels: WheelSet,
+    contact: ContactSolver,
+    coupling: Coupling,
+    dt_s: f64,
+    theta: f64,
+    step: usize,
+    planned_steps: Option<usize>,
+    // per wheel, sized once
+    x_c: Vec<f64>,
+    x_end: Vec<f64>,
+    x_next: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    q: Vec<f64>,
+}
+
+impl<T: TrackSide> Coupled<T> {
+    /// Couples `vehicle` to `track` and starts from static equilibrium: the wheel loads of the
+    /// vehicle on the track (exact also for vehicles whose loads depend on the rail, by a
+    /// fixed-point iteration on the static compliance), the wheels on the deflected rail with
+    /// the static penetration, the rest of the vehicle in equilibrium on its suspension.
+    ///
+    /// # Errors
+    /// The vehicle model, the track side, or a static iteration that does not converge.
+    pub fn new(
+        mut track: T,
+        vehicle: LinearVehicle,
+        wheels: WheelSet,
+        coeffs: StepCoefficients,
+        coupling: Coupling,
+    ) -> Result<Self, SimError<T::Error>> {
+        let stepper = VehicleStepper::new(&vehicle, coeffs)?;
+        let m = vehicle.n_wheels();
+        if wheels.laws.len() != m || wheels.kinematics.offsets_m.len() != m {
+            return Err(SimError::Unsupported(format!(
+                "{} wheels, but {} contact laws and {} offsets",
+                m,
+                wheels.laws.len(),
+                wheels.kinematics.offsets_m.len()
+            )));
+        }
+        let (p0, s) = vehicle.static_condensation()?;
+        let kin = &wheels.kinematics;
+        let x0: Vec<f64> = (0..m).map(|j| kin.x(j, 0.0)).collect();
+        let xc: Vec<f64> = (0..m)
+            .map(|j| kin.x(j, coeffs.collocation * coeffs.dt_s))
+            .collect();
+        let r0: Vec<f64> = (0..m).map(|j| wheels.irregularities.at(j, x0[j])).collect();
+        // Wheel loads Q = P₀ − S u_w with u_w = w_r(Q) + r + δ(Q); S = 0 (determinate vehicles)
+        // needs one pass, coupled trains a few.
+        let mut q = p0.clone();
+        let mut u_w = vec![0.0; m];
+        let coupled = s.iter().any(|&v| v != 0.0);
+        for it in 0.. {
+            track
+                .start(&x0, &q, vehicle.wheel_radius_m, &xc)
+                .map_err(SimError::Track)?;
+            let w = track.rail_disp();
+            for j in 0..m {
+                u_w[j] = w[j] + r0[j] + wheels.laws[j].penetration(q[j]);
+            }
+            if !coupled {
+                break;
+            }
+            let mut change = 0.0_f64;
+            let scale = p0.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            for i in 0..m {
+                let qi = p0[i] - (0..m).map(|k| s[i * m + k] * u_w[k]).sum::<f64>();
+                change = change.max((qi - q[i]).abs());
+                q[i] = qi;
+            }
+            if change <= 1e-12 * scale {
+                break;
+            }
+            if it == 200 {
+                return Err(SimError::Unsupported(format!(
+                    "the static wheel loads of {} did not converge (last change {change:e} N)",
+                    vehicle.name
+                )));
+            }
+        }
+        let state = vehicle.static_state(&u_w)?;
+        let n = vehicle.n_dof();
+        Ok(Self {
+            track,
+            stepper,
+            state,
+            next: VehicleState::zeros(n),
+            contact: ContactSolver::new(m),
+            coupling,
+            dt_s: coeffs.dt_s,
+            theta: coeffs.collocation,
+            step: 0,
+            planned_steps: None,
+            x_c: xc,
+            x_end: x0,
+            x_next: vec![0.0; m],
+            r: vec![0.0; m],
+            z: vec![0.0; m],
+            q,
+            vehicle,
+            wheels,
+        })
+    }
+
+    /// Tells the track side how many steps will be taken (a remote track then does not prepare
+    /// a step after the last one).
+    pub fn plan_steps(&mut self, steps: usize) {
+        self.planned_steps = Some(steps);
+    }
+
+    /// Number of wheels.
+    #[must_use]
+    pub fn n_wheels(&self) -> usize {
+        self.q.len()
+    }
+
+    /// Steps taken.
+    #[must_use]
+    pub fn step_index(&self) -> usize {
+        self.step
+    }
+
+    /// Time of the current state, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * self.dt_s
+    }
+
+    /// The vehicle.
+    #[must_use]
+    pub fn vehicle(&self) -> &LinearVehicle {
+        &self.vehicle
+    }
+
+    /// The wheels.
+    #[must_use]
+    pub fn wheels(&self) -> &WheelSet {
+        &self.wheels
+    }
+
+    /// Current vehicle state.
+    #[must_use]
+    pub fn vehicle_state(&self) -> &VehicleState {
+        &self.state
+    }
+
+    /// Replaces the vehicle state (e.g. to lift the wheel off the rail).
+    ///
+    /// # Errors
+    /// A state of another size.
+    pub fn set_vehicle_state(&mut self, state: VehicleState) -> Result<(), VehicleError> {
+        let n = self.vehicle.n_dof();
+        if state.u.len() != n || state.v.len() != n || state.a.len() != n {
+            return Err(VehicleError::Shape {
+                name: self.vehicle.name.clone(),
+                what: format!("state of {} DOFs, expected {n}", state.u.len()),
+            });
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    /// Contact forces at the last collocation time, N (the static loads before the first step).
+    #[must_use]
+    pub fn collocation_forces_n(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// The wheel position off the track that the next step would need (at `t + Δt` or at the
+    /// collocation time), or `None` if the step stays on the track.
+    #[must_use]
+    pub fn next_step_off_track(&self) -> Option<f64> {
+        let t = self.time_s() + self.theta.max(1.0) * self.dt_s;
+        let len = self.track.length_m();
+        (0..self.n_wheels())
+            .map(|j| self.wheels.kinematics.x(j, t))
+            .find(|x| !(0.0..=len).contains(x))
+    }
+
+    /// Advances one time step.
+    ///
+    /// # Errors
+    /// The track side, or a contact solve that did not converge (the vehicle state is then
+    /// unchanged; a local track is unchanged too).
+    pub fn advance(&mut self) -> Result<StepInfo, SimError<T::Error>> {
+        let t = self.time_s();
+        let (dt, th) = (self.dt_s, self.theta);
+        let kin = &self.wheels.kinematics;
+        kin.fill(t + th * dt, &mut self.x_c);
+        // End of step as the in-process run has always counted time: (k + 1) Δt.
+        let t1 = (self.step + 1) as f64 * dt;
+        kin.fill(t1, &mut self.x_end);
+        kin.fill(t1 + th * dt, &mut self.x_next);
+        for j in 0..self.r.len() {
+            self.r[j] = self.wheels.irregularities.at(j, self.x_c[j]);
+        }
+        self.stepper.begin(&self.state);
+        let mut iterations = 0;
+        match self.coupling {
+            Coupling::Implicit => {
+                self.track.begin(&self.x_c).map_err(SimError::Track)?;
+                iterations = self
+                    .contact
+                    .solve_compliance(
+                        &self.wheels.laws,
+                        self.stepper.z_free(),
+                        self.track.w_free(),
+                        &self.r,
+                        self.track.compliance(),
+                        Some(self.stepper.compliance()),
+                        &mut self.q,
+                    )
+                    .map_err(|source| SimError::Contact { t_s: t, source })?;
+                let len = self.track.length_m();
+                let more = self.planned_steps.is_none_or(|n| self.step + 1 < n)
+                    && self.x_next.iter().all(|x| (0.0..=len).contains(x));
+                let next = more.then_some(&self.x_next[..]);
+                self.track
+                    .finish(&self.q, &self.x_end, next)
+                    .map_err(SimError::Track)?;
+            }
+            Coupling::Explicit => {
+                let m = self.q.len();
+                let v = self.stepper.compliance();
+                let zf = self.stepper.z_free();
+                for i in 0..m {
+                    self.z[i] = zf[i] - (0..m).map(|k| v[i * m + k] * self.q[k]).sum::<f64>();
+                }
+                match self.track.finish_displacement(
+                    &self.x_c,
+                    &self.z,
+                    &self.r,
+                    &self.x_end,
+                    &mut self.q,
+                ) {
+                    Some(r) => r.map_err(SimError::Track)?,
+                    None => {
+                        return Err(SimError::Unsupported(
+                            "this track side does not solve the contact itself (explicit coupling)"
+                                .into(),
+                        ))
+                    }
+                }
+            }
+        }
+        self.stepper.finish(&self.state, &self.q, &mut self.next);
+        std::mem::swap(&mut self.state, &mut self.next);
+        self.step += 1;
+        Ok(StepInfo {
+            contact_iterations: iterations,
+        })
+    }
+
+    /// Contact force of wheel `j` in the current state: the law applied to the reported wheel
+    /// and rail displacements, N.
+    #[must_use]
+    pub fn reported_force_n(&self, j: usize) -> f64 {
+        let x = self.x_end[j];
+        let z = self.state.u[self.vehicle.wheel_dofs[j]];
+        let w = self.track.rail_disp()[j];
+        let r = self.wheels.irregularities.at(j, x);
+        self.wheels.laws[j].force(z - w - r)
+    }
+
+    /// The history row of the current state.
+    #[must_use]
+    pub fn row(&self) -> HistoryRow {
+        let x = self.x_end[0];
+        let r = self.wheels.irregularities.at(0, x);
+        let z = self.state.u[self.vehicle.wheel_dofs[0]];
+        let w = self.track.rail_disp()[0];
+        let p = self.track.probe();
+        HistoryRow {
+            t_s: self.time_s(),
+            wheel_x_m: x,
+            contact_force_n: self.wheels.laws[0].force(z - w - r),
+            wheel_disp_m: z,
+            rail_disp_contact_m: w,
+            rail_disp_probe_m: p.rail_disp_m,
+            rail_vel_probe_m_s: p.rail_vel_m_s,
+            rail_acc_probe_m_s2: p.rail_acc_m_s2,
+            sleeper_disp_probe_m: p.sleeper_disp_m,
+            irregularity_m: r,
+            pad_force_probe_n: p.pad_force_n,
+            ballast_force_probe_n: p.ballast_force_n,
+            rail_moment_probe_n_m: p.rail_moment_n_m,
+        }
+    }
+}
+
+/// The scenario's built-in vehicle with its wheels at `speed_kmh`: the vehicle, its wheel set
+/// (the flat on the leading wheel) and the integrator constants.
+///
+/// # Errors
+/// A vehicle model that cannot be used.
+pub fn scenario_vehicle(
+    scenario: &Scenario,
+    speed_kmh: f64,
+) -> Result<(LinearVehicle, WheelSet, StepCoefficients), VehicleError> {
+    let vehicle = builtin::from_params(&scenario.vehicle);
+    vehicle.check()?;
+    let coeffs = integrator_for(scenario.solver.integrator, scenario.solver.theta)
+        .coefficients(scenario.solver.dt_s);
+    let m = vehicle.n_wheels();
+    let flat = WheelFlatProfile::new(
+        scenario.irregularity.wheel_flat.length_m,
+        scenario.vehicle.wheel_radius_m,
+        scenario.flat_impact_x_m(),
+    );
+    let wheels = WheelSet {
+        kinematics: Kinematics {
+            start_x_m: scenario.run.start_x_m,
+            speed_m_s: speed_kmh / 3.6,
+            offsets_m: vehicle.wheel_offsets_m.clone(),
+        },
+        irregularities: Irregularities::leading_flat(m, flat),
+        laws: vec![ContactLaw::from_params(&scenario.contact); m],
+    };
+    Ok((vehicle, wheels, coeffs))
+}
+
+/// The in-process run: the scenario's vehicle on the track of this process.
+pub type InProcess = Coupled<LocalTrack>;
+
+/// Errors of the in-process run.
+pub type RunError = SimError<TrackError>;
+
+impl Coupled<LocalTrack> {
+    /// The scenario's run at `speed_kmh` from static equilibrium at `run.start_x_m` (the
+    /// leading wheel), probe at `run.probe_x_m`.
+    ///
+    /// # Errors
+    /// A position off the track, the vehicle model, or a singular matrix.
+    pub fn from_scenario(scenario: &Scenario, speed_kmh: f64) -> Result<Self, RunError> {
+        let (vehicle, wheels, coeffs) = scenario_vehicle(scenario, speed_kmh)?;
+        let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
+        let track = LocalTrack::new(
+            &scenario.track,
+            integ.as_ref(),
+            scenario.solver.dt_s,
+            vehicle.n_wheels(),
+            &[scenario.run.probe_x_m],
+        )
+        .map_err(SimError::Track)?;
+        Self::new(track, vehicle, wheels, coeffs, Coupling::Implicit)
+    }
+}
+
+/// One row of `history.csv` (the columns, in order, are the field names).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HistoryRow {
+    /// Time, s.
+    pub t_s: f64,
+    /// Leading wheel position along the track, m.
+    pub wheel_x_m: f64,
+    /// Contact force of the leading wheel, N (compressive positive).
+    pub contact_force_n: f64,
+    /// Leading wheel (unsprung mass) displacement, m.
+    pub wheel_disp_m: f64,
+    /// Rail displacement under the leading wheel, m.
+    pub rail_disp_contact_m: f64,
+    /// Rail displacement at the probe, m.
+    pub rail_disp_probe_m: f64,
+    /// Rail velocity at the probe, m/s.
+    pub rail_vel_probe_m_s: f64,
+    /// Rail acceleration at the probe, m/s².
+    pub rail_acc_probe_m_s2: f64,
+    /// Displacement of the sleeper nearest the probe, m.
+    pub sleeper_disp_probe_m: f64,
+    /// Irregularity (flat depth) under the leading wheel, m.
+    pub irregularity_m: f64,
+    /// Rail pad force at the sleeper nearest the probe, N (compressive positive).
+    pub pad_force_probe_n: f64,
+    /// Ballast force under the sleeper nearest the probe, N (compressive positive).
+    pub ballast_force_probe_n: f64,
+    /// Rail bending moment at the probe, N·m (sagging positive).
+    pub rail_moment_probe_n_m: f64,
+}
+
+impl HistoryRow {
+    /// Column names of `history.csv`.
+    pub const COLUMNS: [&'static str; 13] = [
+        "t_s",
+        "wheel_x_m",
+        "contact_force_n",
+        "wheel_disp_m",
+        "rail_disp_contact_m",
+        "rail_disp_probe_m",
+        "rail_vel_probe_m_s",
+        "rail_acc_probe_m_s2",
+        "sleeper_disp_probe_m",
+        "irregularity_m",
+        "pad_force_probe_n",
+        "ballast_force_probe_n",
+        "rail_moment_probe_n_m",
+    ];
+
+    /// The values in column order.
+    #[must_use]
+    pub fn values(&self) -> [f64; 13] {
+        [
+            self.t_s,
+            self.wheel_x_m,
+            self.contact_force_n,
+            self.wheel_disp_m,
+            self.rail_disp_contact_m,
+            self.rail_disp_probe_m,
+            self.rail_vel_probe_m_s,
+            self.rail_acc_probe_m_s2,
+            self.sleeper_disp_probe_m,
+            self.irregularity_m,
+            self.pad_force_probe_n,
+            self.ballast_force_probe_n,
+            self.rail_moment_probe_n_m,
+        ]
+    }
+}
+
+/// Peak values of one run (an entry of `summary.json`); maxima are of absolute values at the
+/// probe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Static load of the leading wheel on a rigid rail, N.
+    pub static_wheel_load_n: f64,
+    /// max |rail displacement| at the probe, m.
+    pub max_rail_displacement_m: f64,
+    /// max |rail velocity| at the probe, m/s.
+    pub max_rail_velocity_m_s: f64,
+    /// max |rail acceleration| at the probe, m/s².
+    pub max_rail_acceleration_m_s2: f64,
+    /// Largest contact force of the leading wheel, N.
+    pub max_contact_force_n: f64,
+    /// Smallest contact force of the leading wheel, N (0 when contact is lost).
+    pub min_contact_force_n: f64,
+    /// Total time without contact of the leading wheel, s.
+    pub loss_of_contact_s: f64,
+    /// Largest rail pad force at the probe's sleeper, N.
+    pub max_pad_force_n: f64,
+    /// Largest ballast force under the probe's sleeper, N.
+    pub max_ballast_force_n: f64,
+    /// max |rail bending moment| at the probe, N·m.
+    pub max_rail_moment_n_m: f64,
+    /// Largest contact force of each wheel, N (leading wheel first).
+    pub max_contact_force_per_wheel_n: Vec<f64>,
+    /// Time steps taken.
+    pub steps: usize,
+    /// Wall-clock time of the run, s.
+    pub wall_time_s: f64,
+}
+
+/// The result of one speed.
+#[derive(Debug, Clone)]
+pub struct SpeedRun {
+    /// Peaks.
+    pub summary: RunSummary,
+    /// Every step, including `t = 0`.
+    pub history: Vec<HistoryRow>,
+    /// Number of wheels.
+    pub n_wheels: usize,
+    /// Contact force of every wheel at every row, N, row-major `history.len() × n_wheels`.
+    pub wheel_forces_n: Vec<f64>,
+    /// Set when the run stopped early (a wheel would have left the track).
+    pub warning: Option<String>,
+}
+
+/// What [`run_coupled`] recorded.
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    /// Every step, including `t = 0`.
+    pub history: Vec<HistoryRow>,
+    /// Contact force of every wheel at every row, N, row-major.
+    pub wheel_forces_n: Vec<f64>,
+    /// Set when the run stopped early (a wheel would have left the track).
+    pub warning: Option<String>,
+}
+
+/// Runs `sim` for `total` steps or until a wheel would leave the track, recording the history;
+/// `progress(step, total)` is called every 500 steps.
+///
+/// # Errors
+/// As [`Coupled::advance`].
+pub fn run_coupled<T: TrackSide>(
+    sim: &mut Coupled<T>,
+    total: usize,
+    speed_kmh: f64,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Recorded, SimError<T::Error>> {
+    let m = sim.n_wheels();
+    sim.plan_steps(total);
+    let mut history = Vec::with_capacity(total + 1);
+    let mut forces = Vec::with_capacity((total + 1) * m);
+    history.push(sim.row());
+    forces.extend((0..m).map(|j| sim.reported_force_n(j)));
+    let mut warning = None;
+    for k in 0..total {
+        if let Some(x) = sim.next_step_off_track() {
+            warning = Some(format!(
+                "at {speed_kmh} km/h the next step would take a wheel to x = {x:.3} m, beyond \
+                 the track [0, {:.3}] m; the run stops at the last valid step t = {:.4} s ({k} of \
+                 {total} steps). Lengthen track.length_m, shorten solver.duration_s or move \
+                 run.start_x_m.",
+                sim.track.length_m(),
+                sim.time_s()
+            ));
+            break;
+        }
+        sim.advance()?;
+        history.push(sim.row());
+        forces.extend((0..m).map(|j| sim.reported_force_n(j)));
+        if k % 500 == 0 {
+            progress(k, total);
+        }
+    }
+    progress(total, total);
+    Ok(Recorded {
+        history,
+        wheel_forces_n: forces,
+        warning,
+    })
+}
+
+/// Runs one speed of a scenario in-process.
+///
+/// # Errors
+/// As [`Coupled::from_scenario`] and [`Coupled::advance`].
+pub fn run_speed(
+    scenario: &Scenario,
+    speed_kmh: f64,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SpeedRun, RunError> {
+    let started = Instant::now();
+    let mut sim = InProcess::from_scenario(scenario, speed_kmh)?;
+    let total = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;
+    let Recorded {
+        history,
+        wheel_forces_n: forces,
+        warning,
+    } = run_coupled(&mut sim, total, speed_kmh, progress)?;
+    let m = sim.n_wheels();
+    let summary = summarize(
+        speed_kmh,
+        scenario.vehicle.static_wheel_load_n(),
+        scenario.solver.dt_s,
+        &history,
+        &forces,
+        m,
+        started.elapsed().as_secs_f64(),
+    );
+    Ok(SpeedRun {
+        summary,
+        history,
+        n_wheels: m,
+        wheel_forces_n: forces,
+        warning,
+    })
+}
+
+/// Peak values of a history (`wheel_forces_n`: row-major, `n_wheels` per row; may be empty).
+#[must_use]
+pub fn summarize(
+    speed_kmh: f64,
+    static_wheel_load_n: f64,
+    dt_s: f64,
+    history: &[HistoryRow],
+    wheel_forces_n: &[f64],
+    n_wheels: usize,
+    wall_time_s: f64,
+) -> RunSummary {
+    let amax =
+        |f: fn(&HistoryRow) -> f64| history.iter().map(f).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let max = |f: fn(&HistoryRow) -> f64| history.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    let steps = history.len().saturating_sub(1);
+    let q = history.iter().map(|r| r.contact_force_n);
+    let per_wheel = (0..n_wheels)
+        .map(|j| {
+            wheel_forces_n
+                .iter()
+                .skip(j)
+                .step_by(n_wheels.max(1))
+                .fold(f64::NEG_INFINITY, |a, &v| a.max(v))
+        })
+        .collect();
+    RunSummary {
+        speed_kmh,
+        static_wheel_load_n,
+        max_rail_displacement_m: amax(|r| r.rail_disp_probe_m),
+        max_rail_velocity_m_s: amax(|r| r.rail_vel_probe_m_s),
+        max_rail_acceleration_m_s2: amax(|r| r.rail_acc_probe_m_s2),
+        max_contact_force_n: q.clone().fold(f64::NEG_INFINITY, f64::max),
+        min_contact_force_n: q.clone().fold(f64::INFINITY, f64::min),
+        loss_of_contact_s: q.filter(|&v| v <= 0.0).count() as f64 * dt_s,
+        max_pad_force_n: max(|r| r.pad_force_probe_n),
+        max_ballast_force_n: max(|r| r.ballast_force_probe_n),
+        max_rail_moment_n_m: amax(|r| r.rail_moment_probe_n_m),
+        max_contact_force_per_wheel_n: per_wheel,
+        steps,
+        wall_time_s,
+    }
+}

@@ -1,0 +1,173 @@
+//! The built-in vehicles as [`LinearVehicle`]s: the seed's 2-DOF wheel (Eqs. 10–11), the 10-DOF
+//! half car of Zhai & Sun (1994) and trains of half cars.
+
+use super::LinearVehicle;
+use crate::model::{HalfCar, Vehicle, VehicleKind, GRAVITY_M_S2};
+
+/// Adds a spring–damper between the points `Σ_k g_k u_{i_k}` (relative displacement) to `K`, `C`.
+fn spring(v: &mut LinearVehicle, g: &[(usize, f64)], k: f64, c: f64) {
+    let n = v.n_dof();
+    for &(i, a) in g {
+        for &(j, b) in g {
+            v.stiffness[i * n + j] += k * a * b;
+            v.damping[i * n + j] += c * a * b;
+        }
+    }
+}
+
+fn empty(name: &str, dof_names: Vec<String>, radius: f64) -> LinearVehicle {
+    let n = dof_names.len();
+    LinearVehicle {
+        name: name.to_string(),
+        dof_names,
+        mass: vec![0.0; n * n],
+        damping: vec![0.0; n * n],
+        stiffness: vec![0.0; n * n],
+        loads_n: vec![0.0; n],
+        wheel_dofs: Vec::new(),
+        wheel_offsets_m: Vec::new(),
+        wheel_radius_m: radius,
+    }
+}
+
+/// The seed's 2-DOF vehicle: DOFs `[sprung, unsprung]`, one wheel.
+///
+/// ```text
+/// m_s z̈_s + c_s (ż_s − ż_u) + k_s (z_s − z_u) = m_s g
+/// m_u z̈_u + c_s (ż_u − ż_s) + k_s (z_u − z_s) = m_u g − Q
+/// ```
+#[must_use]
+pub fn two_dof(p: &Vehicle) -> LinearVehicle {
+    let mut v = empty(
+        "2dof",
+        vec!["sprung_z".into(), "unsprung_z".into()],
+        p.wheel_radius_m,
+    );
+    v.mass[0] = p.sprung_mass_kg;
+    v.mass[3] = p.unsprung_mass_kg;
+    spring(
+        &mut v,
+        &[(0, 1.0), (1, -1.0)],
+        p.suspension_stiffness_n_m,
+        p.suspension_damping_ns_m,
+    );
+    v.loads_n = vec![
+        p.sprung_mass_kg * GRAVITY_M_S2,
+        p.unsprung_mass_kg * GRAVITY_M_S2,
+    ];
+    v.wheel_dofs = vec![1];
+    v.wheel_offsets_m = vec![0.0];
+    v
+}
+
+/// Adds one half car (10 DOFs from `base`) whose centre is `centre_m` behind the leading car's
+/// centre: car body bounce and pitch, two bogies' bounce and pitch, four wheelsets' bounce.
+fn add_half_car(v: &mut LinearVehicle, h: &HalfCar, base: usize, centre_m: f64) {
+    let n = v.n_dof();
+    let (lc, lt) = (h.bogie_pivot_half_distance_m, h.wheelbase_m / 2.0);
+    let masses = [
+        h.car_body_mass_kg,
+        h.car_body_pitch_inertia_kg_m2,
+        h.bogie_mass_kg,
+        h.bogie_pitch_inertia_kg_m2,
+        h.bogie_mass_kg,
+        h.bogie_pitch_inertia_kg_m2,
+        h.wheelset_mass_kg,
+        h.wheelset_mass_kg,
+        h.wheelset_mass_kg,
+        h.wheelset_mass_kg,
+    ];
+    for (k, &m) in masses.iter().enumerate() {
+        let i = base + k;
+        v.mass[i * n + i] = m;
+        // Weights act on translations only (pitch DOFs carry no moment from gravity).
+        if k != 1 && k != 3 && k != 5 {
+            v.loads_n[i] = m * GRAVITY_M_S2;
+        }
+    }
+    let (c, b1, b2) = (base, base + 2, base + 4);
+    let (k2, c2) = (h.secondary_stiffness_n_m, h.secondary_damping_ns_m);
+    let (k1, c1) = (h.primary_stiffness_n_m, h.primary_damping_ns_m);
+    // Secondary: car body at ±lc (front bogie ahead) to the bogie centres.
+    spring(v, &[(c, 1.0), (c + 1, -lc), (b1, -1.0)], k2, c2);
+    spring(v, &[(c, 1.0), (c + 1, lc), (b2, -1.0)], k2, c2);
+    // Primary: each bogie at ±lt to its wheelsets.
+    spring(v, &[(b1, 1.0), (b1 + 1, -lt), (base + 6, -1.0)], k1, c1);
+    spring(v, &[(b1, 1.0), (b1 + 1, lt), (base + 7, -1.0)], k1, c1);
+    spring(v, &[(b2, 1.0), (b2 + 1, -lt), (base + 8, -1.0)], k1, c1);
+    spring(v, &[(b2, 1.0), (b2 + 1, lt), (base + 9, -1.0)], k1, c1);
+    let ahead = [lc + lt, lc - lt, -lc + lt, -lc - lt];
+    for (k, a) in ahead.iter().enumerate() {
+        v.wheel_dofs.push(base + 6 + k);
+        v.wheel_offsets_m.push(a - (lc + lt) - centre_m);
+    }
+}
+
+/// `cars` half cars, `car_length_m` apart (centre to centre), with vertical couplers of
+/// `coupler_stiffness_n_m`, `coupler_damping_ns_m` between the car-body ends (0 = uncoupled).
+#[must_use]
+pub fn half_car_train(
+    h: &HalfCar,
+    cars: usize,
+    car_length_m: f64,
+    coupler_stiffness_n_m: f64,
+    coupler_damping_ns_m: f64,
+    wheel_radius_m: f64,
+) -> LinearVehicle {
+    let mut names = Vec::new();
+    for car in 0..cars {
+        for d in [
+            "body_z",
+            "body_pitch",
+            "bogie1_z",
+            "bogie1_pitch",
+            "bogie2_z",
+            "bogie2_pitch",
+            "wheelset1_z",
+            "wheelset2_z",
+            "wheelset3_z",
+            "wheelset4_z",
+        ] {
+            names.push(format!("car{car}_{d}"));
+        }
+    }
+    let name = if cars == 1 {
+        "half-car"
+    } else {
+        "half-car train"
+    };
+    let mut v = empty(name, names, wheel_radius_m);
+    for car in 0..cars {
+        add_half_car(&mut v, h, 10 * car, car as f64 * car_length_m);
+    }
+    if coupler_stiffness_n_m > 0.0 || coupler_damping_ns_m > 0.0 {
+        let half = car_length_m / 2.0;
+        for car in 0..cars.saturating_sub(1) {
+            let (a, b) = (10 * car, 10 * (car + 1));
+            // Rear end of car `car` (half behind its centre) to the front end of the next car.
+            spring(
+                &mut v,
+                &[(a, 1.0), (a + 1, half), (b, -1.0), (b + 1, half)],
+                coupler_stiffness_n_m,
+                coupler_damping_ns_m,
+            );
+        }
+    }
+    v
+}
+
+/// The vehicle a scenario's `[vehicle]` table describes.
+#[must_use]
+pub fn from_params(p: &Vehicle) -> LinearVehicle {
+    match p.kind {
+        VehicleKind::TwoDof => two_dof(p),
+        VehicleKind::HalfCar => half_car_train(
+            &p.half_car,
+            p.cars,
+            p.car_length_m,
+            p.coupler_stiffness_n_m,
+            p.coupler_damping_ns_m,
+            p.wheel_radius_m,
+        ),
+    }
+}
