@@ -183,7 +183,9 @@ impl DofMap {
     /// Rail length covered by the mesh, m.
     #[must_use]
     pub fn length_m(&self) -> f64 {
-        self.n_elements() as f64 * self.element_length_m
+        // bays × spacing, as `Track::modelled_length_m` (elements × element length can round
+        // below the last sleeper's position).
+        (self.sleeper.len() - 1) as f64 * self.sleeper_spacing_m
     }
 
     /// The element under `x` and its shape functions, or `None` outside `[0, length]`.

@@ -1,0 +1,170 @@
+//! Built-in vehicles: static wheel loads against the vehicle's weight, natural frequencies
+//! against closed forms, a static start that is in equilibrium, and the in-process half car
+//! against the co-simulated one.
+
+mod common;
+
+use common::{rel, scenario};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::Session;
+use railtrack::model::{HalfCar, GRAVITY_M_S2};
+use railtrack::simulation::{run_speed, InProcess};
+use railtrack::vehicle::builtin::{half_car_train, two_dof};
+
+const TAU: f64 = 2.0 * std::f64::consts::PI;
+
+/// Eigenvalues of the 2×2 problem `det(K − ω² M) = 0` for diagonal `M`, as frequencies (Hz).
+fn pair_hz(m1: f64, m2: f64, k11: f64, k12: f64, k22: f64) -> [f64; 2] {
+    // (k11 − λ m1)(k22 − λ m2) − k12² = 0  ⇒  m1 m2 λ² − (k11 m2 + k22 m1) λ + k11 k22 − k12² = 0
+    let a = m1 * m2;
+    let b = -(k11 * m2 + k22 * m1);
+    let c = k11 * k22 - k12 * k12;
+    let d = (b * b - 4.0 * a * c).sqrt();
+    [
+        ((-b - d) / (2.0 * a)).sqrt() / TAU,
+        ((-b + d) / (2.0 * a)).sqrt() / TAU,
+    ]
+}
+
+#[test]
+fn static_wheel_loads_sum_to_the_weight() {
+    let h = HalfCar::default();
+    let car_weight =
+        (h.car_body_mass_kg + 2.0 * h.bogie_mass_kg + 4.0 * h.wheelset_mass_kg) * GRAVITY_M_S2;
+    for (cars, coupler) in [(1, 0.0), (3, 0.0), (3, 5.0e6)] {
+        let v = half_car_train(&h, cars, 25.0, coupler, 0.0, 0.46);
+        let loads = v.static_wheel_loads_n().unwrap();
+        assert_eq!(loads.len(), 4 * cars);
+        let sum: f64 = loads.iter().sum();
+        assert!(
+            rel(sum, cars as f64 * car_weight) < 1e-12,
+            "{cars} cars: {sum} vs {}",
+            cars as f64 * car_weight
+        );
+        // A symmetric car carries a quarter of its weight on every wheel.
+        for (j, &p) in loads.iter().enumerate() {
+            assert!(rel(p, car_weight / 4.0) < 1e-12, "wheel {j}: {p}");
+        }
+    }
+    let s = scenario(&[]);
+    let v = two_dof(&s.vehicle);
+    let p = v.static_wheel_loads_n().unwrap()[0];
+    assert!(rel(p, s.vehicle.static_wheel_load_n()) < 1e-15);
+}
+
+#[test]
+fn natural_frequencies_match_closed_forms() {
+    // 2-DOF with the wheel held: f = √(k_s / m_s) / 2π.
+    let s = scenario(&[]);
+    let f = two_dof(&s.vehicle).natural_frequencies_hz().unwrap();
+    let v = &s.vehicle;
+    let exact = (v.suspension_stiffness_n_m / v.sprung_mass_kg).sqrt() / TAU;
+    assert_eq!(f.len(), 1);
+    assert!(rel(f[0], exact) < 1e-12, "{} vs {exact}", f[0]);
+
+    // Half car with the wheelsets held: the symmetric car separates into
+    //  bounce:  body (m_c) on 2 k₂ over both bogies together (2 m_t) on 4 k₁,
+    //  pitch:   body pitch (J_c, 2 k₂ l_c²) with the bogies' antisymmetric bounce (2 m_t, 4 k₁),
+    //           coupled through k₂ l_c,
+    //  bogie pitch: J_t on 2 k₁ l_t² (twice: one per bogie; the secondary acts at the centre).
+    let h = HalfCar::default();
+    let (mc, jc, mt, jt) = (
+        h.car_body_mass_kg,
+        h.car_body_pitch_inertia_kg_m2,
+        h.bogie_mass_kg,
+        h.bogie_pitch_inertia_kg_m2,
+    );
+    let (k1, k2, lc, lt) = (
+        h.primary_stiffness_n_m,
+        h.secondary_stiffness_n_m,
+        h.bogie_pivot_half_distance_m,
+        h.wheelbase_m / 2.0,
+    );
+    let bounce = pair_hz(mc, 2.0 * mt, 2.0 * k2, -2.0 * k2, 2.0 * k2 + 4.0 * k1);
+    // Antisymmetric: bogie 1 at +b, bogie 2 at −b (coordinate b, mass 2 m_t), body pitch φ;
+    // the spring at +l_c stretches by z − l_c φ − b, the one at −l_c by z + l_c φ + b.
+    let pitch = pair_hz(
+        jc,
+        2.0 * mt,
+        2.0 * k2 * lc * lc,
+        2.0 * k2 * lc,
+        2.0 * k2 + 4.0 * k1,
+    );
+    let bogie_pitch = (2.0 * k1 * lt * lt / jt).sqrt() / TAU;
+    let mut expected = vec![
+        bounce[0],
+        bounce[1],
+        pitch[0],
+        pitch[1],
+        bogie_pitch,
+        bogie_pitch,
+    ];
+    expected.sort_by(f64::total_cmp);
+    let got = half_car_train(&h, 1, 22.0, 0.0, 0.0, 0.46)
+        .natural_frequencies_hz()
+        .unwrap();
+    assert_eq!(got.len(), 6);
+    for (g, e) in got.iter().zip(&expected) {
+        assert!(rel(*g, *e) < 1e-9, "{got:?} vs {expected:?}");
+    }
+    // Plausibility of the data: a car body bounce of 1–2 Hz (1.7 Hz with Table 1's secondary
+    // of 3.8 MN/m per bogie side), bogie bounce near 10 Hz.
+    assert!((1.0..2.0).contains(&bounce[0]), "{bounce:?}");
+    assert!((5.0..15.0).contains(&bounce[1]), "{bounce:?}");
+}
+
+#[test]
+fn a_coupled_train_starts_in_static_equilibrium() {
+    // No flat, level track: a train that starts in equilibrium stays there to round-off
+    // (the coupler makes the wheel loads depend on the rail deflection under each wheel).
+    let s = scenario(&[
+        "vehicle.kind=half-car",
+        "vehicle.cars=2",
+        "vehicle.car_length_m=24",
+        "vehicle.coupler_stiffness_n_m=2.0e7",
+        "irregularity.wheel_flat.length_m=0",
+        "run.start_x_m=60",
+        "solver.duration_s=0.02",
+    ]);
+    let mut sim = InProcess::from_scenario(&s, 1e-3).unwrap();
+    let f0: Vec<f64> = (0..8).map(|j| sim.reported_force_n(j)).collect();
+    for _ in 0..200 {
+        sim.advance().unwrap();
+    }
+    for (j, &q0) in f0.iter().enumerate() {
+        let q = sim.reported_force_n(j);
+        // The wheels creep 0.2 mm over the sleepers: the loads change by the stiffness ripple
+        // only (1e-6 of the load), not by a start-up transient (which would be 1e-3 and more).
+        assert!(rel(q, q0) < 1e-5, "wheel {j}: {q} vs {q0}");
+    }
+}
+
+#[test]
+fn half_car_in_process_equals_co_simulated() {
+    let s = scenario(&[
+        "vehicle.kind=half-car",
+        "run.start_x_m=80",
+        "solver.duration_s=0.1",
+    ]);
+    let reference = run_speed(&s, 300.0, &mut |_, _| {}).unwrap();
+    for mode in [VehicleCoupling::Exact, VehicleCoupling::Iterations] {
+        let mut link = DirectLink::new(Session::new(&s, 0).unwrap());
+        let run = run_vehicle(&mut link, &s, 300.0, mode).unwrap();
+        assert_eq!(run.n_wheels, 4);
+        assert_eq!(run.wheel_forces_n.len(), reference.wheel_forces_n.len());
+        let peak = reference
+            .wheel_forces_n
+            .iter()
+            .fold(0.0_f64, |a, &v| a.max(v));
+        let worst = run
+            .wheel_forces_n
+            .iter()
+            .zip(&reference.wheel_forces_n)
+            .fold(0.0_f64, |a, (x, y)| a.max((x - y).abs()));
+        // The same arithmetic on both sides: equal to round-off (observed: 0).
+        assert!(worst <= 1e-9 * peak, "{mode:?}: {worst} N of {peak} N");
+    }
+    // The flat on the leading wheel hits: its peak exceeds the others'.
+    let p = &reference.summary.max_contact_force_per_wheel_n;
+    assert!(p[0] > 2.0 * p[1], "{p:?}");
+}
