@@ -40,6 +40,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
 
+pub mod analysis;
 pub mod bench;
 pub mod codec;
 pub mod contact;

@@ -45,6 +45,21 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
+    /// Static deflection of the track under point loads on the rail.
+    Static {
+        /// Scenario file (TOML); without it the embedded default `paper2016`.
+        scenario: Option<PathBuf>,
+        /// A point load `X_M:P_N` on the rail (repeatable; default: the built-in vehicle's
+        /// static wheel loads with its leading wheel at `run.probe_x_m`).
+        #[arg(long = "load", value_name = "X_M:P_N")]
+        loads: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Scenario utilities.
     Scenario {
         #[command(subcommand)]
@@ -137,6 +152,12 @@ fn main() -> ExitCode {
             sets,
             no_plots,
         } => cmd_run(scenario.as_deref(), &out, &sets, !no_plots),
+        Command::Static {
+            scenario,
+            loads,
+            out,
+            sets,
+        } => cmd_static(scenario.as_deref(), &loads, &out, &sets),
         Command::Serve {
             scenario,
             instance,
@@ -185,6 +206,59 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn cmd_static(
+    path: Option<&Path>,
+    loads: &[String],
+    out: &Path,
+    sets: &[String],
+) -> Result<(), String> {
+    use railtrack::analysis::{default_loads, parse_load, static_analysis};
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let loads = if loads.is_empty() {
+        default_loads(&scenario)?
+    } else {
+        let len = scenario.track.modelled_length_m();
+        let mut v = Vec::new();
+        for a in loads {
+            let (x, p) = parse_load(a)?;
+            if !(0.0..=len).contains(&x) {
+                return Err(format!(
+                    "--load {a}: x = {x} m is off the track [0, {len}] m"
+                ));
+            }
+            v.push((x, p));
+        }
+        v
+    };
+    let r = static_analysis(&scenario, &loads).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    output::write_static_csv(out, &r)
+        .map_err(|e| format!("cannot write into {}: {e}", out.display()))?;
+    let wmax = r.rail.iter().fold(0.0_f64, |m, n| m.max(n.rail_0_disp_m));
+    let mmax = r
+        .rail
+        .iter()
+        .fold(0.0_f64, |m, n| m.max(n.rail_0_moment_n_m));
+    let pmax = r.sleepers.iter().fold(0.0_f64, |m, s| m.max(s.pad_force_n));
+    let total: f64 = loads.iter().map(|l| l.1).sum();
+    let pads: f64 = r.sleepers.iter().map(|s| s.pad_force_n).sum();
+    out!(
+        "static: {} load(s), {:.1} kN in all | max rail deflection {:.3} mm, max moment {:.2} kN·m, max pad force {:.1} kN (Σ pad forces {:.1} kN)",
+        loads.len(),
+        total / 1e3,
+        wmax * 1e3,
+        mmax / 1e3,
+        pmax / 1e3,
+        pads / 1e3
+    );
+    out!(
+        "wrote {} and {}",
+        out.join("static_rail.csv").display(),
+        out.join("static_sleepers.csv").display()
+    );
+    Ok(())
 }
 
 fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Result<(), String> {

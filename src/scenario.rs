@@ -210,6 +210,7 @@ impl Scenario {
         positive("track.sleeper.mass_kg", t.sleeper.mass_kg)?;
         positive("track.ballast.stiffness_n_m", t.ballast.stiffness_n_m)?;
         non_negative("track.ballast.damping_ns_m", t.ballast.damping_ns_m)?;
+        self.validate_zones()?;
         let v = &self.vehicle;
         positive("vehicle.sprung_mass_kg", v.sprung_mass_kg)?;
         positive("vehicle.unsprung_mass_kg", v.unsprung_mass_kg)?;
@@ -333,6 +334,63 @@ impl Scenario {
                     + (v.cars.max(1) - 1) as f64 * v.car_length_m
             }
         }
+    }
+
+    fn validate_zones(&self) -> Result<(), ScenarioError> {
+        let t = &self.track;
+        let len = t.modelled_length_m();
+        for (i, z) in t.zones.iter().enumerate() {
+            let key = |f: &str| format!("track.zones[{i}].{f}");
+            within(&key("from_m"), z.from_m, 0.0, len)?;
+            within(&key("to_m"), z.to_m, 0.0, len)?;
+            if !(z.to_m.is_finite() && z.to_m > z.from_m) {
+                return Err(range(
+                    &key("to_m"),
+                    z.to_m,
+                    format!("must be greater than from_m = {} m", z.from_m),
+                ));
+            }
+            for (f, v, strict) in [
+                ("pad_stiffness_n_m", z.pad_stiffness_n_m, true),
+                ("pad_damping_ns_m", z.pad_damping_ns_m, false),
+                ("sleeper_mass_kg", z.sleeper_mass_kg, true),
+                ("ballast_stiffness_n_m", z.ballast_stiffness_n_m, true),
+                ("ballast_damping_ns_m", z.ballast_damping_ns_m, false),
+                ("ballast_gap_m", z.ballast_gap_m, false),
+            ] {
+                if let Some(v) = v {
+                    if strict {
+                        positive(&key(f), v)?;
+                    } else {
+                        non_negative(&key(f), v)?;
+                    }
+                }
+            }
+            if let Some(g) = z.ballast_gap_m {
+                if g > 0.0 {
+                    return Err(range(
+                        &key("ballast_gap_m"),
+                        g,
+                        "hanging sleepers (a gap > 0) are not available in this version; \
+                         use 0"
+                            .to_string(),
+                    ));
+                }
+            }
+            for (k, o) in t.zones[..i].iter().enumerate() {
+                if z.from_m < o.to_m && o.from_m < z.to_m {
+                    return Err(range(
+                        &key("from_m"),
+                        z.from_m,
+                        format!(
+                            "zone [{}, {}) m overlaps track.zones[{k}] = [{}, {}) m",
+                            z.from_m, z.to_m, o.from_m, o.to_m
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     fn validate_vehicle_kind(&self) -> Result<(), ScenarioError> {

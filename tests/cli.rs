@@ -149,3 +149,64 @@ fn scenario_show_prints_the_resolved_scenario() {
         v["run"]["probe_x_m"].as_float()
     );
 }
+
+#[test]
+fn static_writes_rail_and_sleeper_tables_that_balance_the_loads() {
+    let out = temp_dir("static");
+    let o = railtrack()
+        .args(["static", "--load", "90:1e5", "--load", "93.3:5e4", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "track.zones=[{from_m=91.0, to_m=95.0, ballast_stiffness_n_m=2e7}]",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |f: &str| -> (String, Vec<Vec<f64>>) {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        let mut lines = text.lines();
+        let head = lines.next().unwrap().to_string();
+        let rows = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        (head, rows)
+    };
+    let (head, rail) = read("static_rail.csv");
+    assert_eq!(head, "x_m,rail_0_disp_m,rail_0_moment_n_m");
+    assert_eq!(rail.len(), 601); // 300 bays × 2 elements + 1 nodes
+    let (head, sleepers) = read("static_sleepers.csv");
+    assert_eq!(head, "x_m,sleeper_disp_m,pad_force_n,ballast_force_n");
+    assert_eq!(sleepers.len(), 301);
+    let pads: f64 = sleepers.iter().map(|r| r[2]).sum();
+    let ballast: f64 = sleepers.iter().map(|r| r[3]).sum();
+    assert!((pads - 1.5e5).abs() < 1e-6 * 1.5e5, "Σ pad {pads}");
+    assert!(
+        (ballast - 1.5e5).abs() < 1e-6 * 1.5e5,
+        "Σ ballast {ballast}"
+    );
+    // The rail in the soft zone deflects more under half the load than over stiff ballast
+    // under the full load.
+    let at = |x: f64| rail.iter().find(|r| (r[0] - x).abs() < 1e-6).unwrap()[1];
+    assert!(at(93.3) > at(90.0), "{} vs {}", at(93.3), at(90.0));
+    let _ = std::fs::remove_dir_all(&out);
+    for (args, needle) in [
+        (
+            vec!["static", "--load", "200:1"],
+            "--load 200:1: x = 200 m is off the track",
+        ),
+        (
+            vec!["static", "--load", "90"],
+            "--load 90: expected X_M:P_N",
+        ),
+        (
+            vec!["static", "--load", "9o:1"],
+            "position \"9o\" is not a number",
+        ),
+    ] {
+        let o = railtrack().args(&args).output().unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}

@@ -191,3 +191,70 @@ fn malformed_input_is_reported() {
     let e = Scenario::load(Some(std::path::Path::new("/nonexistent/x.toml")), &[]).unwrap_err();
     assert!(matches!(e, ScenarioError::Io { .. }), "{e}");
 }
+
+#[test]
+fn zone_and_vehicle_errors_name_the_zone_or_key() {
+    let hc = "vehicle.kind=half-car";
+    let start = "run.start_x_m=30";
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["track.zones=[{from_m=50.0, to_m=40.0}]"],
+            "track.zones[0].to_m = 40: must be greater than from_m = 50 m",
+        ),
+        (
+            vec!["track.zones=[{from_m=-1.0, to_m=40.0}]"],
+            "track.zones[0].from_m = -1",
+        ),
+        (
+            vec!["track.zones=[{from_m=10.0, to_m=400.0}]"],
+            "track.zones[0].to_m = 400",
+        ),
+        (
+            vec!["track.zones=[{from_m=10.0, to_m=20.0}, {from_m=15.0, to_m=30.0}]"],
+            "track.zones[1].from_m = 15: zone [15, 30) m overlaps track.zones[0]",
+        ),
+        (
+            vec!["track.zones=[{from_m=10.0, to_m=20.0, pad_stiffness_n_m=0.0}]"],
+            "track.zones[0].pad_stiffness_n_m = 0",
+        ),
+        (
+            vec!["track.zones=[{from_m=10.0, to_m=20.0, ballast_damping_ns_m=-5.0}]"],
+            "track.zones[0].ballast_damping_ns_m = -5",
+        ),
+        (
+            vec!["track.zones=[{from_m=10.0, to_m=20.0, ballast_gap_m=-1e-3}]"],
+            "track.zones[0].ballast_gap_m = -0.001",
+        ),
+        (vec!["vehicle.kind=trolley"], "vehicle.kind"),
+        (vec!["vehicle.cars=2"], "vehicle.cars = 2: a train needs"),
+        (vec![hc, start, "vehicle.cars=0"], "vehicle.cars = 0"),
+        (vec![hc, start, "vehicle.cars=17"], "vehicle.cars = 17"),
+        (vec![hc], "run.start_x_m = 6: must be at least 17 m"),
+        (
+            vec![hc, start, "vehicle.half_car.wheelset_mass_kg=0"],
+            "vehicle.half_car.wheelset_mass_kg = 0",
+        ),
+        (
+            vec![hc, start, "vehicle.half_car.wheelbase_m=20"],
+            "vehicle.half_car.wheelbase_m = 20",
+        ),
+        (
+            vec![
+                hc,
+                "run.start_x_m=60",
+                "vehicle.cars=2",
+                "vehicle.car_length_m=10",
+            ],
+            "vehicle.car_length_m = 10: must exceed one car's wheel span 17 m",
+        ),
+        (
+            vec![hc, start, "vehicle.coupler_stiffness_n_m=-1"],
+            "vehicle.coupler_stiffness_n_m = -1",
+        ),
+        (vec!["vehicle.half_car.bogie_mas_kg=1"], "bogie_mas_kg"),
+    ];
+    for (sets, needle) in cases {
+        let e = err_sets(&sets).to_string();
+        assert!(e.contains(needle), "{sets:?}: {e}");
+    }
+}

@@ -18,8 +18,9 @@ mod common;
 use common::{rel, scenario};
 use railtrack::solver::TrackSystem;
 
-/// Transfer-matrix deflections at the supports of a beam on `bays + 1` springs, load `p` at `x_p`.
-fn transfer_matrix(ei: f64, k: f64, spacing: f64, bays: usize, x_p: f64, p: f64) -> Vec<f64> {
+/// Transfer-matrix deflections at the supports of a beam on `bays + 1` springs of stiffness
+/// `k[i]`, load `p` at `x_p`.
+fn transfer_matrix(ei: f64, k: &[f64], spacing: f64, bays: usize, x_p: f64, p: f64) -> Vec<f64> {
     // Carry the affine map state(x) = A·[w0, θ0] + b along the beam.
     type State = [[f64; 3]; 4]; // columns: coefficient of w0, of θ0, constant
     let field = |s: &mut State, l: f64| {
@@ -48,7 +49,7 @@ fn transfer_matrix(ei: f64, k: f64, spacing: f64, bays: usize, x_p: f64, p: f64)
         }
         at_support.push([s[0][0], s[0][1], s[0][2]]);
         for c in 0..3 {
-            s[3][c] -= k * s[0][c] / ei;
+            s[3][c] -= k[i] * s[0][c] / ei;
         }
     }
     // Free right end: w'' = w''' = 0.
@@ -79,7 +80,56 @@ fn fem_matches_transfer_matrix_at_every_sleeper() {
             let ei = s.track.rail.bending_stiffness_nm2();
             let reference = transfer_matrix(
                 ei,
-                s.track.support_stiffness_n_m(),
+                &vec![s.track.support_stiffness_n_m(); s.track.bays() + 1],
+                s.track.sleeper_spacing_m,
+                s.track.bays(),
+                x_p,
+                p,
+            );
+            let peak = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            for (i, w_ref) in reference.iter().enumerate() {
+                let w = u[sys.dofs().rail_w[i * epb]];
+                assert!(
+                    (w - w_ref).abs() <= 1e-9 * peak,
+                    "epb {epb}, load at {x_p} m, sleeper {i}: FEM {w:e} vs TMM {w_ref:e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn soft_zone_matches_transfer_matrix_at_every_sleeper() {
+    // A zone of soft ballast and soft pads over sleepers 5..=7 (x = 3.0 … 4.2 m), the load in it
+    // and next to it; each support is its own pad + ballast in series.
+    for epb in [1, 2] {
+        for x_p in [3.3, 2.7, 4.5] {
+            let s = scenario(&[
+                "track.length_m=6.0",
+                "run.start_x_m=0",
+                "run.probe_x_m=0",
+                &format!("track.elements_per_bay={epb}"),
+                "track.zones=[{from_m=3.0, to_m=4.5, ballast_stiffness_n_m=2.0e7, \
+                 pad_stiffness_n_m=6.0e7}]",
+            ]);
+            let sys = TrackSystem::new(&s.track);
+            let p = 1.0e5;
+            let u = sys.static_displacement(&[(x_p, p)]).unwrap();
+            let k: Vec<f64> = (0..=s.track.bays())
+                .map(|i| {
+                    let sup = s.track.support(i);
+                    let (kp, kb) = (sup.pad_stiffness_n_m, sup.ballast_stiffness_n_m);
+                    kp * kb / (kp + kb)
+                })
+                .collect();
+            assert_eq!(
+                k.iter().filter(|&&v| v < 2e7).count(),
+                3,
+                "three soft supports: {k:?}"
+            );
+            let reference = transfer_matrix(
+                s.track.rail.bending_stiffness_nm2(),
+                &k,
                 s.track.sleeper_spacing_m,
                 s.track.bays(),
                 x_p,

@@ -297,9 +297,10 @@ pub fn assemble(track: &Track) -> TrackMatrices {
             }
         }
     }
-    let (kp, cp) = (track.pad.stiffness_n_m, track.pad.damping_ns_m);
-    let (kb, cb) = (track.ballast.stiffness_n_m, track.ballast.damping_ns_m);
     for (i, &s) in dofs.sleeper.iter().enumerate() {
+        let sup = track.support(i);
+        let (kp, cp) = (sup.pad_stiffness_n_m, sup.pad_damping_ns_m);
+        let (kb, cb) = (sup.ballast_stiffness_n_m, sup.ballast_damping_ns_m);
         let w = dofs.rail_w[i * dofs.elements_per_bay];
         for (m, k) in [(&mut stiffness, kp), (&mut damping, cp)] {
             m.add(w, w, k);
@@ -309,7 +310,7 @@ pub fn assemble(track: &Track) -> TrackMatrices {
         }
         stiffness.add(s, s, kb);
         damping.add(s, s, cb);
-        mass.add(s, s, track.sleeper.mass_kg);
+        mass.add(s, s, sup.sleeper_mass_kg);
     }
     TrackMatrices {
         dofs,

@@ -74,6 +74,57 @@ pub struct Track {
     pub sleeper: Sleeper,
     /// Ballast between sleeper and ground.
     pub ballast: SpringDamper,
+    /// Stretches of line whose supports differ from the uniform values (`[[track.zones]]`),
+    /// default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub zones: Vec<Zone>,
+}
+
+/// A stretch of line with other support values: every sleeper with `from_m ≤ x < to_m` takes
+/// the values given here; the others keep the uniform ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Zone {
+    /// Start of the zone (inclusive), m.
+    pub from_m: f64,
+    /// End of the zone (exclusive), m.
+    pub to_m: f64,
+    /// Rail pad stiffness, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pad_stiffness_n_m: Option<f64>,
+    /// Rail pad damping, N·s/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pad_damping_ns_m: Option<f64>,
+    /// Sleeper mass, kg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sleeper_mass_kg: Option<f64>,
+    /// Ballast stiffness, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ballast_stiffness_n_m: Option<f64>,
+    /// Ballast damping, N·s/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ballast_damping_ns_m: Option<f64>,
+    /// Void between sleeper and ballast at the track's equilibrium under its own weight, m
+    /// (a hanging sleeper; 0 = none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ballast_gap_m: Option<f64>,
+}
+
+/// The support of one sleeper: pad, sleeper mass, ballast.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Support {
+    /// Pad stiffness, N/m.
+    pub pad_stiffness_n_m: f64,
+    /// Pad damping, N·s/m.
+    pub pad_damping_ns_m: f64,
+    /// Sleeper mass, kg.
+    pub sleeper_mass_kg: f64,
+    /// Ballast stiffness, N/m.
+    pub ballast_stiffness_n_m: f64,
+    /// Ballast damping, N·s/m.
+    pub ballast_damping_ns_m: f64,
+    /// Void under the sleeper, m.
+    pub ballast_gap_m: f64,
 }
 
 impl Track {
@@ -87,6 +138,31 @@ impl Track {
     #[must_use]
     pub fn modelled_length_m(&self) -> f64 {
         self.bays() as f64 * self.sleeper_spacing_m
+    }
+
+    /// The support of sleeper `i` (at `x = i·spacing`): the uniform values, overridden by the
+    /// zone that contains it.
+    #[must_use]
+    pub fn support(&self, i: usize) -> Support {
+        let mut s = Support {
+            pad_stiffness_n_m: self.pad.stiffness_n_m,
+            pad_damping_ns_m: self.pad.damping_ns_m,
+            sleeper_mass_kg: self.sleeper.mass_kg,
+            ballast_stiffness_n_m: self.ballast.stiffness_n_m,
+            ballast_damping_ns_m: self.ballast.damping_ns_m,
+            ballast_gap_m: 0.0,
+        };
+        let x = i as f64 * self.sleeper_spacing_m;
+        if let Some(z) = self.zones.iter().find(|z| z.from_m <= x && x < z.to_m) {
+            let pick = |o: Option<f64>, d: f64| o.unwrap_or(d);
+            s.pad_stiffness_n_m = pick(z.pad_stiffness_n_m, s.pad_stiffness_n_m);
+            s.pad_damping_ns_m = pick(z.pad_damping_ns_m, s.pad_damping_ns_m);
+            s.sleeper_mass_kg = pick(z.sleeper_mass_kg, s.sleeper_mass_kg);
+            s.ballast_stiffness_n_m = pick(z.ballast_stiffness_n_m, s.ballast_stiffness_n_m);
+            s.ballast_damping_ns_m = pick(z.ballast_damping_ns_m, s.ballast_damping_ns_m);
+            s.ballast_gap_m = pick(z.ballast_gap_m, 0.0);
+        }
+        s
     }
 
     /// Static stiffness of one support, pad and ballast in series, N/m.

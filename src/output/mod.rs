@@ -104,3 +104,36 @@ pub fn write_summary_json(path: &Path, runs: &[RunSummary]) -> std::io::Result<(
     let text = serde_json::to_string_pretty(&s).map_err(std::io::Error::other)?;
     std::fs::write(path, text + "\n")
 }
+
+/// Writes `static_rail.csv` (`x_m, rail_0_disp_m, rail_0_moment_n_m`) and `static_sleepers.csv`
+/// (`x_m, sleeper_disp_m, pad_force_n, ballast_force_n`) into `dir`.
+///
+/// # Errors
+/// I/O errors.
+pub fn write_static_csv(dir: &Path, r: &crate::analysis::StaticResult) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("static_rail.csv"))?);
+    writeln!(w, "x_m,rail_0_disp_m,rail_0_moment_n_m")?;
+    for n in &r.rail {
+        write_row(&mut w, &[n.x_m, n.rail_0_disp_m, n.rail_0_moment_n_m])?;
+    }
+    w.flush()?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("static_sleepers.csv"))?);
+    writeln!(w, "x_m,sleeper_disp_m,pad_force_n,ballast_force_n")?;
+    for s in &r.sleepers {
+        write_row(
+            &mut w,
+            &[s.x_m, s.sleeper_disp_m, s.pad_force_n, s.ballast_force_n],
+        )?;
+    }
+    w.flush()
+}
+
+fn write_row(w: &mut impl Write, v: &[f64]) -> std::io::Result<()> {
+    for (i, &x) in v.iter().enumerate() {
+        if i > 0 {
+            w.write_all(b",")?;
+        }
+        write_number(w, x)?;
+    }
+    w.write_all(b"\n")
+}

@@ -38,16 +38,17 @@ impl Probe {
                 length_m: system.length_m(),
             })?;
         let s = dofs.nearest_sleeper(x_m);
+        let sup = p.support(s);
         Ok(Self {
             x_m,
             rail,
             moment,
             sleeper_dof: dofs.sleeper[s],
             rail_over_sleeper_dof: dofs.rail_w[s * dofs.elements_per_bay],
-            pad_k: p.pad.stiffness_n_m,
-            pad_c: p.pad.damping_ns_m,
-            ballast_k: p.ballast.stiffness_n_m,
-            ballast_c: p.ballast.damping_ns_m,
+            pad_k: sup.pad_stiffness_n_m,
+            pad_c: sup.pad_damping_ns_m,
+            ballast_k: sup.ballast_stiffness_n_m,
+            ballast_c: sup.ballast_damping_ns_m,
         })
     }
 
