@@ -662,7 +662,7 @@ fn cmd_bench(
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     out!("solver: one time step (track + implicit contact), warm-up excluded");
     out!(
-        "{:<22} {:>8} {:>7} {:>11} {:>11} {:>10}",
+        "{:<26} {:>8} {:>7} {:>11} {:>11} {:>10}",
         "case",
         "DOF",
         "wheels",
@@ -686,7 +686,39 @@ fn cmd_bench(
             (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
         let c = solver_case(len, epb, wheels, n);
         out!(
-            "{name:<22} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+            c.dofs,
+            c.wheels,
+            c.step_us_p50,
+            c.step_us_p99,
+            c.ns_per_dof
+        );
+        solver.insert(
+            name.to_string(),
+            serde_json::to_value(&c).map_err(|e| e.to_string())?,
+        );
+    }
+    // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track.
+    let base = [
+        "track.length_m=100",
+        "track.elements_per_bay=1",
+        "run.probe_x_m=50",
+        "run.start_x_m=40",
+    ];
+    let coupled: [(&str, &[&str]); 3] = [
+        ("coupled_seed_1epb_2dof", &[]),
+        ("coupled_seed_1epb_halfcar", &["vehicle.kind=half-car"]),
+        (
+            "coupled_seed_1epb_zone",
+            &["track.zones=[{from_m=39.0, to_m=45.0, ballast_stiffness_n_m=2e7}]"],
+        ),
+    ];
+    for (name, extra) in coupled {
+        let sets: Vec<String> = base.iter().chain(extra).map(|s| (*s).to_string()).collect();
+        // 40 → 50 m at 18 km/h in 2 s: the wheels stay in the zone's neighbourhood.
+        let c = railtrack::bench::coupled_case(&sets, 18.0, solver_steps.min(19_000))?;
+        out!(
+            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
             c.dofs,
             c.wheels,
             c.step_us_p50,

@@ -1,6 +1,6 @@
 //! The time step does not allocate: a counting global allocator watches this thread while the
 //! in-process run (track, vehicle, contact Newton, wheel flat) advances 2 000 steps, including
-//! impacts with loss of contact.
+//! impacts with loss of contact — for the 2-DOF vehicle and for the half car over a soft zone.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -47,4 +47,26 @@ fn advancing_the_in_process_run_does_not_allocate() {
     let after = ALLOCATIONS.with(Cell::get);
     assert!(lost_contact, "the window should include the flat impact");
     assert_eq!(after - before, 0, "allocations during 2000 steps");
+}
+
+#[test]
+fn the_half_car_over_a_soft_zone_does_not_allocate() {
+    let sets: Vec<String> = [
+        "vehicle.kind=half-car",
+        "run.start_x_m=89.0",
+        "track.zones=[{from_m=88.0, to_m=92.0, ballast_stiffness_n_m=2e7, sleeper_mass_kg=150.0}]",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
+    let mut sim = railtrack::simulation::InProcess::from_scenario(&s, 300.0).unwrap();
+    sim.advance().unwrap();
+    let before = ALLOCATIONS.with(Cell::get);
+    for _ in 0..2000 {
+        sim.advance().unwrap();
+        let _ = sim.row();
+    }
+    let after = ALLOCATIONS.with(Cell::get);
+    assert_eq!(after - before, 0, "allocations during 2000 half-car steps");
 }

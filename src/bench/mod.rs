@@ -164,6 +164,42 @@ pub fn solver_case(
     }
 }
 
+/// Times `steps` whole coupled steps (after a warm-up) of the in-process run of the embedded
+/// scenario with `sets` applied (vehicle, contact, irregularity and track together:
+/// [`crate::sim::Coupled::advance`]), at `speed_kmh`.
+///
+/// # Errors
+/// An invalid scenario or a run that fails.
+pub fn coupled_case(sets: &[String], speed_kmh: f64, steps: usize) -> Result<SolverCase, String> {
+    let s = Scenario::load(None, sets).map_err(|e| e.to_string())?;
+    let mut sim = crate::sim::InProcess::from_scenario(&s, speed_kmh).map_err(|e| e.to_string())?;
+    let warm = (steps / 10).max(50);
+    let mut h = histogram();
+    for k in 0..steps + warm {
+        if sim.next_step_off_track().is_some() {
+            return Err(format!("the bench run left the track after {k} steps"));
+        }
+        let t = Instant::now();
+        sim.advance().map_err(|e| e.to_string())?;
+        let ns = t.elapsed().as_nanos() as u64;
+        if k >= warm {
+            let _ = h.record(ns.max(1));
+        }
+    }
+    let l = latency(&h);
+    let dofs = sim.track.system().n_dof();
+    Ok(SolverCase {
+        length_m: s.track.modelled_length_m(),
+        elements_per_bay: s.track.elements_per_bay,
+        wheels: sim.n_wheels(),
+        dofs,
+        step_us_p50: l.p50_us,
+        step_us_p99: l.p99_us,
+        ns_per_dof: l.p50_us * 1e3 / dofs as f64,
+        steps,
+    })
+}
+
 /// A child process killed on drop.
 struct Guard(Child);
 
