@@ -255,6 +255,17 @@ impl Scenario {
                 ),
             ));
         }
+        if s.integrator == crate::model::IntegratorKind::Hht
+            && !(s.hht_alpha.is_finite()
+                && (crate::solver::integrator::HHT_ALPHA_MIN..=0.0).contains(&s.hht_alpha))
+        {
+            return Err(range(
+                "solver.hht_alpha",
+                s.hht_alpha,
+                "must be in [-1/3, 0] (HHT-α is second order and unconditionally stable there)"
+                    .to_string(),
+            ));
+        }
         positive("solver.dt_s", s.dt_s)?;
         positive("solver.duration_s", s.duration_s)?;
         if s.dt_s > s.duration_s {

@@ -1,17 +1,21 @@
-//! Time integrators: convergence order, energy conservation and Wilson-θ's spectral properties.
+//! Time integrators: convergence order, energy conservation, Wilson-θ's and HHT-α's spectral
+//! properties.
 //!
 //! References: the modal solution `u(t) = φ cos(ωt)` of the undamped track (φ, ω from nalgebra's
 //! dense symmetric eigen-solver, independent of the band solver), and Wilson's original definition
 //! of the θ-method (linear acceleration over `[t, t + θΔt]`, equilibrium at `t + θΔt`, then
 //! interpolation back to `t + Δt`), from which the amplification matrix is built here without the
-//! crate's coefficient tables.
+//! crate's coefficient tables; likewise HHT-α's amplification matrix from the defining equation
+//! of Hilber, Hughes & Taylor (1977) with Newmark's relations, solved as a 3 × 3 system.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
 
 use common::scenario;
 use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
-use railtrack::solver::{Integrator, Newmark, TrackState, TrackStepper, TrackSystem, WilsonTheta};
+use railtrack::solver::{
+    Hht, Integrator, Newmark, TrackState, TrackStepper, TrackSystem, WilsonTheta,
+};
 
 /// A short undamped track (4 bays) and its lowest mode.
 fn undamped_track() -> (TrackSystem, Vec<f64>, f64) {
@@ -262,5 +266,134 @@ fn wilson_period_elongation_and_decay_match_the_spectrum() {
             (decay - predicted_decay).abs() < 1e-3,
             "Δt/T {dt_over_t}: decay/cycle {decay} vs {predicted_decay}"
         );
+    }
+}
+
+/// HHT-α for `m ü + c u̇ + k u = 0` (m = 1, Δt = 1), state `[u, u̇, ü]`, from the definition
+/// `ü₁ + (1 + α)(c u̇₁ + k u₁) − α (c u̇₀ + k u₀) = 0` with Newmark's `u₁`, `u̇₁` (β, γ of α).
+fn hht_definition(alpha: f64, k: f64, c: f64) -> Matrix3<f64> {
+    let (b, g) = ((1.0 - alpha).powi(2) / 4.0, 0.5 - alpha);
+    // Unknowns [u₁, v₁, a₁]: rows = the equation of motion and the two Newmark relations.
+    let lhs = Matrix3::new(
+        (1.0 + alpha) * k,
+        (1.0 + alpha) * c,
+        1.0,
+        1.0,
+        0.0,
+        -b,
+        0.0,
+        1.0,
+        -g,
+    );
+    let lu = lhs.lu();
+    let mut a = Matrix3::zeros();
+    for col in 0..3 {
+        let mut x = [0.0; 3];
+        x[col] = 1.0;
+        let rhs = Vector3::new(
+            alpha * (c * x[1] + k * x[0]),
+            x[0] + x[1] + (0.5 - b) * x[2],
+            x[1] + (1.0 - g) * x[2],
+        );
+        let y = lu.solve(&rhs).unwrap();
+        a.set_column(col, &y);
+    }
+    a
+}
+
+/// The same matrix from the crate's coefficients: `u_c = (m p·x + c q·x)/K̂ + κ u₀`.
+fn hht_crate(alpha: f64, k: f64, c: f64) -> Matrix3<f64> {
+    let co = Hht { alpha }.coefficients(1.0);
+    let khat = k + co.k_mass + co.k_damp * c;
+    let mut a = Matrix3::zeros();
+    for col in 0..3 {
+        let mut x = [0.0; 3];
+        x[col] = 1.0;
+        let (p, q) = co.history(x[0], x[1], x[2]);
+        let uc = (p + c * q) / khat + co.hht_kappa * x[0];
+        let (u1, v1, a1) = co.update(x[0], x[1], x[2], uc);
+        a[(0, col)] = u1;
+        a[(1, col)] = v1;
+        a[(2, col)] = a1;
+    }
+    a
+}
+
+#[test]
+fn hht_coefficients_match_the_definition() {
+    for alpha in [-1.0 / 3.0, -0.2, -0.05] {
+        for om in [0.01, 0.3, 1.0, 5.0, 100.0] {
+            for zeta in [0.0, 0.05] {
+                let (k, c) = (om * om, 2.0 * zeta * om);
+                let r = hht_definition(alpha, k, c);
+                let d = r - hht_crate(alpha, k, c);
+                assert!(
+                    d.amax() < 1e-11 * r.amax().max(1.0),
+                    "α {alpha}, Ω {om}: {d}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn hht_spectral_radius_at_infinity_and_unconditional_stability() {
+    for alpha in [-1.0 / 3.0, -0.2, -0.1, -0.05] {
+        let rho_inf = (1.0 + alpha) / (1.0 - alpha);
+        // The eigenvalues at infinity coalesce (a defective pair, a triple at α = −1/3), which
+        // a dense eigen-solver resolves only to ~1e-3; the growth rate of ‖Aⁿ x‖ does not care:
+        // ln ρ = (ln‖A^{2N} x‖ − ln‖A^N x‖)/N, off by ln 4 / N from the polynomial factor.
+        let a = hht_crate(alpha, 1e12, 0.0);
+        let mut x = Vector3::new(1.0, 1.0, 1.0);
+        let (n, mut log_norm, mut at_n) = (50_000, 0.0_f64, 0.0_f64);
+        for step in 1..=2 * n {
+            x = a * x;
+            let norm = x.norm();
+            log_norm += norm.ln();
+            x /= norm;
+            if step == n {
+                at_n = log_norm;
+            }
+        }
+        let r = ((log_norm - at_n) / n as f64).exp();
+        assert!(
+            (r - rho_inf).abs() < 1e-4,
+            "α {alpha}: ρ(Ω→∞) {r} vs {rho_inf}"
+        );
+        for om in [0.1, 1.0, 3.0, 10.0, 100.0, 1e3] {
+            let r = spectral_radius(&hht_crate(alpha, om * om, 0.0));
+            assert!(r <= 1.0 + 1e-12, "α {alpha}, Ω {om}: ρ = {r}");
+        }
+    }
+}
+
+#[test]
+fn hht_with_alpha_zero_is_newmark() {
+    let (h, n) = (
+        Hht { alpha: 0.0 }.coefficients(1e-4),
+        Newmark::average_acceleration().coefficients(1e-4),
+    );
+    assert_eq!(h, n);
+    // And α → 0 approaches it continuously.
+    let d = hht_crate(-1e-9, 2.0, 0.1) - hht_crate(0.0, 2.0, 0.1);
+    assert!(d.amax() < 1e-8, "{d}");
+}
+
+#[test]
+fn hht_is_second_order_on_the_track_mode() {
+    let (_, _, omega) = undamped_track();
+    let period = 2.0 * std::f64::consts::PI / omega;
+    for alpha in [-0.05, -0.3] {
+        let e: Vec<f64> = [200.0, 400.0, 800.0]
+            .iter()
+            .map(|n| modal_error(&Hht { alpha }, period / n))
+            .collect();
+        for w in e.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(
+                (order - 2.0).abs() < 0.15,
+                "α {alpha}: errors {e:?}, order {order}"
+            );
+        }
     }
 }

@@ -226,6 +226,14 @@ fn zone_and_vehicle_errors_name_the_zone_or_key() {
             "track.zones[0].ballast_gap_m = -0.001",
         ),
         (vec!["vehicle.kind=trolley"], "vehicle.kind"),
+        (
+            vec!["solver.integrator=hht", "solver.hht_alpha=-0.5"],
+            "solver.hht_alpha = -0.5: must be in [-1/3, 0]",
+        ),
+        (
+            vec!["solver.integrator=hht", "solver.hht_alpha=0.1"],
+            "solver.hht_alpha = 0.1",
+        ),
         (vec!["vehicle.cars=2"], "vehicle.cars = 2: a train needs"),
         (vec![hc, start, "vehicle.cars=0"], "vehicle.cars = 0"),
         (vec![hc, start, "vehicle.cars=17"], "vehicle.cars = 17"),

@@ -16,7 +16,7 @@ use crate::cosim::transport::{ClientLink, WaitMode};
 use crate::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
 use crate::scenario::Scenario;
 use crate::simulation::run_speed;
-use crate::solver::{integrator_for, TrackState, TrackStepper, TrackSystem};
+use crate::solver::{integrator_of, TrackState, TrackStepper, TrackSystem};
 
 pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};
 
@@ -99,7 +99,7 @@ pub fn solver_case(
     ];
     let s = Scenario::load(None, &sets).expect("bench scenario");
     let sys = TrackSystem::new(&s.track);
-    let integ = integrator_for(s.solver.integrator, s.solver.theta);
+    let integ = integrator_of(&s.solver);
     let mut stepper =
         TrackStepper::new(&sys, integ.as_ref(), s.solver.dt_s, wheels).expect("factor");
     let p = s.vehicle.static_wheel_load_n();

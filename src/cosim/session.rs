@@ -11,7 +11,7 @@ use super::protocol::{
 use crate::contact::{ContactLaw, ContactSolver};
 use crate::scenario::Scenario;
 use crate::sim::LocalTrack;
-use crate::solver::{integrator_for, TrackError, TrackState};
+use crate::solver::{integrator_of, TrackError, TrackState};
 
 /// What the server loop does after a request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,7 +74,7 @@ impl Session {
     /// # Errors
     /// A probe off the track or a singular effective stiffness.
     pub fn new(scenario: &Scenario, server_wait: u32) -> Result<Self, TrackError> {
-        let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
+        let integ = integrator_of(&scenario.solver);
         let track = LocalTrack::new(
             &scenario.track,
             integ.as_ref(),

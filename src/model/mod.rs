@@ -355,6 +355,18 @@ pub enum IntegratorKind {
     /// Newmark average acceleration (β = 1/4, γ = 1/2).
     #[serde(rename = "newmark")]
     Newmark,
+    /// Hilber–Hughes–Taylor α (`solver.hht_alpha`): Newmark with numerical damping of the
+    /// high frequencies.
+    #[serde(rename = "hht")]
+    Hht,
+}
+
+/// Default HHT α: −0.05, light numerical damping of the highest modes (ρ∞ = 0.905), a common
+/// choice for structural dynamics; α = 0 is Newmark's average acceleration.
+pub const DEFAULT_HHT_ALPHA: f64 = -0.05;
+
+fn default_hht_alpha() -> f64 {
+    DEFAULT_HHT_ALPHA
 }
 
 /// Solver settings (scenario table `[solver]`).
@@ -365,6 +377,9 @@ pub struct Solver {
     pub integrator: IntegratorKind,
     /// Wilson θ (used by `wilson-theta` only).
     pub theta: f64,
+    /// HHT α in [−1/3, 0] (used by `hht` only; default −0.05).
+    #[serde(default = "default_hht_alpha")]
+    pub hht_alpha: f64,
     /// Time step Δt, s.
     pub dt_s: f64,
     /// Simulated time per speed, s.

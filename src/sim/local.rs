@@ -113,12 +113,18 @@ impl LocalTrack {
             .map(|&x| Probe::new(&system, x))
             .collect::<Result<Vec<_>, _>>()?;
         let n = system.n_dof();
+        let zeros = || {
+            let mut s = TrackState::zeros(n);
+            s.load_x_m.reserve(max_wheels);
+            s.load_n.reserve(max_wheels);
+            s
+        };
         Ok(Self {
             system,
             stepper,
-            state: TrackState::zeros(n),
-            next: TrackState::zeros(n),
-            initial: TrackState::zeros(n),
+            state: zeros(),
+            next: zeros(),
+            initial: zeros(),
             pending: false,
             probes,
             x_end: Vec::with_capacity(max_wheels),
@@ -168,7 +174,10 @@ impl LocalTrack {
     /// # Errors
     /// A load off the track or a singular stiffness; nothing changes then.
     pub fn set_static(&mut self, loads: &[(f64, f64)]) -> Result<(), TrackError> {
-        let s = self.system.static_state(loads)?;
+        let mut s = self.system.static_state(loads)?;
+        let m = self.stepper.max_wheels();
+        s.load_x_m.reserve(m);
+        s.load_n.reserve(m);
         self.initial.clone_from(&s);
         self.state = s;
         self.pending = false;

@@ -23,7 +23,7 @@ use thiserror::Error;
 use crate::contact::{ContactLaw, ContactNotConverged, ContactSolver};
 use crate::irregularity::{Irregularities, WheelFlatProfile};
 use crate::scenario::Scenario;
-use crate::solver::{integrator_for, StepCoefficients, TrackError};
+use crate::solver::{integrator_of, StepCoefficients, TrackError};
 use crate::vehicle::{builtin, LinearVehicle, VehicleError, VehicleState, VehicleStepper};
 
 /// Rail, sleeper and support values at a probe (m, m/s, m/s², N, N·m; downward positive,
@@ -426,7 +426,7 @@ impl<T: TrackSide> Coupled<T> {
         for j in 0..self.r.len() {
             self.r[j] = self.wheels.irregularities.at(j, self.x_c[j]);
         }
-        self.stepper.begin(&self.state);
+        self.stepper.begin_with(&self.state, &self.q);
         let mut iterations = 0;
         match self.coupling {
             Coupling::Implicit => {
@@ -531,8 +531,7 @@ pub fn scenario_vehicle(
 ) -> Result<(LinearVehicle, WheelSet, StepCoefficients), VehicleError> {
     let vehicle = builtin::from_params(&scenario.vehicle);
     vehicle.check()?;
-    let coeffs = integrator_for(scenario.solver.integrator, scenario.solver.theta)
-        .coefficients(scenario.solver.dt_s);
+    let coeffs = integrator_of(&scenario.solver).coefficients(scenario.solver.dt_s);
     let m = vehicle.n_wheels();
     let flat = WheelFlatProfile::new(
         scenario.irregularity.wheel_flat.length_m,
@@ -565,7 +564,7 @@ impl Coupled<LocalTrack> {
     /// A position off the track, the vehicle model, or a singular matrix.
     pub fn from_scenario(scenario: &Scenario, speed_kmh: f64) -> Result<Self, RunError> {
         let (vehicle, wheels, coeffs) = scenario_vehicle(scenario, speed_kmh)?;
-        let integ = integrator_for(scenario.solver.integrator, scenario.solver.theta);
+        let integ = integrator_of(&scenario.solver);
         let track = LocalTrack::new(
             &scenario.track,
             integ.as_ref(),

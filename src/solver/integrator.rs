@@ -43,6 +43,12 @@ pub struct StepCoefficients {
     pub e0: f64,
     /// `d₀, d₁, d₂`: new displacement.
     pub d: [f64; 3],
+    /// HHT-α's `κ = α/(1 + α)` (0 for the other schemes): the solution of `K̂ u = r̂` gets
+    /// `+ κ u` (the `κ K u` history term written as `κ K̂ u` minus its mass and damping parts,
+    /// which are folded into `p₀`, `q₀`), and the right-hand side gets `−κ F(t)` of the loads
+    /// applied in the previous step.
+    #[serde(default)]
+    pub hht_kappa: f64,
 }
 
 impl StepCoefficients {
@@ -106,6 +112,7 @@ impl Integrator for WilsonTheta {
             c: [dt / 2.0, dt / 2.0],
             e0: 0.0,
             d: [dt, dt * dt / 3.0, dt * dt / 6.0],
+            hht_kappa: 0.0,
         }
     }
 }
@@ -155,6 +162,63 @@ impl Integrator for Newmark {
             c: [dt * (1.0 - g), dt * g],
             e0: 1.0,
             d: [0.0, 0.0, 0.0],
+            hht_kappa: 0.0,
+        }
+    }
+}
+
+/// Smallest HHT α accepted (the scheme is unconditionally stable and second order for
+/// α ∈ [−1/3, 0]).
+pub const HHT_ALPHA_MIN: f64 = -1.0 / 3.0;
+
+/// Hilber–Hughes–Taylor α-method (Hilber, Hughes & Taylor 1977), α ∈ [−1/3, 0], with
+/// β = (1 − α)²/4 and γ = (1 − 2α)/2:
+///
+/// ```text
+/// M ü₁ + (1 + α)(C u̇₁ + K u₁) − α (C u̇₀ + K u₀) = (1 + α) F₁ − α F₀
+/// ```
+///
+/// with Newmark's relations between `u, u̇, ü`. Divided by `1 + α` it is one solve with
+/// `K̂ = K + a₀/(1 + α) M + a₁ C` and the history `M p + C q + κ (C u̇₀ + K u₀) − κ F₀`,
+/// `κ = α/(1 + α)`. Second order, unconditionally stable, spectral radius at infinite `ωΔt`
+/// `ρ∞ = (1 + α)/(1 − α)`; α = 0 is Newmark's average acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Hht {
+    /// α ∈ [−1/3, 0] (0: no numerical damping; −1/3: ρ∞ = 1/2).
+    pub alpha: f64,
+}
+
+impl Integrator for Hht {
+    fn name(&self) -> &'static str {
+        "hht"
+    }
+
+    fn coefficients(&self, dt: f64) -> StepCoefficients {
+        if self.alpha == 0.0 {
+            return Newmark::average_acceleration().coefficients(dt);
+        }
+        let al = self.alpha;
+        let (b, g) = ((1.0 - al) * (1.0 - al) / 4.0, (1.0 - 2.0 * al) / 2.0);
+        let a0 = 1.0 / (b * dt * dt);
+        let a1 = g / (b * dt);
+        let a2 = 1.0 / (b * dt);
+        let a3 = 1.0 / (2.0 * b) - 1.0;
+        let a4 = g / b - 1.0;
+        let a5 = dt / 2.0 * (g / b - 2.0);
+        let s = 1.0 + al;
+        let kappa = al / s;
+        StepCoefficients {
+            dt_s: dt,
+            collocation: 1.0,
+            k_mass: a0 / s,
+            k_damp: a1,
+            p: [a0 * (1.0 - kappa) / s, a2 / s, a3 / s],
+            q: [a1 * (1.0 - kappa), a4 + kappa, a5],
+            b: [a0, -a2, -a3],
+            c: [dt * (1.0 - g), dt * g],
+            e0: 1.0,
+            d: [0.0, 0.0, 0.0],
+            hht_kappa: kappa,
         }
     }
 }

@@ -6,16 +6,28 @@ pub mod integrator;
 pub mod kernels;
 pub mod track;
 
-pub use integrator::{Integrator, Newmark, StepCoefficients, WilsonTheta};
+pub use integrator::{Hht, Integrator, Newmark, StepCoefficients, WilsonTheta};
 pub use track::{TrackError, TrackState, TrackStepper, TrackSystem};
 
-use crate::model::IntegratorKind;
+use crate::model::{IntegratorKind, Solver, DEFAULT_HHT_ALPHA};
 
-/// The integrator a scenario asks for.
+/// The integrator of `kind` (Wilson-θ with `theta`; HHT with the default α).
 #[must_use]
 pub fn integrator_for(kind: IntegratorKind, theta: f64) -> Box<dyn Integrator> {
     match kind {
         IntegratorKind::WilsonTheta => Box::new(WilsonTheta { theta }),
         IntegratorKind::Newmark => Box::new(Newmark::average_acceleration()),
+        IntegratorKind::Hht => Box::new(Hht {
+            alpha: DEFAULT_HHT_ALPHA,
+        }),
+    }
+}
+
+/// The integrator a scenario's `[solver]` table asks for.
+#[must_use]
+pub fn integrator_of(s: &Solver) -> Box<dyn Integrator> {
+    match s.integrator {
+        IntegratorKind::Hht => Box::new(Hht { alpha: s.hht_alpha }),
+        k => integrator_for(k, s.theta),
     }
 }

@@ -76,6 +76,13 @@ pub struct TrackState {
     pub v: Vec<f64>,
     /// Accelerations `ü`.
     pub a: Vec<f64>,
+    /// Positions of the point loads applied in the step that produced this state (the static
+    /// loads of a static state), m; with [`Self::load_n`] the history term `F₀` of HHT-α.
+    #[serde(default)]
+    pub load_x_m: Vec<f64>,
+    /// The point loads, N (downward positive).
+    #[serde(default)]
+    pub load_n: Vec<f64>,
 }
 
 impl TrackState {
@@ -86,6 +93,8 @@ impl TrackState {
             u: vec![0.0; n],
             v: vec![0.0; n],
             a: vec![0.0; n],
+            load_x_m: Vec::new(),
+            load_n: Vec::new(),
         }
     }
 }
@@ -166,6 +175,8 @@ impl TrackSystem {
     pub fn static_state(&self, loads: &[(f64, f64)]) -> Result<TrackState, TrackError> {
         let mut s = TrackState::zeros(self.n_dof());
         s.u = self.static_displacement(loads)?;
+        s.load_x_m = loads.iter().map(|l| l.0).collect();
+        s.load_n = loads.iter().map(|l| l.1).collect();
         Ok(s)
     }
 }
@@ -191,6 +202,7 @@ pub struct TrackStepper {
     uc: Vec<f64>,
     y: Vec<f64>,
     points: Vec<RailPoint>,
+    x_m: Vec<f64>,
     extent: Vec<(usize, usize)>,
     w_free: Vec<f64>,
     h: Vec<f64>,
@@ -225,6 +237,7 @@ impl TrackStepper {
             uc: vec![0.0; n],
             y: vec![0.0; n * max_wheels],
             points: Vec::with_capacity(max_wheels),
+            x_m: Vec::with_capacity(max_wheels),
             extent: Vec::with_capacity(max_wheels),
             w_free: vec![0.0; max_wheels],
             h: vec![0.0; max_wheels * max_wheels],
@@ -265,6 +278,23 @@ impl TrackStepper {
             &mut self.q,
         );
         self.continuing = false;
+        let kappa = self.coeffs.hht_kappa;
+        if kappa != 0.0 {
+            // HHT-α: the previous step's loads enter as −κ F₀ (u_c gets + κ u₀ in `finish`).
+            self.kernels
+                .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
+            for (&x, &f) in state.load_x_m.iter().zip(&state.load_n) {
+                let pt = system.locate(x)?;
+                for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
+                    self.z[d] -= kappa * w * f;
+                }
+            }
+            self.begin_from_rhs();
+            for (j, pt) in self.points.iter().enumerate() {
+                self.w_free[j] += kappa * pt.interpolate(&state.u);
+            }
+            return Ok(());
+        }
         self.begin_common();
         Ok(())
     }
@@ -280,7 +310,8 @@ impl TrackStepper {
         system: &TrackSystem,
         wheel_x_m: &[f64],
     ) -> Result<(), TrackError> {
-        if !self.continuing {
+        // HHT-α needs the state itself (its κ u₀ term): always `begin` from it.
+        if !self.continuing || self.coeffs.hht_kappa != 0.0 {
             return Err(TrackError::NotContinuing);
         }
         self.locate_wheels(system, wheel_x_m)?;
@@ -304,9 +335,11 @@ impl TrackStepper {
             });
         }
         self.points.clear();
+        self.x_m.clear();
         for &x in wheel_x_m {
             let pt = system.locate(x)?;
             self.points.push(pt);
+            self.x_m.push(x);
         }
         self.n_wheels = m;
         Ok(())
@@ -314,9 +347,14 @@ impl TrackStepper {
 
     /// Everything of `begin` after the history terms are in `p`, `q`.
     fn begin_common(&mut self) {
-        let m = self.n_wheels;
         self.kernels
             .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
+        self.begin_from_rhs();
+    }
+
+    /// Everything of `begin` after the right-hand side is in `z`.
+    fn begin_from_rhs(&mut self) {
+        let m = self.n_wheels;
         self.factor.forward(&mut self.z);
         let n = self.z.len();
         self.extent.clear();
@@ -381,6 +419,17 @@ impl TrackStepper {
             }
         }
         self.factor.backward(uc);
+        let kappa = self.coeffs.hht_kappa;
+        if kappa != 0.0 {
+            for (u, &u0) in uc.iter_mut().zip(&state.u) {
+                *u += kappa * u0;
+            }
+        }
+        next.load_x_m.clear();
+        next.load_x_m.extend_from_slice(&self.x_m[..self.n_wheels]);
+        next.load_n.clear();
+        next.load_n
+            .extend_from_slice(&q_n[..self.n_wheels.min(q_n.len())]);
         self.kernels.update(
             &self.coeffs,
             [&state.u, &state.v, &state.a],

@@ -387,7 +387,14 @@ impl VehicleStepper {
     /// collocation time; afterwards [`Self::z_free`] holds the wheel displacements without
     /// contact forces.
     pub fn begin(&mut self, s: &VehicleState) {
+        self.begin_with(s, &[]);
+    }
+
+    /// As [`Self::begin`], with the contact forces `q_prev_n` of the previous step (N): HHT-α
+    /// weights the loads of both ends of the step (`F₁ − κ F₀`); the other schemes ignore them.
+    pub fn begin_with(&mut self, s: &VehicleState, q_prev_n: &[f64]) {
         let n = self.n;
+        let kappa = self.coeffs.hht_kappa;
         for i in 0..n {
             let (p, q) = self.coeffs.history(s.u[i], s.v[i], s.a[i]);
             self.p[i] = p;
@@ -399,8 +406,22 @@ impl VehicleStepper {
             let cq = dot(&self.damping[row], &self.q);
             self.r[i] = self.loads[i] + mp + cq;
         }
+        if kappa != 0.0 {
+            // −κ F₀ with F₀ = f_g − E Q₀: the weights once, and +κ Q₀ on the wheel DOFs.
+            for i in 0..n {
+                self.r[i] -= kappa * self.loads[i];
+            }
+            for (j, &d) in self.wheel_dofs.iter().enumerate() {
+                self.r[d] += kappa * q_prev_n.get(j).copied().unwrap_or(0.0);
+            }
+        }
         for i in 0..n {
             self.free[i] = dot(&self.khat_inv[i * n..(i + 1) * n], &self.r);
+        }
+        if kappa != 0.0 {
+            for i in 0..n {
+                self.free[i] += kappa * s.u[i];
+            }
         }
         for (j, &d) in self.wheel_dofs.iter().enumerate() {
             self.z_free[j] = self.free[d];
