@@ -705,8 +705,12 @@ fn cmd_bench(
         "run.probe_x_m=50",
         "run.start_x_m=40",
     ];
-    let coupled: [(&str, &[&str]); 3] = [
+    let coupled: [(&str, &[&str]); 4] = [
         ("coupled_seed_1epb_2dof", &[]),
+        (
+            "coupled_seed_1epb_timoshenko",
+            &["track.rail.element=timoshenko"],
+        ),
         ("coupled_seed_1epb_halfcar", &["vehicle.kind=half-car"]),
         (
             "coupled_seed_1epb_zone",

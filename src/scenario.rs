@@ -205,6 +205,18 @@ impl Scenario {
         )?;
         non_negative("track.rail.rayleigh_alpha", t.rail.rayleigh_alpha)?;
         non_negative("track.rail.rayleigh_beta", t.rail.rayleigh_beta)?;
+        positive("track.rail.shear_modulus_pa", t.rail.shear_modulus_pa)?;
+        positive("track.rail.area_m2", t.rail.area_m2)?;
+        if !(t.rail.shear_coefficient.is_finite()
+            && t.rail.shear_coefficient > 0.0
+            && t.rail.shear_coefficient <= 1.0)
+        {
+            return Err(range(
+                "track.rail.shear_coefficient",
+                t.rail.shear_coefficient,
+                "must be in (0, 1]".to_string(),
+            ));
+        }
         positive("track.pad.stiffness_n_m", t.pad.stiffness_n_m)?;
         non_negative("track.pad.damping_ns_m", t.pad.damping_ns_m)?;
         positive("track.sleeper.mass_kg", t.sleeper.mass_kg)?;

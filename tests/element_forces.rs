@@ -1,8 +1,8 @@
-//! Element forces at the probes (pad force, ballast force, rail bending moment) in statics:
+//! Element forces at the probes (pad force, ballast force, rail bending moment) in statics, for
+//! Euler–Bernoulli and Timoshenko rails:
 //! the support forces balance the wheel loads, and the moment equals the one that equilibrium of
 //! the free body left of the section gives from those support forces — an independent
-//! computation, exact in statics because a Hermite element without load inside reproduces the
-//! beam's cubic exactly.
+//! computation, exact in statics because both elements reproduce the unloaded beam exactly.
 
 mod common;
 
@@ -12,11 +12,18 @@ use railtrack::solver::Newmark;
 
 #[test]
 fn support_forces_balance_the_loads_and_the_moment_follows_from_equilibrium() {
-    for epb in ["1", "2", "3"] {
+    for (epb, element) in [
+        ("1", "euler-bernoulli"),
+        ("2", "euler-bernoulli"),
+        ("3", "euler-bernoulli"),
+        ("1", "timoshenko"),
+        ("3", "timoshenko"),
+    ] {
         let s = scenario(&[
             "track.length_m=30",
             "run.probe_x_m=15",
             &format!("track.elements_per_bay={epb}"),
+            &format!("track.rail.element={element}"),
         ]);
         let spacing = s.track.sleeper_spacing_m;
         let bays = s.track.bays();
@@ -65,7 +72,7 @@ fn support_forces_balance_the_loads_and_the_moment_follows_from_equilibrium() {
             // Relative to the peak moment under the load (about P/(4β) ≈ 14 kN·m).
             assert!(
                 (got - m).abs() < 1e-7 * 14e3,
-                "epb {epb}, x = {x0}: FE moment {got} vs equilibrium {m}"
+                "{element}, epb {epb}, x = {x0}: FE moment {got} vs equilibrium {m}"
             );
         }
         // Sagging under the wheel, of the order of the Winkler value (superposed for both

@@ -226,6 +226,16 @@ fn zone_and_vehicle_errors_name_the_zone_or_key() {
             "track.zones[0].ballast_gap_m = -0.001",
         ),
         (vec!["vehicle.kind=trolley"], "vehicle.kind"),
+        (vec!["track.rail.element=beam"], "track.rail.element"),
+        (
+            vec!["track.rail.shear_coefficient=1.5"],
+            "track.rail.shear_coefficient = 1.5: must be in (0, 1]",
+        ),
+        (
+            vec!["track.rail.shear_modulus_pa=0"],
+            "track.rail.shear_modulus_pa = 0",
+        ),
+        (vec!["track.rail.area_m2=-1"], "track.rail.area_m2 = -1"),
         (
             vec!["solver.integrator=hht", "solver.hht_alpha=-0.5"],
             "solver.hht_alpha = -0.5: must be in [-1/3, 0]",

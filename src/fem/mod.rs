@@ -6,7 +6,7 @@
 //! the half-bandwidth is 4 for any number of elements per bay, so factorization and solves cost
 //! `O(n)`.
 
-use crate::model::Track;
+use crate::model::{RailElement, Track};
 use crate::solver::banded::BandMatrix;
 
 /// Half-bandwidth of the assembled track matrices (see the module docs).
@@ -102,6 +102,106 @@ impl RailFunctional {
     }
 }
 
+/// Shear parameter `Φ = 12 EI / (κ G A l²)` of a Timoshenko element of length `l` (0 for
+/// Euler–Bernoulli).
+#[must_use]
+pub fn shear_parameter(ei_nm2: f64, kga_n: f64, l_m: f64) -> f64 {
+    12.0 * ei_nm2 / (kga_n * l_m * l_m)
+}
+
+/// Element stiffness of the Timoshenko beam element with interdependent interpolation
+/// (exact in statics: cubic `w`, quadratic rotation `ψ` tied to it), N/m, DOFs `w₁, ψ₁, w₂, ψ₂`:
+///
+/// `K_e = EI/((1 + Φ) l³) [[12, 6l, −12, 6l], [6l, (4 + Φ)l², −6l, (2 − Φ)l²], [−12, −6l, 12, −6l],
+/// [6l, (2 − Φ)l², −6l, (4 + Φ)l²]]` (Friedman & Kosmatka 1993); Φ = 0 is [`hermite_stiffness`].
+#[must_use]
+pub fn timoshenko_stiffness(ei_nm2: f64, phi: f64, l_m: f64) -> [[f64; 4]; 4] {
+    let c = ei_nm2 / ((1.0 + phi) * l_m * l_m * l_m);
+    let l = l_m;
+    let (a, b) = ((4.0 + phi) * l * l * c, (2.0 - phi) * l * l * c);
+    [
+        [12.0 * c, 6.0 * l * c, -12.0 * c, 6.0 * l * c],
+        [6.0 * l * c, a, -6.0 * l * c, b],
+        [-12.0 * c, -6.0 * l * c, 12.0 * c, -6.0 * l * c],
+        [6.0 * l * c, b, -6.0 * l * c, a],
+    ]
+}
+
+/// Consistent mass of the interdependent-interpolation Timoshenko element: translational
+/// inertia `ρA` (kg/m) and rotary inertia `ρI` (kg·m), kg (Friedman & Kosmatka 1993); with
+/// Φ = 0 and `ρI = 0` it is [`hermite_mass`].
+#[must_use]
+pub fn timoshenko_mass(rho_a: f64, rho_i: f64, phi: f64, l_m: f64) -> [[f64; 4]; 4] {
+    let l = l_m;
+    let p = phi;
+    let s2 = (1.0 + p) * (1.0 + p);
+    let ca = rho_a * l / (210.0 * s2);
+    let t11 = (70.0 * p * p + 147.0 * p + 78.0) * ca;
+    let t12 = (35.0 * p * p + 77.0 * p + 44.0) * l / 4.0 * ca;
+    let t13 = (35.0 * p * p + 63.0 * p + 27.0) * ca;
+    let t14 = (35.0 * p * p + 63.0 * p + 26.0) * l / 4.0 * ca;
+    let t22 = (7.0 * p * p + 14.0 * p + 8.0) * l * l / 4.0 * ca;
+    let t24 = (7.0 * p * p + 14.0 * p + 6.0) * l * l / 4.0 * ca;
+    let ta = [
+        [t11, t12, t13, -t14],
+        [t12, t22, t14, -t24],
+        [t13, t14, t11, -t12],
+        [-t14, -t24, -t12, t22],
+    ];
+    let ci = rho_i / (30.0 * s2 * l);
+    let r1 = 36.0 * ci;
+    let r2 = -(15.0 * p - 3.0) * l * ci;
+    let r3 = (10.0 * p * p + 5.0 * p + 4.0) * l * l * ci;
+    let r4 = (5.0 * p * p - 5.0 * p - 1.0) * l * l * ci;
+    let tr = [
+        [r1, r2, -r1, r2],
+        [r2, r3, -r2, r4],
+        [-r1, -r2, r1, -r2],
+        [r2, r4, -r2, r3],
+    ];
+    let mut m = [[0.0; 4]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            m[i][j] = ta[i][j] + tr[i][j];
+        }
+    }
+    m
+}
+
+/// Displacement shape functions of the interdependent-interpolation element at `ξ ∈ [0, 1]`
+/// (Φ = 0: the Hermite functions): `w(s) = N₁ w₁ + N₂ ψ₁ + N₃ w₂ + N₄ ψ₂`.
+#[must_use]
+pub fn timoshenko_shape(xi: f64, l_m: f64, phi: f64) -> [f64; 4] {
+    if phi == 0.0 {
+        return hermite_shape(xi, l_m);
+    }
+    let (x2, x3) = (xi * xi, xi * xi * xi);
+    let s = 1.0 + phi;
+    [
+        (1.0 - 3.0 * x2 + 2.0 * x3 + phi * (1.0 - xi)) / s,
+        l_m * (xi - 2.0 * x2 + x3 + phi * (xi - x2) / 2.0) / s,
+        (3.0 * x2 - 2.0 * x3 + phi * xi) / s,
+        l_m * (x3 - x2 - phi * (xi - x2) / 2.0) / s,
+    ]
+}
+
+/// Derivatives `dψ/dx` of the rotation shape functions of the interdependent-interpolation
+/// element at `ξ` (Φ = 0: `w''` of the Hermite functions): the moment is `M = −EI Σ ψ_k' u_k`.
+#[must_use]
+pub fn timoshenko_curvature(xi: f64, l_m: f64, phi: f64) -> [f64; 4] {
+    if phi == 0.0 {
+        return hermite_curvature(xi, l_m);
+    }
+    let s = 1.0 + phi;
+    let l2 = l_m * l_m;
+    [
+        6.0 * (2.0 * xi - 1.0) / (s * l2),
+        (-4.0 + 6.0 * xi - phi) / (s * l_m),
+        -6.0 * (2.0 * xi - 1.0) / (s * l2),
+        (-2.0 + 6.0 * xi + phi) / (s * l_m),
+    ]
+}
+
 /// Where a point of the rail sits in the mesh: the four DOFs of its element and their weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RailPoint {
@@ -146,6 +246,9 @@ pub struct DofMap {
     pub sleeper_spacing_m: f64,
     /// Total number of DOFs.
     pub n_dof: usize,
+    /// Shear parameter Φ of the rail elements (0: Euler–Bernoulli), which selects the shape
+    /// functions.
+    pub shear_phi: f64,
 }
 
 impl DofMap {
@@ -171,6 +274,7 @@ impl DofMap {
             element_length_m: sleeper_spacing_m / elements_per_bay as f64,
             sleeper_spacing_m,
             n_dof: next,
+            shear_phi: 0.0,
         }
     }
 
@@ -201,7 +305,7 @@ impl DofMap {
         let (a, b) = (self.rail_w[e], self.rail_w[e + 1]);
         Some(RailPoint {
             dofs: [a, a + 1, b, b + 1],
-            weights: hermite_shape(xi, le),
+            weights: timoshenko_shape(xi, le, self.shear_phi),
         })
     }
 
@@ -225,7 +329,7 @@ impl DofMap {
         };
         let mut put = |slot: usize, e: usize, xi: f64, share: f64| {
             let (a, b) = (self.rail_w[e], self.rail_w[e + 1]);
-            let c = hermite_curvature(xi, le);
+            let c = timoshenko_curvature(xi, le, self.shear_phi);
             for (k, d) in [a, a + 1, b, b + 1].into_iter().enumerate() {
                 out.dofs[slot + k] = d;
                 out.weights[slot + k] = -ei_nm2 * c[k] * share;
@@ -272,7 +376,7 @@ pub struct TrackMatrices {
 /// Assembles `M`, `C`, `K` of a track.
 #[must_use]
 pub fn assemble(track: &Track) -> TrackMatrices {
-    let dofs = DofMap::new(
+    let mut dofs = DofMap::new(
         track.bays(),
         track.elements_per_bay,
         track.sleeper_spacing_m,
@@ -280,8 +384,22 @@ pub fn assemble(track: &Track) -> TrackMatrices {
     let n = dofs.n_dof;
     let b = HALF_BANDWIDTH;
     let le = dofs.element_length_m;
-    let ke = hermite_stiffness(track.rail.bending_stiffness_nm2(), le);
-    let me = hermite_mass(track.rail.mass_per_length_kg_m, le);
+    let r = &track.rail;
+    let ei = r.bending_stiffness_nm2();
+    let (ke, me) = match r.element {
+        RailElement::EulerBernoulli => (
+            hermite_stiffness(ei, le),
+            hermite_mass(r.mass_per_length_kg_m, le),
+        ),
+        RailElement::Timoshenko => {
+            let phi = shear_parameter(ei, r.shear_stiffness_n(), le);
+            dofs.shear_phi = phi;
+            (
+                timoshenko_stiffness(ei, phi, le),
+                timoshenko_mass(r.mass_per_length_kg_m, r.rotary_inertia_kg_m(), phi, le),
+            )
+        }
+    };
     let (alpha, beta) = (track.rail.rayleigh_alpha, track.rail.rayleigh_beta);
     let mut mass = BandMatrix::zeros(n, b);
     let mut damping = BandMatrix::zeros(n, b);

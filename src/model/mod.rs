@@ -10,10 +10,36 @@ use serde::{Deserialize, Serialize};
 /// Standard gravity used for the static wheel load, m/s².
 pub const GRAVITY_M_S2: f64 = 9.81;
 
-/// Euler–Bernoulli rail properties.
+/// Which beam theory the rail elements follow (`track.rail.element`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum RailElement {
+    /// Euler–Bernoulli: cubic Hermite elements (default; the seed's model).
+    #[default]
+    #[serde(rename = "euler-bernoulli")]
+    EulerBernoulli,
+    /// Timoshenko (shear deformation and rotary inertia): the interdependent-interpolation
+    /// element, exact in statics.
+    #[serde(rename = "timoshenko")]
+    Timoshenko,
+}
+
+fn default_shear_modulus_pa() -> f64 {
+    8.1e10
+}
+fn default_shear_coefficient() -> f64 {
+    0.4
+}
+fn default_area_m2() -> f64 {
+    7.172e-3
+}
+
+/// Rail properties.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rail {
+    /// Beam theory of the rail elements (default Euler–Bernoulli).
+    #[serde(default)]
+    pub element: RailElement,
     /// Young's modulus `E`, Pa.
     pub youngs_modulus_pa: f64,
     /// Second moment of area about the horizontal axis `I`, m⁴.
@@ -24,6 +50,16 @@ pub struct Rail {
     pub rayleigh_alpha: f64,
     /// Rayleigh stiffness coefficient `β` of `C_rail = α M_rail + β K_rail`, s.
     pub rayleigh_beta: f64,
+    /// Timoshenko: shear modulus `G`, Pa (default 8.1e10, rail steel).
+    #[serde(default = "default_shear_modulus_pa")]
+    pub shear_modulus_pa: f64,
+    /// Timoshenko: shear coefficient `κ` (default 0.4, a common value for the vertical bending
+    /// of a flat-bottom rail).
+    #[serde(default = "default_shear_coefficient")]
+    pub shear_coefficient: f64,
+    /// Timoshenko: cross-section area `A`, m² (default 7.172e-3, the seed's UIC60 value).
+    #[serde(default = "default_area_m2")]
+    pub area_m2: f64,
 }
 
 impl Rail {
@@ -31,6 +67,18 @@ impl Rail {
     #[must_use]
     pub fn bending_stiffness_nm2(&self) -> f64 {
         self.youngs_modulus_pa * self.second_moment_m4
+    }
+
+    /// Shear stiffness `κ G A`, N.
+    #[must_use]
+    pub fn shear_stiffness_n(&self) -> f64 {
+        self.shear_coefficient * self.shear_modulus_pa * self.area_m2
+    }
+
+    /// Rotary inertia per length `ρ I = m I / A`, kg·m.
+    #[must_use]
+    pub fn rotary_inertia_kg_m(&self) -> f64 {
+        self.mass_per_length_kg_m * self.second_moment_m4 / self.area_m2
     }
 }
 
