@@ -45,6 +45,20 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
+    /// Point receptance of the track near mid-track, in the frequency domain.
+    Receptance {
+        /// Scenario file (TOML); without it the embedded default `paper2016`.
+        scenario: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Override a scenario key (repeatable), e.g. `--set receptance.max_hz=3000`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Do not write the PNG plot.
+        #[arg(long)]
+        no_plots: bool,
+    },
     /// Static deflection of the track under point loads on the rail.
     Static {
         /// Scenario file (TOML); without it the embedded default `paper2016`.
@@ -158,6 +172,12 @@ fn main() -> ExitCode {
             out,
             sets,
         } => cmd_static(scenario.as_deref(), &loads, &out, &sets),
+        Command::Receptance {
+            scenario,
+            out,
+            sets,
+            no_plots,
+        } => cmd_receptance(scenario.as_deref(), &out, &sets, !no_plots),
         Command::Serve {
             scenario,
             instance,
@@ -206,6 +226,70 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn cmd_receptance(
+    path: Option<&Path>,
+    out: &Path,
+    sets: &[String],
+    plots: bool,
+) -> Result<(), String> {
+    use railtrack::analysis::receptance::{excitation_points, log_grid, receptance};
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let rc = &scenario.receptance;
+    let grid = log_grid(rc.min_hz, rc.max_hz, rc.points);
+    let rows = receptance(&scenario.track, &grid).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let csv = out.join("receptance.csv");
+    output::write_receptance_csv(&csv, &rows)
+        .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    let (xs, xm) = excitation_points(&scenario.track);
+    let peak = |f: fn(&railtrack::analysis::receptance::ReceptanceRow) -> f64| {
+        rows.iter().fold((0.0_f64, 0.0_f64), |b, r| {
+            if f(r) > b.1 {
+                (r.frequency_hz, f(r))
+            } else {
+                b
+            }
+        })
+    };
+    let (fm, hm) = peak(|r| r.rail_mid_span_m_n);
+    out!(
+        "receptance: {} frequencies {}–{} Hz, force on the rail at mid-span x = {xm} m and over the sleeper at x = {xs} m; static {:.3e} m/N over the sleeper; largest mid-span {:.3e} m/N at {:.0} Hz",
+        rows.len(),
+        rc.min_hz,
+        rc.max_hz,
+        rows.first().map_or(f64::NAN, |r| r.rail_over_sleeper_m_n),
+        hm,
+        fm
+    );
+    if plots {
+        let series =
+            |label: &str, f: fn(&railtrack::analysis::receptance::ReceptanceRow) -> f64| {
+                plot::Series {
+                    label: label.to_string(),
+                    points: rows
+                        .iter()
+                        .map(|r| (r.frequency_hz.log10(), f(r).log10()))
+                        .collect(),
+                }
+            };
+        let png = out.join("receptance.png");
+        plot::line_plot(
+            &png,
+            "Track point receptance",
+            "log10 frequency (Hz)",
+            "log10 receptance (m/N)",
+            &[
+                series("rail, mid-span", |r| r.rail_mid_span_m_n),
+                series("rail, over sleeper", |r| r.rail_over_sleeper_m_n),
+                series("sleeper", |r| r.sleeper_m_n),
+            ],
+        )
+        .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
+    }
+    out!("wrote {}", csv.display());
+    Ok(())
 }
 
 fn cmd_static(

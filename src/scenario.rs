@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::model::{Contact, Cosim, Irregularity, Run, Solver, Track, Vehicle};
+use crate::model::{Contact, Cosim, Irregularity, Receptance, Run, Solver, Track, Vehicle};
 use crate::solver::integrator::{WILSON_THETA_MAX, WILSON_THETA_MIN};
 
 /// The embedded default scenario (the seed paper), TOML text with comments.
@@ -19,6 +19,8 @@ pub const PAPER2016_TOML: &str = include_str!("../scenarios/paper2016.toml");
 pub const MAX_ELEMENTS_PER_BAY: usize = 64;
 /// Most time steps per run accepted (keeps memory for the history bounded: ~0.8 GB).
 pub const MAX_STEPS: f64 = 1.0e7;
+/// Most frequencies of a receptance grid.
+pub const MAX_RECEPTANCE_POINTS: usize = 100_000;
 /// Most cars in a built-in train (64 wheels in-process; a co-simulation carries at most 16).
 pub const MAX_CARS: usize = 16;
 /// Highest speed accepted, km/h.
@@ -45,6 +47,9 @@ pub struct Scenario {
     pub run: Run,
     /// Co-simulation server.
     pub cosim: Cosim,
+    /// Frequency grid of `railtrack receptance`.
+    #[serde(default)]
+    pub receptance: Receptance,
 }
 
 /// What went wrong with a scenario. Every variant names the key.
@@ -329,6 +334,25 @@ impl Scenario {
             ));
         }
         within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
+        let rc = &self.receptance;
+        positive("receptance.min_hz", rc.min_hz)?;
+        if !(rc.max_hz.is_finite() && rc.max_hz > rc.min_hz) {
+            return Err(range(
+                "receptance.max_hz",
+                rc.max_hz,
+                format!(
+                    "must be a finite number > receptance.min_hz = {} Hz",
+                    rc.min_hz
+                ),
+            ));
+        }
+        if !(2..=MAX_RECEPTANCE_POINTS).contains(&rc.points) {
+            return Err(range(
+                "receptance.points",
+                rc.points,
+                format!("must be an integer in 2..={MAX_RECEPTANCE_POINTS}"),
+            ));
+        }
         let probes = self.cosim_probes_x_m();
         if probes.len() > crate::cosim::protocol::MAX_PROBES {
             return Err(range(

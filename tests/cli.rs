@@ -210,3 +210,41 @@ fn static_writes_rail_and_sleeper_tables_that_balance_the_loads() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn receptance_writes_the_table_and_the_plot() {
+    let out = temp_dir("receptance");
+    let o = railtrack()
+        .args(["receptance", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "receptance.points=50",
+            "--set",
+            "track.length_m=60",
+        ])
+        .args(["--set", "run.probe_x_m=30"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("receptance.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "frequency_hz,rail_mid_span_m_n,rail_mid_span_phase_deg,rail_over_sleeper_m_n,\
+         rail_over_sleeper_phase_deg,sleeper_m_n,sleeper_phase_deg"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 50);
+    assert!((rows[0][0] - 10.0).abs() < 1e-9 && (rows[49][0] - 5000.0).abs() < 1e-6);
+    // Log-spaced: constant ratio between neighbours.
+    let q = rows[1][0] / rows[0][0];
+    assert!(rows
+        .windows(2)
+        .all(|w| ((w[1][0] / w[0][0]) / q - 1.0).abs() < 1e-9));
+    let png = std::fs::read(out.join("receptance.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -226,6 +226,12 @@ fn zone_and_vehicle_errors_name_the_zone_or_key() {
             "track.zones[0].ballast_gap_m = -0.001",
         ),
         (vec!["vehicle.kind=trolley"], "vehicle.kind"),
+        (vec!["receptance.min_hz=0"], "receptance.min_hz = 0"),
+        (
+            vec!["receptance.max_hz=5"],
+            "receptance.max_hz = 5: must be a finite number > receptance.min_hz = 10 Hz",
+        ),
+        (vec!["receptance.points=1"], "receptance.points = 1"),
         (vec!["track.rail.element=beam"], "track.rail.element"),
         (
             vec!["track.rail.shear_coefficient=1.5"],

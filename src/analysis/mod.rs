@@ -1,5 +1,8 @@
 //! Analyses of the track without time stepping: static deflection under point loads
-//! (`railtrack static`).
+//! (`railtrack static`) and the point receptance in the frequency domain
+//! (`railtrack receptance`, [`receptance`]).
+
+pub mod receptance;
 
 use serde::Serialize;
 

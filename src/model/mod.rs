@@ -449,6 +449,28 @@ pub struct Run {
 
 pub use crate::irregularity::WheelFlatProfile;
 
+/// Frequency grid of `railtrack receptance` (scenario table `[receptance]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Receptance {
+    /// Lowest frequency, Hz (default 10).
+    pub min_hz: f64,
+    /// Highest frequency, Hz (default 5000: beyond the pinned–pinned resonance near 1 kHz).
+    pub max_hz: f64,
+    /// Frequencies, log-spaced, both ends included (default 400).
+    pub points: usize,
+}
+
+impl Default for Receptance {
+    fn default() -> Self {
+        Self {
+            min_hz: 10.0,
+            max_hz: 5000.0,
+            points: 400,
+        }
+    }
+}
+
 /// Co-simulation server settings (scenario table `[cosim]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

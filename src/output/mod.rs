@@ -137,3 +137,23 @@ fn write_row(w: &mut impl Write, v: &[f64]) -> std::io::Result<()> {
     }
     w.write_all(b"\n")
 }
+
+/// Writes `receptance.csv` with [`crate::analysis::receptance::ReceptanceRow::COLUMNS`].
+///
+/// # Errors
+/// I/O errors.
+pub fn write_receptance_csv(
+    path: &Path,
+    rows: &[crate::analysis::receptance::ReceptanceRow],
+) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(
+        w,
+        "{}",
+        crate::analysis::receptance::ReceptanceRow::COLUMNS.join(",")
+    )?;
+    for r in rows {
+        write_row(&mut w, &r.values())?;
+    }
+    w.flush()
+}

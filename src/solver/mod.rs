@@ -2,6 +2,7 @@
 //! stiffness and the contact-ready step.
 
 pub mod banded;
+pub mod complex_band;
 pub mod integrator;
 pub mod kernels;
 pub mod track;

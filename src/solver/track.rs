@@ -53,6 +53,12 @@ pub enum TrackError {
         /// DOFs of the track.
         expected: usize,
     },
+    /// A matrix of a frequency-domain or static analysis is singular.
+    #[error("singular matrix: {what}")]
+    Singular {
+        /// Which matrix, and where.
+        what: String,
+    },
     /// The (effective) stiffness matrix could not be factorized.
     #[error("factorization failed: {0}")]
     Factorization(#[from] NotPositiveDefinite),
