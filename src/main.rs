@@ -789,7 +789,7 @@ fn cmd_bench(
         "run.probe_x_m=50",
         "run.start_x_m=40",
     ];
-    let coupled: [(&str, &[&str]); 4] = [
+    let coupled: [(&str, &[&str]); 5] = [
         ("coupled_seed_1epb_2dof", &[]),
         (
             "coupled_seed_1epb_timoshenko",
@@ -799,6 +799,10 @@ fn cmd_bench(
         (
             "coupled_seed_1epb_zone",
             &["track.zones=[{from_m=39.0, to_m=45.0, ballast_stiffness_n_m=2e7}]"],
+        ),
+        (
+            "coupled_seed_1epb_hanging",
+            &["track.zones=[{from_m=40.5, to_m=42.0, ballast_gap_m=3e-4}]"],
         ),
     ];
     for (name, extra) in coupled {

@@ -413,17 +413,6 @@ impl Scenario {
                     }
                 }
             }
-            if let Some(g) = z.ballast_gap_m {
-                if g > 0.0 {
-                    return Err(range(
-                        &key("ballast_gap_m"),
-                        g,
-                        "hanging sleepers (a gap > 0) are not available in this version; \
-                         use 0"
-                            .to_string(),
-                    ));
-                }
-            }
             for (k, o) in t.zones[..i].iter().enumerate() {
                 if z.from_m < o.to_m && o.from_m < z.to_m {
                     return Err(range(

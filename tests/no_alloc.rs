@@ -1,6 +1,7 @@
 //! The time step does not allocate: a counting global allocator watches this thread while the
 //! in-process run (track, vehicle, contact Newton, wheel flat) advances 2 000 steps, including
-//! impacts with loss of contact — for the 2-DOF vehicle and for the half car over a soft zone on a Timoshenko rail.
+//! impacts with loss of contact — for the 2-DOF vehicle and for the half car over a soft zone and hanging sleepers on a
+//! Timoshenko rail.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -50,12 +51,13 @@ fn advancing_the_in_process_run_does_not_allocate() {
 }
 
 #[test]
-fn the_half_car_over_a_soft_zone_on_a_timoshenko_rail_does_not_allocate() {
+fn the_half_car_over_soft_and_hanging_sleepers_on_a_timoshenko_rail_does_not_allocate() {
     let sets: Vec<String> = [
         "vehicle.kind=half-car",
         "track.rail.element=timoshenko",
         "run.start_x_m=89.0",
-        "track.zones=[{from_m=88.0, to_m=92.0, ballast_stiffness_n_m=2e7, sleeper_mass_kg=150.0}]",
+        "track.zones=[{from_m=88.0, to_m=92.0, ballast_stiffness_n_m=2e7, sleeper_mass_kg=150.0}, \
+         {from_m=95.0, to_m=96.5, ballast_gap_m=3e-4}]",
     ]
     .iter()
     .map(|s| (*s).to_string())

@@ -105,7 +105,11 @@ pub fn static_analysis(
             x_m: i as f64 * d.sleeper_spacing_m,
             sleeper_disp_m: z,
             pad_force_n: sup.pad_stiffness_n_m * (w - z),
-            ballast_force_n: sup.ballast_stiffness_n_m * z,
+            ballast_force_n: if sup.ballast_gap_m > 0.0 {
+                sup.ballast_stiffness_n_m * (z - sup.ballast_gap_m).max(0.0)
+            } else {
+                sup.ballast_stiffness_n_m * z
+            },
         });
     }
     Ok(StaticResult {

@@ -30,7 +30,29 @@ pub enum ContactLaw {
         /// `G` of `δ = G Q^{2/3}`, m/N^{2/3}.
         g: f64,
     },
+    /// A unilateral ballast support under a hanging sleeper, in terms of the sleeper
+    /// displacement `z = δ` at the collocation time: `Q = max(0, k (z − g) + c v(z))` for
+    /// `z > g`, else 0, with the collocation velocity `v(z) = rate z − offset` of the step
+    /// (affine in `z` within one implicit step). The damper engages over the first
+    /// [`SUPPORT_RAMP_M`] of contact, which makes the law continuous at first contact (the
+    /// sleeper meeting the ballast with a velocity would otherwise make it jump).
+    Support {
+        /// Ballast stiffness `k`, N/m.
+        stiffness_n_m: f64,
+        /// Ballast damping `c`, N·s/m.
+        damping_ns_m: f64,
+        /// Gap `g`, m.
+        gap_m: f64,
+        /// `∂v/∂z` of the step, 1/s.
+        rate_per_s: f64,
+        /// `v(0)` with the sign reversed, m/s.
+        offset_m_s: f64,
+    },
 }
+
+/// Penetration over which the damper of a unilateral support engages, m (1 nm: its effect on
+/// the force is below 1e-5 of a typical support force).
+pub const SUPPORT_RAMP_M: f64 = 1e-9;
 
 impl ContactLaw {
     /// The law a scenario's `[contact]` table selects.
@@ -57,6 +79,7 @@ impl ContactLaw {
                 let r = delta_m / g;
                 r * r.sqrt()
             }
+            Self::Support { .. } => self.force_and_slope(delta_m).0,
         }
     }
 
@@ -74,6 +97,30 @@ impl ContactLaw {
                 let s = r.sqrt();
                 (r * s, 1.5 * s / g)
             }
+            Self::Support {
+                stiffness_n_m: k,
+                damping_ns_m: c,
+                gap_m,
+                rate_per_s,
+                offset_m_s,
+            } => {
+                let pen = delta_m - gap_m;
+                if pen <= 0.0 {
+                    return (0.0, 0.0);
+                }
+                let v = rate_per_s * delta_m - offset_m_s;
+                let (ramp, dramp) = if pen < SUPPORT_RAMP_M {
+                    (pen / SUPPORT_RAMP_M, 1.0 / SUPPORT_RAMP_M)
+                } else {
+                    (1.0, 0.0)
+                };
+                let f = k * pen + c * v * ramp;
+                if f <= 0.0 {
+                    (0.0, 0.0)
+                } else {
+                    (f, k + c * (rate_per_s * ramp + v * dramp))
+                }
+            }
         }
     }
 
@@ -86,6 +133,11 @@ impl ContactLaw {
         match *self {
             Self::Linear { stiffness_n_m } => q_n / stiffness_n_m,
             Self::Hertz { g } => g * q_n.powf(2.0 / 3.0),
+            Self::Support {
+                stiffness_n_m,
+                gap_m,
+                ..
+            } => gap_m + q_n / stiffness_n_m,
         }
     }
 }

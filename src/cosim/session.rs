@@ -63,9 +63,11 @@ pub struct Session {
     step_index: i64,
     prepared: Option<[f64; MAX_WHEELS]>,
     x: [f64; MAX_WHEELS],
-    q: [f64; MAX_WHEELS],
-    irr: [f64; MAX_WHEELS],
-    disp: [f64; MAX_WHEELS],
+    // per point: the wheels, then the hanging sleepers' supports
+    q: Vec<f64>,
+    irr: Vec<f64>,
+    disp: Vec<f64>,
+    point_laws: Vec<ContactLaw>,
 }
 
 impl Session {
@@ -83,9 +85,10 @@ impl Session {
             &scenario.cosim_probes_x_m(),
         )?;
         let theta = track.stepper().coefficients().collocation;
+        let hanging = track.system().hanging.len();
         Ok(Self {
             track,
-            contact: ContactSolver::new(MAX_WHEELS),
+            contact: ContactSolver::new(MAX_WHEELS + hanging),
             dt_s: scenario.solver.dt_s,
             theta,
             server_wait,
@@ -98,9 +101,10 @@ impl Session {
             step_index: 0,
             prepared: None,
             x: [0.0; MAX_WHEELS],
-            q: [0.0; MAX_WHEELS],
-            irr: [0.0; MAX_WHEELS],
-            disp: [0.0; MAX_WHEELS],
+            q: vec![0.0; MAX_WHEELS + hanging],
+            irr: vec![0.0; MAX_WHEELS + hanging],
+            disp: vec![0.0; MAX_WHEELS + hanging],
+            point_laws: Vec::with_capacity(MAX_WHEELS + hanging),
         })
     }
 
@@ -230,6 +234,18 @@ impl Session {
                 format!(
                     "coupling = {}: expected 1 (displacement) or 2 (force)",
                     req.coupling
+                ),
+            );
+        }
+        let hanging = self.track.system().hanging.len();
+        if req.coupling == coupling::FORCE && hanging > 0 {
+            return refuse(
+                status::INVALID_VALUE,
+                format!(
+                    "coupling = 2 (force): this track has {hanging} hanging sleeper(s), whose \
+                     unilateral supports make the rail's response under the wheels non-affine \
+                     in the wheel forces; use coupling = 1 (displacement), which the server \
+                     solves exactly"
                 ),
             );
         }
@@ -421,6 +437,9 @@ impl Session {
             self.prepared = Some(px);
         }
         let displacement = self.coupling == coupling::DISPLACEMENT;
+        // Points: the wheels, then the hanging sleepers' supports (force coupling is refused
+        // at the handshake when there are any).
+        let p = n + self.track.support_laws().len();
         if displacement {
             for j in 0..n {
                 let w = &req.wheels[j];
@@ -428,16 +447,24 @@ impl Session {
                 self.irr[j] = w.irregularity_m;
                 self.q[j] = self.q[j].max(0.0);
             }
+            self.point_laws.clear();
+            self.point_laws.extend_from_slice(&self.laws);
+            self.point_laws.extend_from_slice(self.track.support_laws());
+            for k in n..p {
+                self.disp[k] = 0.0;
+                self.irr[k] = 0.0;
+                self.q[k] = self.q[k].max(0.0);
+            }
             // The wheels' displacements are prescribed (V = 0): the compliance method with the
             // rail's compliance alone.
             if let Err(e) = self.contact.solve_compliance(
-                &self.laws,
-                &self.disp[..n],
+                &self.point_laws,
+                &self.disp[..p],
                 self.track.w_free(),
-                &self.irr[..n],
+                &self.irr[..p],
                 self.track.compliance(),
                 None,
-                &mut self.q[..n],
+                &mut self.q[..p],
             ) {
                 return refuse(status::CONTACT_FAILED, e.to_string());
             }
@@ -452,8 +479,8 @@ impl Session {
         for j in 0..n {
             let o = &mut out.wheels[j];
             let mut hq = 0.0;
-            for k in 0..n {
-                hq += hm[j * n + k] * self.q[k];
+            for k in 0..p {
+                hq += hm[j * p + k] * self.q[k];
             }
             o.contact_force_n = self.q[j];
             o.penetration_m = if displacement {
@@ -465,8 +492,10 @@ impl Session {
             o.w_free_m = w_free[j];
             o.next_w_free_m = 0.0;
         }
-        out.compliance[..n * n].copy_from_slice(hm);
-        self.track.finish(&self.q[..n]);
+        for i in 0..n {
+            out.compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
+        }
+        self.track.finish(&self.q[..p]);
         if !tentative {
             self.track.commit();
             self.step_index += 1;
@@ -507,7 +536,11 @@ impl Session {
         for j in 0..n {
             out.wheels[j].next_w_free_m = self.track.w_free()[j];
         }
-        out.next_compliance[..n * n].copy_from_slice(self.track.compliance());
+        let p = n + self.track.support_laws().len();
+        let hm = self.track.compliance();
+        for i in 0..n {
+            out.next_compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
+        }
         Ok(())
     }
 

@@ -426,8 +426,12 @@ pub fn assemble(track: &Track) -> TrackMatrices {
             m.add(w, s, -k);
             m.add(s, w, -k);
         }
-        stiffness.add(s, s, kb);
-        damping.add(s, s, cb);
+        // A hanging sleeper's ballast is unilateral: it acts as a support force solved with the
+        // contact (`solver::track::HangingSupport`), not as a matrix entry.
+        if sup.ballast_gap_m <= 0.0 {
+            stiffness.add(s, s, kb);
+            damping.add(s, s, cb);
+        }
         mass.add(s, s, sup.sleeper_mass_kg);
     }
     TrackMatrices {

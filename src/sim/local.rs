@@ -20,6 +20,7 @@ pub struct Probe {
     pad_c: f64,
     ballast_k: f64,
     ballast_c: f64,
+    ballast_gap: f64,
 }
 
 impl Probe {
@@ -49,6 +50,7 @@ impl Probe {
             pad_c: sup.pad_damping_ns_m,
             ballast_k: sup.ballast_stiffness_n_m,
             ballast_c: sup.ballast_damping_ns_m,
+            ballast_gap: sup.ballast_gap_m,
         })
     }
 
@@ -69,7 +71,19 @@ impl Probe {
             sleeper_vel_m_s: vs,
             sleeper_acc_m_s2: s.a[self.sleeper_dof],
             pad_force_n: self.pad_k * (wr - zs) + self.pad_c * (vr - vs),
-            ballast_force_n: self.ballast_k * zs + self.ballast_c * vs,
+            ballast_force_n: if self.ballast_gap > 0.0 {
+                // A hanging sleeper: the unilateral support's law (static form of the ramp).
+                crate::contact::ContactLaw::Support {
+                    stiffness_n_m: self.ballast_k,
+                    damping_ns_m: self.ballast_c,
+                    gap_m: self.ballast_gap,
+                    rate_per_s: 0.0,
+                    offset_m_s: -vs,
+                }
+                .force(zs)
+            } else {
+                self.ballast_k * zs + self.ballast_c * vs
+            },
             rail_moment_n_m: self.moment.apply(&s.u),
         }
     }
@@ -91,6 +105,8 @@ pub struct LocalTrack {
     probes: Vec<Probe>,
     x_end: Vec<RailPoint>,
     rail_disp: Vec<f64>,
+    /// Laws of the hanging sleepers' supports for the step of the last `begin`.
+    support_laws: Vec<crate::contact::ContactLaw>,
 }
 
 impl LocalTrack {
@@ -113,12 +129,15 @@ impl LocalTrack {
             .map(|&x| Probe::new(&system, x))
             .collect::<Result<Vec<_>, _>>()?;
         let n = system.n_dof();
+        let h = system.hanging.len();
         let zeros = || {
             let mut s = TrackState::zeros(n);
             s.load_x_m.reserve(max_wheels);
             s.load_n.reserve(max_wheels);
+            s.support_n.resize(h, 0.0);
             s
         };
+        let support_laws = system.hanging.iter().map(|s| s.law(0.0, 0.0)).collect();
         Ok(Self {
             system,
             stepper,
@@ -129,6 +148,7 @@ impl LocalTrack {
             probes,
             x_end: Vec::with_capacity(max_wheels),
             rail_disp: vec![0.0; max_wheels],
+            support_laws,
         })
     }
 
@@ -178,6 +198,7 @@ impl LocalTrack {
         let m = self.stepper.max_wheels();
         s.load_x_m.reserve(m);
         s.load_n.reserve(m);
+        s.support_n.reserve(self.system.hanging.len());
         self.initial.clone_from(&s);
         self.state = s;
         self.pending = false;
@@ -224,9 +245,24 @@ impl LocalTrack {
             self.stepper.invalidate();
         }
         match self.stepper.begin_continuing(&self.system, x_c) {
-            Err(TrackError::NotContinuing) => self.stepper.begin(&self.system, &self.state, x_c),
-            r => r,
+            Err(TrackError::NotContinuing) => self.stepper.begin(&self.system, &self.state, x_c)?,
+            r => r?,
         }
+        // The supports' collocation velocity is affine in their displacement within the step.
+        let c = *self.stepper.coefficients();
+        let s = &self.state;
+        for (law, hs) in self.support_laws.iter_mut().zip(&self.system.hanging) {
+            let d = hs.dof;
+            let offset = c.vq[0] * s.u[d] + c.vq[1] * s.v[d] + c.vq[2] * s.a[d];
+            *law = hs.law(c.k_damp, offset);
+        }
+        Ok(())
+    }
+
+    /// Laws of the hanging sleepers' supports for the step of the last [`Self::begin`].
+    #[must_use]
+    pub fn support_laws(&self) -> &[crate::contact::ContactLaw] {
+        &self.support_laws
     }
 
     /// Rail displacement under each wheel without contact forces, m (after [`Self::begin`]).
@@ -342,6 +378,14 @@ impl TrackSide for LocalTrack {
         LocalTrack::finish(self, q_n);
         self.commit();
         self.locate_ends(x_end)
+    }
+
+    fn unilateral_laws(&self) -> &[crate::contact::ContactLaw] {
+        &self.support_laws
+    }
+
+    fn unilateral_forces(&self) -> &[f64] {
+        &self.state.support_n
     }
 
     fn rail_disp(&self) -> &[f64] {

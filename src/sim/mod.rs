@@ -136,6 +136,19 @@ pub trait TrackSide {
         None
     }
 
+    /// Unilateral supports solved together with the wheels (the hanging sleepers of a local
+    /// track): their contact laws for the step of the last `begin`. Their `w_free` and
+    /// compliance follow the wheels' in [`Self::w_free`], [`Self::compliance`], and their forces
+    /// follow the wheels' in [`Self::finish`]. Default: none.
+    fn unilateral_laws(&self) -> &[ContactLaw] {
+        &[]
+    }
+
+    /// The forces of the unilateral supports in the committed state, N.
+    fn unilateral_forces(&self) -> &[f64] {
+        &[]
+    }
+
     /// Rail displacement under each wheel at its last reported position, m.
     fn rail_disp(&self) -> &[f64];
 
@@ -240,8 +253,12 @@ pub struct Coupled<T: TrackSide> {
     x_c: Vec<f64>,
     x_end: Vec<f64>,
     x_next: Vec<f64>,
-    r: Vec<f64>,
     z: Vec<f64>,
+    // per point (wheels, then the track's unilateral supports), sized once
+    r: Vec<f64>,
+    z_free: Vec<f64>,
+    v: Vec<f64>,
+    laws: Vec<ContactLaw>,
     q: Vec<f64>,
 }
 
@@ -312,12 +329,27 @@ impl<T: TrackSide> Coupled<T> {
         }
         let state = vehicle.static_state(&u_w)?;
         let n = vehicle.n_dof();
+        // The track's unilateral supports join the wheels in the contact solve: no vehicle
+        // compliance, no irregularity, zero free displacement of their own.
+        let h = track.unilateral_laws().len();
+        let p = m + h;
+        let mut v = vec![0.0; p * p];
+        let vc = stepper.compliance();
+        for i in 0..m {
+            for j in 0..m {
+                v[i * p + j] = vc[i * m + j];
+            }
+        }
+        let mut laws = wheels.laws.clone();
+        laws.extend_from_slice(track.unilateral_laws());
+        q.extend_from_slice(track.unilateral_forces());
+        q.resize(p, 0.0);
         Ok(Self {
             track,
             stepper,
             state,
             next: VehicleState::zeros(n),
-            contact: ContactSolver::new(m),
+            contact: ContactSolver::new(p),
             coupling,
             dt_s: coeffs.dt_s,
             theta: coeffs.collocation,
@@ -326,8 +358,11 @@ impl<T: TrackSide> Coupled<T> {
             x_c: xc,
             x_end: x0,
             x_next: vec![0.0; m],
-            r: vec![0.0; m],
             z: vec![0.0; m],
+            r: vec![0.0; p],
+            z_free: vec![0.0; p],
+            v,
+            laws,
             q,
             vehicle,
             wheels,
@@ -343,7 +378,7 @@ impl<T: TrackSide> Coupled<T> {
     /// Number of wheels.
     #[must_use]
     pub fn n_wheels(&self) -> usize {
-        self.q.len()
+        self.x_c.len()
     }
 
     /// Steps taken.
@@ -395,7 +430,14 @@ impl<T: TrackSide> Coupled<T> {
     /// Contact forces at the last collocation time, N (the static loads before the first step).
     #[must_use]
     pub fn collocation_forces_n(&self) -> &[f64] {
-        &self.q
+        &self.q[..self.n_wheels()]
+    }
+
+    /// Forces of the track's unilateral supports (hanging sleepers) at the last collocation
+    /// time, N.
+    #[must_use]
+    pub fn support_forces_n(&self) -> &[f64] {
+        &self.q[self.n_wheels()..]
     }
 
     /// The wheel position off the track that the next step would need (at `t + Δt` or at the
@@ -423,23 +465,28 @@ impl<T: TrackSide> Coupled<T> {
         let t1 = (self.step + 1) as f64 * dt;
         kin.fill(t1, &mut self.x_end);
         kin.fill(t1 + th * dt, &mut self.x_next);
-        for j in 0..self.r.len() {
+        let m = self.x_c.len();
+        for j in 0..m {
             self.r[j] = self.wheels.irregularities.at(j, self.x_c[j]);
         }
-        self.stepper.begin_with(&self.state, &self.q);
+        self.stepper.begin_with(&self.state, &self.q[..m]);
         let mut iterations = 0;
         match self.coupling {
             Coupling::Implicit => {
                 self.track.begin(&self.x_c).map_err(SimError::Track)?;
+                self.z_free[..m].copy_from_slice(self.stepper.z_free());
+                for (l, s) in self.laws[m..].iter_mut().zip(self.track.unilateral_laws()) {
+                    *l = *s;
+                }
                 iterations = self
                     .contact
                     .solve_compliance(
-                        &self.wheels.laws,
-                        self.stepper.z_free(),
+                        &self.laws,
+                        &self.z_free,
                         self.track.w_free(),
                         &self.r,
                         self.track.compliance(),
-                        Some(self.stepper.compliance()),
+                        Some(&self.v),
                         &mut self.q,
                     )
                     .map_err(|source| SimError::Contact { t_s: t, source })?;
@@ -452,7 +499,6 @@ impl<T: TrackSide> Coupled<T> {
                     .map_err(SimError::Track)?;
             }
             Coupling::Explicit => {
-                let m = self.q.len();
                 let v = self.stepper.compliance();
                 let zf = self.stepper.z_free();
                 for i in 0..m {
@@ -475,7 +521,8 @@ impl<T: TrackSide> Coupled<T> {
                 }
             }
         }
-        self.stepper.finish(&self.state, &self.q, &mut self.next);
+        self.stepper
+            .finish(&self.state, &self.q[..m], &mut self.next);
         std::mem::swap(&mut self.state, &mut self.next);
         self.step += 1;
         Ok(StepInfo {

@@ -49,6 +49,10 @@ pub struct StepCoefficients {
     /// applied in the previous step.
     #[serde(default)]
     pub hht_kappa: f64,
+    /// Weights of the collocation velocity: `u̇_c = c_C u_c − vq·(u, u̇, ü)` (equal to `q` but for
+    /// HHT-α, whose `q` also carries the `κ C u̇₀` history term).
+    #[serde(default)]
+    pub vq: [f64; 3],
 }
 
 impl StepCoefficients {
@@ -113,6 +117,7 @@ impl Integrator for WilsonTheta {
             e0: 0.0,
             d: [dt, dt * dt / 3.0, dt * dt / 6.0],
             hht_kappa: 0.0,
+            vq: [a1, 2.0, a3],
         }
     }
 }
@@ -163,6 +168,7 @@ impl Integrator for Newmark {
             e0: 1.0,
             d: [0.0, 0.0, 0.0],
             hht_kappa: 0.0,
+            vq: [a1, a4, a5],
         }
     }
 }
@@ -219,6 +225,7 @@ impl Integrator for Hht {
             e0: 1.0,
             d: [0.0, 0.0, 0.0],
             hht_kappa: kappa,
+            vq: [a1, a4, a5],
         }
     }
 }

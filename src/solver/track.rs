@@ -71,6 +71,49 @@ pub struct TrackSystem {
     pub params: Track,
     /// Assembled matrices and the DOF map.
     pub matrices: TrackMatrices,
+    /// The hanging sleepers' unilateral ballast supports (not in the matrices).
+    pub hanging: Vec<HangingSupport>,
+}
+
+/// The ballast under a hanging sleeper: a spring–damper that acts only while the sleeper has
+/// moved down by more than the gap (`track.zones[].ballast_gap_m`); its force `Q ≥ 0` pushes the
+/// sleeper up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HangingSupport {
+    /// Sleeper index.
+    pub sleeper: usize,
+    /// The sleeper's DOF.
+    pub dof: usize,
+    /// Ballast stiffness, N/m.
+    pub stiffness_n_m: f64,
+    /// Ballast damping, N·s/m.
+    pub damping_ns_m: f64,
+    /// Gap, m.
+    pub gap_m: f64,
+}
+
+impl HangingSupport {
+    /// The contact law of this support in a step whose collocation velocity is
+    /// `v = rate z − offset` (static: `rate = offset = 0`).
+    #[must_use]
+    pub fn law(&self, rate_per_s: f64, offset_m_s: f64) -> crate::contact::ContactLaw {
+        crate::contact::ContactLaw::Support {
+            stiffness_n_m: self.stiffness_n_m,
+            damping_ns_m: self.damping_ns_m,
+            gap_m: self.gap_m,
+            rate_per_s,
+            offset_m_s,
+        }
+    }
+
+    /// The load point of the support force: −1 on the sleeper DOF (it pushes up).
+    #[must_use]
+    pub fn point(&self) -> RailPoint {
+        RailPoint {
+            dofs: [self.dof; 4],
+            weights: [-1.0, 0.0, 0.0, 0.0],
+        }
+    }
 }
 
 /// Displacement, velocity and acceleration of every track DOF (m, rad; per s; per s²).
@@ -89,6 +132,10 @@ pub struct TrackState {
     /// The point loads, N (downward positive).
     #[serde(default)]
     pub load_n: Vec<f64>,
+    /// Forces of the hanging sleepers' supports in that step, N (upward on the sleepers; one
+    /// per [`TrackSystem::hanging`]).
+    #[serde(default)]
+    pub support_n: Vec<f64>,
 }
 
 impl TrackState {
@@ -101,6 +148,7 @@ impl TrackState {
             a: vec![0.0; n],
             load_x_m: Vec::new(),
             load_n: Vec::new(),
+            support_n: Vec::new(),
         }
     }
 }
@@ -109,9 +157,23 @@ impl TrackSystem {
     /// Assembles the track.
     #[must_use]
     pub fn new(params: &Track) -> Self {
+        let matrices = assemble(params);
+        let hanging = (0..matrices.dofs.sleeper.len())
+            .filter_map(|i| {
+                let s = params.support(i);
+                (s.ballast_gap_m > 0.0).then_some(HangingSupport {
+                    sleeper: i,
+                    dof: matrices.dofs.sleeper[i],
+                    stiffness_n_m: s.ballast_stiffness_n_m,
+                    damping_ns_m: s.ballast_damping_ns_m,
+                    gap_m: s.ballast_gap_m,
+                })
+            })
+            .collect();
         Self {
             params: params.clone(),
-            matrices: assemble(params),
+            matrices,
+            hanging,
         }
     }
 
@@ -162,16 +224,73 @@ impl TrackSystem {
     /// # Errors
     /// A load off the track, or a singular stiffness.
     pub fn static_displacement(&self, loads: &[(f64, f64)]) -> Result<Vec<f64>, TrackError> {
-        let mut r = vec![0.0; self.n_dof()];
+        Ok(self.static_solution(loads)?.0)
+    }
+
+    /// Static displacements and the forces of the hanging sleepers' supports (N, one per entry
+    /// of [`Self::hanging`]). The supports are solved exactly by an active set: a support is
+    /// active (its spring `k (z − g)` acts) exactly where the solution has `z > g`; starting from
+    /// all active, the set is corrected and the linear problem solved again until it is
+    /// consistent.
+    ///
+    /// # Errors
+    /// A load off the track, a singular stiffness, or an active set that does not settle.
+    pub fn static_solution(
+        &self,
+        loads: &[(f64, f64)],
+    ) -> Result<(Vec<f64>, Vec<f64>), TrackError> {
+        let mut rhs = vec![0.0; self.n_dof()];
         for &(x, p) in loads {
             let pt = self.locate(x)?;
             for (&d, &n) in pt.dofs.iter().zip(&pt.weights) {
-                r[d] += n * p;
+                rhs[d] += n * p;
             }
         }
-        let f = BandCholesky::factor(&self.matrices.stiffness)?;
-        f.solve(&mut r);
-        Ok(r)
+        if self.hanging.is_empty() {
+            let f = BandCholesky::factor(&self.matrices.stiffness)?;
+            f.solve(&mut rhs);
+            return Ok((rhs, Vec::new()));
+        }
+        let h = self.hanging.len();
+        let mut active = vec![true; h];
+        for _ in 0..4 * h + 10 {
+            let mut k = self.matrices.stiffness.clone();
+            let mut r = rhs.clone();
+            for (s, &on) in self.hanging.iter().zip(&active) {
+                if on {
+                    // k (z − g) on the left: k on the diagonal, k g on the right.
+                    k.add(s.dof, s.dof, s.stiffness_n_m);
+                    r[s.dof] += s.stiffness_n_m * s.gap_m;
+                }
+            }
+            BandCholesky::factor(&k)?.solve(&mut r);
+            let mut changed = false;
+            for (s, on) in self.hanging.iter().zip(active.iter_mut()) {
+                let want = r[s.dof] > s.gap_m;
+                if want != *on {
+                    *on = want;
+                    changed = true;
+                }
+            }
+            if !changed {
+                let forces = self
+                    .hanging
+                    .iter()
+                    .zip(&active)
+                    .map(|(s, &on)| {
+                        if on {
+                            s.stiffness_n_m * (r[s.dof] - s.gap_m)
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                return Ok((r, forces));
+            }
+        }
+        Err(TrackError::Singular {
+            what: "the active set of the hanging sleepers did not settle".into(),
+        })
     }
 
     /// The static equilibrium state under point loads (zero velocity and acceleration).
@@ -180,9 +299,11 @@ impl TrackSystem {
     /// As [`Self::static_displacement`].
     pub fn static_state(&self, loads: &[(f64, f64)]) -> Result<TrackState, TrackError> {
         let mut s = TrackState::zeros(self.n_dof());
-        s.u = self.static_displacement(loads)?;
+        let (u, support) = self.static_solution(loads)?;
+        s.u = u;
         s.load_x_m = loads.iter().map(|l| l.0).collect();
         s.load_n = loads.iter().map(|l| l.1).collect();
+        s.support_n = support;
         Ok(s)
     }
 }
@@ -208,6 +329,8 @@ pub struct TrackStepper {
     uc: Vec<f64>,
     y: Vec<f64>,
     points: Vec<RailPoint>,
+    /// Load points of the hanging sleepers' supports, after the wheels in `points`.
+    supports: Vec<RailPoint>,
     x_m: Vec<f64>,
     extent: Vec<(usize, usize)>,
     w_free: Vec<f64>,
@@ -230,6 +353,8 @@ impl TrackStepper {
         let m = &system.matrices;
         let factor = BandCholesky::factor(&system.effective_stiffness(&coeffs))?;
         let n = system.n_dof();
+        let supports: Vec<RailPoint> = system.hanging.iter().map(HangingSupport::point).collect();
+        let cap = max_wheels + supports.len();
         Ok(Self {
             coeffs,
             factor,
@@ -241,12 +366,13 @@ impl TrackStepper {
             continuing: false,
             z: vec![0.0; n],
             uc: vec![0.0; n],
-            y: vec![0.0; n * max_wheels],
-            points: Vec::with_capacity(max_wheels),
+            y: vec![0.0; n * cap],
+            points: Vec::with_capacity(cap),
+            supports,
             x_m: Vec::with_capacity(max_wheels),
-            extent: Vec::with_capacity(max_wheels),
-            w_free: vec![0.0; max_wheels],
-            h: vec![0.0; max_wheels * max_wheels],
+            extent: Vec::with_capacity(cap),
+            w_free: vec![0.0; cap],
+            h: vec![0.0; cap * cap],
             n_wheels: 0,
         })
     }
@@ -261,6 +387,19 @@ impl TrackStepper {
     #[must_use]
     pub fn max_wheels(&self) -> usize {
         self.max_wheels
+    }
+
+    /// Number of hanging-sleeper supports: they follow the wheels in [`Self::w_free`],
+    /// [`Self::compliance`] and the forces of [`Self::finish`].
+    #[must_use]
+    pub fn n_supports(&self) -> usize {
+        self.supports.len()
+    }
+
+    /// Points of the last `begin`: wheels, then supports.
+    #[must_use]
+    pub fn n_points(&self) -> usize {
+        self.n_wheels + self.supports.len()
     }
 
     /// First half of a step from `state`: the contact-free solution and the compliance for
@@ -294,6 +433,9 @@ impl TrackStepper {
                 for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
                     self.z[d] -= kappa * w * f;
                 }
+            }
+            for (pt, &f) in self.supports.iter().zip(&state.support_n) {
+                self.z[pt.dofs[0]] -= kappa * pt.weights[0] * f;
             }
             self.begin_from_rhs();
             for (j, pt) in self.points.iter().enumerate() {
@@ -347,6 +489,7 @@ impl TrackStepper {
             self.points.push(pt);
             self.x_m.push(x);
         }
+        self.points.extend_from_slice(&self.supports);
         self.n_wheels = m;
         Ok(())
     }
@@ -360,7 +503,7 @@ impl TrackStepper {
 
     /// Everything of `begin` after the right-hand side is in `z`.
     fn begin_from_rhs(&mut self) {
-        let m = self.n_wheels;
+        let m = self.points.len();
         self.factor.forward(&mut self.z);
         let n = self.z.len();
         self.extent.clear();
@@ -396,26 +539,31 @@ impl TrackStepper {
         }
     }
 
-    /// Rail displacement under each wheel without contact forces, m (after [`Self::begin`]).
+    /// Displacement along each load point without point forces (after [`Self::begin`]): the
+    /// rail under each wheel (m), then minus the displacement of each hanging sleeper (its
+    /// support pushes up).
     #[must_use]
     pub fn w_free(&self) -> &[f64] {
-        &self.w_free[..self.n_wheels]
+        &self.w_free[..self.points.len()]
     }
 
-    /// Rail compliance `H` under the wheels, row-major `m × m`, m/N (after [`Self::begin`]).
+    /// Compliance `H` between the load points (wheels, then supports), row-major
+    /// `n_points × n_points`, m/N (after [`Self::begin`]).
     #[must_use]
     pub fn compliance(&self) -> &[f64] {
-        &self.h[..self.n_wheels * self.n_wheels]
+        let m = self.points.len();
+        &self.h[..m * m]
     }
 
-    /// Second half of a step: applies contact forces `q_n` (N, compressive positive, one per
-    /// wheel of the last [`Self::begin`]) and writes the state at `t + Δt` into `next`.
+    /// Second half of a step: applies the point forces `q_n` (N, compressive positive: one per
+    /// wheel of the last [`Self::begin`], then one per hanging-sleeper support; missing ones
+    /// are zero) and writes the state at `t + Δt` into `next`.
     pub fn finish(&mut self, state: &TrackState, q_n: &[f64], next: &mut TrackState) {
         let _ftz = FlushDenormals::new();
         let n = self.z.len();
         let uc = &mut self.uc;
         uc.copy_from_slice(&self.z);
-        for (j, &qj) in q_n.iter().enumerate().take(self.n_wheels) {
+        for (j, &qj) in q_n.iter().enumerate().take(self.points.len()) {
             if qj != 0.0 {
                 let (s, e) = self.extent[j];
                 let yj = &self.y[j * n + s..j * n + e];
@@ -436,6 +584,11 @@ impl TrackStepper {
         next.load_n.clear();
         next.load_n
             .extend_from_slice(&q_n[..self.n_wheels.min(q_n.len())]);
+        next.support_n.clear();
+        for k in 0..self.supports.len() {
+            next.support_n
+                .push(q_n.get(self.n_wheels + k).copied().unwrap_or(0.0));
+        }
         self.kernels.update(
             &self.coeffs,
             [&state.u, &state.v, &state.a],
