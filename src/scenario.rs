@@ -375,6 +375,9 @@ impl Scenario {
         let v = &self.vehicle;
         match v.kind {
             crate::model::VehicleKind::TwoDof => 0.0,
+            crate::model::VehicleKind::Linear => v.linear.as_ref().map_or(0.0, |p| {
+                -p.wheel_offsets_m.iter().copied().fold(0.0_f64, f64::min)
+            }),
             crate::model::VehicleKind::HalfCar => {
                 let h = &v.half_car;
                 2.0 * (h.bogie_pivot_half_distance_m + h.wheelbase_m / 2.0)
@@ -437,6 +440,33 @@ impl Scenario {
                 v.cars,
                 format!("must be an integer in 1..={MAX_CARS}"),
             ));
+        }
+        if v.kind == crate::model::VehicleKind::Linear {
+            if v.cars != 1 {
+                return Err(range(
+                    "vehicle.cars",
+                    v.cars,
+                    "a train needs vehicle.kind = \"half-car\" (a linear vehicle is given whole)"
+                        .to_string(),
+                ));
+            }
+            let Some(p) = &v.linear else {
+                return Err(ScenarioError::Key {
+                    key: "vehicle.linear".into(),
+                    reason: "vehicle.kind = \"linear\" needs the table [vehicle.linear] (mass, \
+                             damping, stiffness, loads_n, wheel_dofs)"
+                        .into(),
+                });
+            };
+            let lv = crate::vehicle::builtin::from_matrices(p, v.wheel_radius_m);
+            return lv.check().map_err(|e| {
+                let text = e.to_string();
+                let reason = text.split_once(": ").map_or(text.as_str(), |x| x.1);
+                ScenarioError::Key {
+                    key: "vehicle.linear".into(),
+                    reason: reason.to_string(),
+                }
+            });
         }
         if v.kind == crate::model::VehicleKind::TwoDof {
             if v.cars != 1 {

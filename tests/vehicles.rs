@@ -168,3 +168,126 @@ fn half_car_in_process_equals_co_simulated() {
     let p = &reference.summary.max_contact_force_per_wheel_n;
     assert!(p[0] > 2.0 * p[1], "{p:?}");
 }
+
+/// The `[vehicle.linear]` table of a vehicle's matrices, as `--set` values.
+fn linear_sets(v: &railtrack::vehicle::LinearVehicle) -> Vec<String> {
+    let n = v.n_dof();
+    let rows = |m: &[f64]| {
+        let r: Vec<String> = (0..n)
+            .map(|i| {
+                let row: Vec<String> = m[i * n..(i + 1) * n]
+                    .iter()
+                    .map(|x| format!("{x:?}"))
+                    .collect();
+                format!("[{}]", row.join(", "))
+            })
+            .collect();
+        format!("[{}]", r.join(", "))
+    };
+    let list = |v: &[f64]| {
+        let r: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        format!("[{}]", r.join(", "))
+    };
+    let dofs: Vec<String> = v.wheel_dofs.iter().map(|d| d.to_string()).collect();
+    vec![
+        "vehicle.kind=linear".to_string(),
+        format!("vehicle.linear.mass={}", rows(&v.mass)),
+        format!("vehicle.linear.damping={}", rows(&v.damping)),
+        format!("vehicle.linear.stiffness={}", rows(&v.stiffness)),
+        format!("vehicle.linear.loads_n={}", list(&v.loads_n)),
+        format!("vehicle.linear.wheel_dofs=[{}]", dofs.join(", ")),
+        format!(
+            "vehicle.linear.wheel_offsets_m={}",
+            list(&v.wheel_offsets_m)
+        ),
+    ]
+}
+
+#[test]
+fn a_vehicle_given_as_matrices_runs_like_the_built_in_one() {
+    for kind in ["2dof", "half-car"] {
+        let base = [
+            format!("vehicle.kind={kind}"),
+            "run.start_x_m=80".to_string(),
+            "solver.duration_s=0.05".to_string(),
+        ];
+        let b: Vec<&str> = base.iter().map(String::as_str).collect();
+        let builtin = scenario(&b);
+        let v = railtrack::vehicle::builtin::from_params(&builtin.vehicle);
+        let mut sets = linear_sets(&v);
+        sets.extend(base[1..].iter().cloned());
+        let s: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let user = scenario(&s);
+        let a = run_speed(&builtin, 300.0, &mut |_, _| {}).unwrap();
+        let b = run_speed(&user, 300.0, &mut |_, _| {}).unwrap();
+        // The same matrices: the same arithmetic, to the bit.
+        assert_eq!(a.history, b.history, "{kind}");
+        assert_eq!(a.wheel_forces_n, b.wheel_forces_n, "{kind}");
+    }
+}
+
+#[test]
+fn bad_vehicle_matrices_are_named() {
+    let s = scenario(&[]);
+    let base = linear_sets(&two_dof(&s.vehicle));
+    let with = |key: &str, value: &str| -> String {
+        let mut sets: Vec<String> = base
+            .iter()
+            .filter(|x| !x.starts_with(&format!("{key}=")))
+            .cloned()
+            .collect();
+        sets.push(format!("{key}={value}"));
+        railtrack::scenario::Scenario::load(None, &sets)
+            .expect_err("must be rejected")
+            .to_string()
+    };
+    for (key, value, needle) in [
+        (
+            "vehicle.linear.mass",
+            "[[1.0, 0.0], [0.0]]",
+            "vehicle.linear: mass[1]: must have 2",
+        ),
+        (
+            "vehicle.linear.mass",
+            "[[1.0, 0.0], [0.0, -1.0]]",
+            "mass: must be positive definite",
+        ),
+        (
+            "vehicle.linear.stiffness",
+            "[[1.0, 2.0], [3.0, 1.0]]",
+            "must be symmetric",
+        ),
+        (
+            "vehicle.linear.damping",
+            "[[1.0]]",
+            "damping: must be 2 rows of 2 values",
+        ),
+        (
+            "vehicle.linear.loads_n",
+            "[1.0]",
+            "loads_n: must be 2 finite numbers",
+        ),
+        (
+            "vehicle.linear.wheel_dofs",
+            "[2]",
+            "wheel_dofs[0] = 2: must be < 2",
+        ),
+        (
+            "vehicle.linear.wheel_offsets_m",
+            "[1.0]",
+            "wheel_offsets_m[0] = 1: must be ≤ 0",
+        ),
+        (
+            "vehicle.linear.stiffness",
+            "[[0.0, 0.0], [0.0, 1.0]]",
+            "stiffness: singular",
+        ),
+    ] {
+        let e = with(key, value);
+        assert!(e.contains(needle), "{key} = {value}: {e}");
+    }
+    let e = railtrack::scenario::Scenario::load(None, &["vehicle.kind=linear".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("needs the table [vehicle.linear]"), "{e}");
+}

@@ -233,6 +233,29 @@ pub enum VehicleKind {
     /// `vehicle.cars > 1` a train of them.
     #[serde(rename = "half-car")]
     HalfCar,
+    /// Any linear vehicle given by its matrices, `[vehicle.linear]`.
+    #[serde(rename = "linear")]
+    Linear,
+}
+
+/// A user-defined linear vehicle (`[vehicle.linear]`): `M z̈ + C ż + K z = loads − Σ_j e_{w_j} Q_j`,
+/// downward positive, the contact forces `Q_j` acting upward on the wheel DOFs.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinearVehicleParams {
+    /// Mass matrix, `n` rows of `n`, kg (kg·m² for rotations); symmetric positive definite.
+    pub mass: Vec<Vec<f64>>,
+    /// Damping matrix, `n × n`, N·s/m; symmetric.
+    pub damping: Vec<Vec<f64>>,
+    /// Stiffness matrix, `n × n`, N/m; symmetric.
+    pub stiffness: Vec<Vec<f64>>,
+    /// Constant loads (weights), `n` values, N (N·m for rotations), downward positive.
+    pub loads_n: Vec<f64>,
+    /// The DOF (0-based) of each wheel, leading wheel first.
+    pub wheel_dofs: Vec<usize>,
+    /// Position of each wheel relative to the leading wheel, m (≤ 0; default all 0).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub wheel_offsets_m: Vec<f64>,
 }
 
 /// The 10-DOF half car on one rail (`[vehicle.half_car]`): car body bounce and pitch, two
@@ -331,6 +354,9 @@ pub struct Vehicle {
     /// Half car: vertical coupler damping, N·s/m (default 0).
     #[serde(default)]
     pub coupler_damping_ns_m: f64,
+    /// Linear: the matrices (`vehicle.kind = "linear"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linear: Option<LinearVehicleParams>,
 }
 
 /// The former name of [`Vehicle`].
@@ -338,7 +364,9 @@ pub type Vehicle2Dof = Vehicle;
 
 impl Vehicle {
     /// Static load of the leading wheel on a rigid rail, N: `(m_s + m_u) g` for the 2-DOF
-    /// vehicle; a quarter of one half car's weight for the half car.
+    /// vehicle; a quarter of one half car's weight for the half car; NaN for a linear vehicle
+    /// (its loads need its static condensation:
+    /// `railtrack::vehicle::LinearVehicle::static_wheel_loads_n`).
     #[must_use]
     pub fn static_wheel_load_n(&self) -> f64 {
         match self.kind {
@@ -349,6 +377,7 @@ impl Vehicle {
                     * GRAVITY_M_S2
                     / 4.0
             }
+            VehicleKind::Linear => f64::NAN,
         }
     }
 }

@@ -817,9 +817,17 @@ pub fn run_speed(
         warning,
     } = run_coupled(&mut sim, total, speed_kmh, progress)?;
     let m = sim.n_wheels();
+    // The closed form of the built-in vehicles where there is one, else the condensation.
+    let mut static_load = scenario.vehicle.static_wheel_load_n();
+    if static_load.is_nan() {
+        static_load = sim
+            .vehicle()
+            .static_wheel_loads_n()
+            .map_or(f64::NAN, |l| l[0]);
+    }
     let summary = summarize(
         speed_kmh,
-        scenario.vehicle.static_wheel_load_n(),
+        static_load,
         scenario.solver.dt_s,
         &history,
         &forces,

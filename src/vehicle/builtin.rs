@@ -2,7 +2,7 @@
 //! half car of Zhai & Sun (1994) and trains of half cars.
 
 use super::LinearVehicle;
-use crate::model::{HalfCar, Vehicle, VehicleKind, GRAVITY_M_S2};
+use crate::model::{HalfCar, LinearVehicleParams, Vehicle, VehicleKind, GRAVITY_M_S2};
 
 /// Adds a spring–damper between the points `Σ_k g_k u_{i_k}` (relative displacement) to `K`, `C`.
 fn spring(v: &mut LinearVehicle, g: &[(usize, f64)], k: f64, c: f64) {
@@ -156,10 +156,49 @@ pub fn half_car_train(
     v
 }
 
+/// A user-defined vehicle from its matrices (rows that do not have `n` entries are padded
+/// with NaN, which [`LinearVehicle::check`] reports).
+#[must_use]
+pub fn from_matrices(p: &LinearVehicleParams, wheel_radius_m: f64) -> LinearVehicle {
+    let n = p.mass.len();
+    let flat = |m: &Vec<Vec<f64>>| -> Vec<f64> {
+        let mut out = vec![f64::NAN; n * n];
+        for (i, row) in m.iter().enumerate().take(n) {
+            if row.len() == n {
+                out[i * n..(i + 1) * n].copy_from_slice(row);
+            }
+        }
+        if m.len() != n {
+            out.truncate(0);
+        }
+        out
+    };
+    let offsets = if p.wheel_offsets_m.is_empty() {
+        vec![0.0; p.wheel_dofs.len()]
+    } else {
+        p.wheel_offsets_m.clone()
+    };
+    LinearVehicle {
+        name: "linear".into(),
+        dof_names: (0..n).map(|i| format!("dof{i}")).collect(),
+        mass: flat(&p.mass),
+        damping: flat(&p.damping),
+        stiffness: flat(&p.stiffness),
+        loads_n: p.loads_n.clone(),
+        wheel_dofs: p.wheel_dofs.clone(),
+        wheel_offsets_m: offsets,
+        wheel_radius_m,
+    }
+}
+
 /// The vehicle a scenario's `[vehicle]` table describes.
 #[must_use]
 pub fn from_params(p: &Vehicle) -> LinearVehicle {
     match p.kind {
+        VehicleKind::Linear => from_matrices(
+            p.linear.as_ref().unwrap_or(&LinearVehicleParams::default()),
+            p.wheel_radius_m,
+        ),
         VehicleKind::TwoDof => two_dof(p),
         VehicleKind::HalfCar => half_car_train(
             &p.half_car,

@@ -118,7 +118,7 @@ impl LinearVehicle {
             })
         };
         if n == 0 {
-            return bad("no DOFs".into());
+            return bad("mass: no DOFs (give n rows of n values)".into());
         }
         for (what, m) in [
             ("mass", &self.mass),
@@ -127,13 +127,15 @@ impl LinearVehicle {
         ] {
             if m.len() != n * n {
                 return bad(format!(
-                    "{what} has {} entries, expected {n} × {n}",
-                    m.len()
+                    "{what}: must be {n} rows of {n} values (as many as the mass matrix)"
                 ));
             }
             for i in 0..n {
                 for j in 0..n {
                     let (a, b) = (m[i * n + j], m[j * n + i]);
+                    if a.is_nan() {
+                        return bad(format!("{what}[{i}]: must have {n} finite values"));
+                    }
                     if !a.is_finite() {
                         return bad(format!("{what}[{i}][{j}] = {a}: must be finite"));
                     }
@@ -146,13 +148,19 @@ impl LinearVehicle {
             }
         }
         if self.loads_n.len() != n || self.loads_n.iter().any(|v| !v.is_finite()) {
-            return bad(format!("loads_n must be {n} finite numbers"));
+            return bad(format!(
+                "loads_n: must be {n} finite numbers (got {})",
+                self.loads_n.len()
+            ));
         }
         if self.wheel_dofs.is_empty() {
-            return bad("no wheels".into());
+            return bad("wheel_dofs: at least one wheel".into());
         }
         if self.wheel_offsets_m.len() != self.wheel_dofs.len() {
-            return bad("one wheel offset per wheel DOF needed".into());
+            return bad(format!(
+                "wheel_offsets_m: one offset per wheel of wheel_dofs ({} wheels)",
+                self.wheel_dofs.len()
+            ));
         }
         for (j, &d) in self.wheel_dofs.iter().enumerate() {
             if d >= n {
@@ -171,7 +179,21 @@ impl LinearVehicle {
         }
         let mm = self.dense(&self.mass);
         if mm.clone().cholesky().is_none() {
-            return bad("mass matrix is not positive definite".into());
+            return bad("mass: must be positive definite".into());
+        }
+        let r = self.rest_dofs();
+        if !r.is_empty() {
+            let k = self
+                .dense(&self.stiffness)
+                .select_rows(&r)
+                .select_columns(&r);
+            if k.lu().try_inverse().is_none() {
+                return bad(
+                    "stiffness: singular with the wheels held (a body without suspension to \
+                     the wheels)"
+                        .into(),
+                );
+            }
         }
         Ok(())
     }
