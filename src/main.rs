@@ -264,29 +264,9 @@ fn cmd_receptance(
         fm
     );
     if plots {
-        let series =
-            |label: &str, f: fn(&railtrack::analysis::receptance::ReceptanceRow) -> f64| {
-                plot::Series {
-                    label: label.to_string(),
-                    points: rows
-                        .iter()
-                        .map(|r| (r.frequency_hz.log10(), f(r).log10()))
-                        .collect(),
-                }
-            };
         let png = out.join("receptance.png");
-        plot::line_plot(
-            &png,
-            "Track point receptance",
-            "log10 frequency (Hz)",
-            "log10 receptance (m/N)",
-            &[
-                series("rail, mid-span", |r| r.rail_mid_span_m_n),
-                series("rail, over sleeper", |r| r.rail_over_sleeper_m_n),
-                series("sleeper", |r| r.sleeper_m_n),
-            ],
-        )
-        .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
+        plot::write_receptance_plot(&png, &rows)
+            .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
     }
     out!("wrote {}", csv.display());
     Ok(())
@@ -392,95 +372,9 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
     output::write_summary_json(&sj, &summaries)
         .map_err(|e| format!("cannot write {}: {e}", sj.display()))?;
     if plots {
-        write_plots(&scenario, &runs, out)?;
+        plot::write_run_plots(&scenario, &runs, out)?;
     }
     out!("wrote {}", out.display());
-    Ok(())
-}
-
-/// Probe responses and contact force around the flat impact, one curve per speed.
-fn write_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Result<(), String> {
-    type Pick = fn(&railtrack::simulation::HistoryRow) -> f64;
-    let impact = scenario.flat_impact_x_m();
-    // (file, title, y label, column, scale, half window in s)
-    let plots: [(&str, &str, &str, Pick, f64, f64); 4] = [
-        (
-            "rail_acceleration.png",
-            "Rail acceleration at the probe",
-            "acceleration (m/s²)",
-            |r| r.rail_acc_probe_m_s2,
-            1.0,
-            0.006,
-        ),
-        (
-            "rail_velocity.png",
-            "Rail velocity at the probe",
-            "velocity (m/s)",
-            |r| r.rail_vel_probe_m_s,
-            1.0,
-            0.006,
-        ),
-        (
-            "rail_displacement.png",
-            "Rail displacement at the probe",
-            "displacement (mm)",
-            |r| r.rail_disp_probe_m,
-            1e3,
-            0.03,
-        ),
-        (
-            "contact_force.png",
-            "Wheel–rail contact force",
-            "contact force (kN)",
-            |r| r.contact_force_n,
-            1e-3,
-            0.006,
-        ),
-    ];
-    for (file, title, ylabel, pick, scale, half) in plots {
-        let window = |run: &SpeedRun| {
-            let t_imp = (impact - scenario.run.start_x_m) / (run.summary.speed_kmh / 3.6);
-            let pts: Vec<(f64, f64)> = run
-                .history
-                .iter()
-                .filter(|r| (r.t_s - t_imp).abs() <= half)
-                .map(|r| ((r.t_s - t_imp) * 1e3, pick(r) * scale))
-                .collect();
-            (pts.len() >= 2).then_some(pts)
-        };
-        // Around the flat impact when every run reaches it, else the whole runs.
-        let windows: Option<Vec<_>> = runs.iter().map(window).collect();
-        let (points, x_label, what): (Vec<Vec<(f64, f64)>>, &str, String) = match windows {
-            Some(w) => (
-                w,
-                "time from impact (ms)",
-                format!("{title} — time from the flat impact at x = {impact} m"),
-            ),
-            None => (
-                runs.iter()
-                    .map(|run| {
-                        run.history
-                            .iter()
-                            .map(|r| (r.t_s, pick(r) * scale))
-                            .collect()
-                    })
-                    .collect(),
-                "time (s)",
-                title.to_string(),
-            ),
-        };
-        let series: Vec<plot::Series> = runs
-            .iter()
-            .zip(points)
-            .map(|(run, points)| plot::Series {
-                label: format!("{} km/h", run.summary.speed_kmh),
-                points,
-            })
-            .collect();
-        let path = out.join(file);
-        plot::line_plot(&path, &what, x_label, ylabel, &series)
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    }
     Ok(())
 }
 
@@ -684,35 +578,12 @@ fn cmd_cosim_demo(
     if !vehicle_ok {
         return Err(format!("the vehicle process failed: {vehicle:?}"));
     }
-    let reference = run_speed(&scenario, speed, &mut |_, _| {}).map_err(|e| e.to_string())?;
     let text = std::fs::read_to_string(&history).map_err(|e| e.to_string())?;
-    let mut worst = 0.0_f64;
-    let mut qmax = 0.0_f64;
-    let mut rows = 0;
-    for (line, r) in text.lines().skip(1).zip(&reference.history) {
-        let q: f64 = line
-            .split(',')
-            .nth(2)
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| format!("bad row in {}: {line}", history.display()))?;
-        worst = worst.max((q - r.contact_force_n).abs());
-        qmax = qmax.max(q);
-        rows += 1;
-    }
+    let c = railtrack::cosim::demo::compare_with_in_process(&scenario, speed, &text)?;
     let vs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).map_err(|e| e.to_string())?)
             .map_err(|e| e.to_string())?;
-    let summary = serde_json::json!({
-        "steps": rows - 1,
-        "coupling": mode.name(),
-        "wait": wait,
-        "speed_kmh": speed,
-        "max_contact_force_n": qmax,
-        "max_abs_contact_force_diff_n": worst,
-        "round_trip_us": vs["round_trip_us"],
-        "wall_time_s": vs["wall_time_s"],
-        "history_csv": "cosim_history.csv",
-    });
+    let summary = railtrack::cosim::demo::summary_json(&c, mode.name(), wait, speed, &vs);
     let path = out.join("cosim.json");
     std::fs::write(
         &path,
@@ -720,10 +591,11 @@ fn cmd_cosim_demo(
     )
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     out!(
-        "cosim-demo: {} steps co-simulated in {:.3} s; max contact force {:.1} kN; max |ΔQ| vs in-process {worst:e} N; round trip p50 {} µs, p99 {} µs",
-        rows - 1,
+        "cosim-demo: {} steps co-simulated in {:.3} s; max contact force {:.1} kN; max |ΔQ| vs in-process {:e} N; round trip p50 {} µs, p99 {} µs",
+        c.steps,
         vs["wall_time_s"].as_f64().unwrap_or(0.0),
-        qmax / 1e3,
+        c.max_contact_force_n / 1e3,
+        c.max_abs_contact_force_diff_n,
         vs["round_trip_us"]["p50"],
         vs["round_trip_us"]["p99"]
     );
@@ -737,156 +609,16 @@ fn cmd_bench(
     json: Option<&Path>,
     plot_path: Option<&Path>,
 ) -> Result<(), String> {
-    use railtrack::bench::{end_to_end, latency, solver_case, transport_case, Transport};
     let samples = steps.unwrap_or(if quick { 10_000 } else { 100_000 });
     if !(1_000..=100_000_000).contains(&samples) {
         return Err(format!("--steps {samples}: must be in 1000..=100000000"));
     }
-    let solver_steps = if quick { 2_000 } else { 20_000 };
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    out!("solver: one time step (track + implicit contact), warm-up excluded");
-    out!(
-        "{:<26} {:>8} {:>7} {:>11} {:>11} {:>10}",
-        "case",
-        "DOF",
-        "wheels",
-        "p50 (µs)",
-        "p99 (µs)",
-        "ns/DOF"
-    );
-    let cases: [(&str, f64, usize, usize); 7] = [
-        ("seed_1epb", 100.0, 1, 1),
-        ("seed_2epb", 100.0, 2, 1),
-        ("seed_4epb", 100.0, 4, 1),
-        ("1km_1epb", 1000.0, 1, 1),
-        ("10km_1epb", 10000.0, 1, 1),
-        ("seed_1epb_4wheels", 100.0, 1, 4),
-        ("seed_1epb_16wheels", 100.0, 1, 16),
-    ];
-    let mut solver = serde_json::Map::new();
-    for (name, len, epb, wheels) in cases {
-        // Scale the step count so that every case takes about the same time.
-        let n =
-            (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
-        let c = solver_case(len, epb, wheels, n);
-        out!(
-            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
-            c.dofs,
-            c.wheels,
-            c.step_us_p50,
-            c.step_us_p99,
-            c.ns_per_dof
-        );
-        solver.insert(
-            name.to_string(),
-            serde_json::to_value(&c).map_err(|e| e.to_string())?,
-        );
-    }
-    // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track.
-    let base = [
-        "track.length_m=100",
-        "track.elements_per_bay=1",
-        "run.probe_x_m=50",
-        "run.start_x_m=40",
-    ];
-    let coupled: [(&str, &[&str]); 5] = [
-        ("coupled_seed_1epb_2dof", &[]),
-        (
-            "coupled_seed_1epb_timoshenko",
-            &["track.rail.element=timoshenko"],
-        ),
-        ("coupled_seed_1epb_halfcar", &["vehicle.kind=half-car"]),
-        (
-            "coupled_seed_1epb_zone",
-            &["track.zones=[{from_m=39.0, to_m=45.0, ballast_stiffness_n_m=2e7}]"],
-        ),
-        (
-            "coupled_seed_1epb_hanging",
-            &["track.zones=[{from_m=40.5, to_m=42.0, ballast_gap_m=3e-4}]"],
-        ),
-    ];
-    for (name, extra) in coupled {
-        let sets: Vec<String> = base.iter().chain(extra).map(|s| (*s).to_string()).collect();
-        // 40 → 50 m at 18 km/h in 2 s: the wheels stay in the zone's neighbourhood.
-        let c = railtrack::bench::coupled_case(&sets, 18.0, solver_steps.min(19_000))?;
-        out!(
-            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
-            c.dofs,
-            c.wheels,
-            c.step_us_p50,
-            c.step_us_p99,
-            c.ns_per_dof
-        );
-        solver.insert(
-            name.to_string(),
-            serde_json::to_value(&c).map_err(|e| e.to_string())?,
-        );
-    }
-    out!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
-    let (inp, cos, steps_run) = end_to_end(&exe)?;
-    let simulated = steps_run as f64 * 1e-4;
-    out!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
-    let mut transport = serde_json::Map::new();
-    let mut transport16 = serde_json::Map::new();
-    let mut curves = Vec::new();
-    for wheels in [1usize, 16] {
-        out!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
-        out!(
-            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10}",
-            "transport",
-            "p50 µs",
-            "p90 µs",
-            "p99 µs",
-            "p99.9 µs",
-            "max µs"
-        );
-        for t in Transport::ALL {
-            let h = transport_case(&exe, t, wheels, samples)?;
-            let l = latency(&h);
-            out!(
-                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
-                t.name(),
-                l.p50_us,
-                l.p90_us,
-                l.p99_us,
-                l.p999_us,
-                l.max_us
-            );
-            let v = serde_json::to_value(l).map_err(|e| e.to_string())?;
-            if wheels == 1 {
-                transport.insert(t.name().to_string(), v);
-                let pts: Vec<(f64, f64)> = (0..=400)
-                    .map(|i| {
-                        let q = i as f64 / 400.0 * 0.9999;
-                        ((h.value_at_quantile(q) as f64 / 1e3).log10(), q)
-                    })
-                    .collect();
-                curves.push(plot::Series {
-                    label: t.name().to_string(),
-                    points: pts,
-                });
-            } else {
-                transport16.insert(t.name().to_string(), v);
-            }
-        }
-    }
-    let out = serde_json::json!({
-        "samples": samples,
-        "solver": solver,
-        "transport": transport,
-        "transport_16_wheels": transport16,
-        "end_to_end": {
-            "in_process_s": inp,
-            "cosim_s": cos,
-            "simulated_s": simulated,
-            "in_process_real_time_factor": simulated / inp,
-            "cosim_real_time_factor": simulated / cos,
-        },
-    });
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
+    let report = railtrack::bench::report::run(quick, samples, &launcher, &mut |l| out!("{l}"))?;
     if let Some(p) = json {
         std::fs::write(
             p,
-            serde_json::to_string_pretty(&out).unwrap_or_default() + "\n",
+            serde_json::to_string_pretty(&report.json).unwrap_or_default() + "\n",
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
         out!("wrote {}", p.display());
@@ -897,10 +629,33 @@ fn cmd_bench(
             "Round trip of one step message (1 wheel), cumulative distribution",
             "log10 round trip (µs)",
             "fraction of round trips",
-            &curves,
+            &report.curves,
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
         out!("wrote {}", p.display());
     }
     Ok(())
+}
+
+/// Starts the bench's peer processes as this executable's own subcommands.
+struct SelfLauncher(PathBuf);
+
+impl railtrack::bench::report::Launcher for SelfLauncher {
+    fn bench_peer(
+        &self,
+        transport: railtrack::bench::Transport,
+        endpoint: &str,
+    ) -> std::io::Result<std::process::Child> {
+        std::process::Command::new(&self.0)
+            .args(["bench-peer", transport.name(), endpoint])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+    }
+
+    fn server(&self, instance: &str) -> std::io::Result<std::process::Child> {
+        std::process::Command::new(&self.0)
+            .args(["serve", "--quiet", "--instance", instance])
+            .spawn()
+    }
 }

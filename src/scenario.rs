@@ -9,8 +9,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::integrate::{WILSON_THETA_MAX, WILSON_THETA_MIN};
 use crate::model::{Contact, Cosim, Irregularity, Receptance, Run, Solver, Track, Vehicle};
-use crate::solver::integrator::{WILSON_THETA_MAX, WILSON_THETA_MIN};
 
 /// The embedded default scenario (the seed paper), TOML text with comments.
 pub const PAPER2016_TOML: &str = include_str!("../scenarios/paper2016.toml");
@@ -274,7 +274,7 @@ impl Scenario {
         }
         if s.integrator == crate::model::IntegratorKind::Hht
             && !(s.hht_alpha.is_finite()
-                && (crate::solver::integrator::HHT_ALPHA_MIN..=0.0).contains(&s.hht_alpha))
+                && (crate::integrate::HHT_ALPHA_MIN..=0.0).contains(&s.hht_alpha))
         {
             return Err(range(
                 "solver.hht_alpha",
@@ -354,11 +354,11 @@ impl Scenario {
             ));
         }
         let probes = self.cosim_probes_x_m();
-        if probes.len() > crate::cosim::protocol::MAX_PROBES {
+        if probes.len() > crate::model::MAX_COSIM_PROBES {
             return Err(range(
                 "cosim.probes_x_m",
                 format!("{} entries", probes.len()),
-                format!("at most {} probes", crate::cosim::protocol::MAX_PROBES),
+                format!("at most {} probes", crate::model::MAX_COSIM_PROBES),
             ));
         }
         for (i, &x) in probes.iter().enumerate() {

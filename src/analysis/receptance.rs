@@ -8,8 +8,8 @@
 use serde::Serialize;
 
 use crate::fem::RailPoint;
+use crate::linalg::complex_band::{ComplexBandLu, C64};
 use crate::model::Track;
-use crate::solver::complex_band::{ComplexBandLu, C64};
 use crate::solver::{TrackError, TrackSystem};
 
 /// One row of `receptance.csv`.

@@ -3,9 +3,9 @@
 //! Latencies go into HDR histograms (no sample vectors); every measurement warms up first.
 
 pub mod peer;
+pub mod report;
 
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
@@ -20,42 +20,7 @@ use crate::solver::{integrator_of, TrackState, TrackStepper, TrackSystem};
 
 pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};
 
-/// Percentiles of a latency histogram, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Latency {
-    /// Median.
-    pub p50_us: f64,
-    /// 90th percentile.
-    pub p90_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest sample.
-    pub max_us: f64,
-    /// Number of samples.
-    pub samples: u64,
-}
-
-/// A histogram of durations in ns (1 ns … 60 s, 3 significant digits).
-#[must_use]
-pub fn histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
-}
-
-/// Percentiles of `h`.
-#[must_use]
-pub fn latency(h: &Histogram<u64>) -> Latency {
-    let q = |p: f64| h.value_at_quantile(p) as f64 / 1e3;
-    Latency {
-        p50_us: q(0.5),
-        p90_us: q(0.9),
-        p99_us: q(0.99),
-        p999_us: q(0.999),
-        max_us: h.max() as f64 / 1e3,
-        samples: h.len(),
-    }
-}
+pub use crate::stats::{histogram, latency, Latency};
 
 /// One solver case.
 #[derive(Debug, Clone, Serialize)]
@@ -211,13 +176,13 @@ impl Drop for Guard {
 }
 
 /// Round trips of one step message with `wheels` wheels between this process and a
-/// `railtrack bench-peer` child (`exe`), `samples` recorded after a warm-up, over `transport`.
+/// peer process started by `launcher`, `samples` recorded after a warm-up, over `transport`.
 /// The result histogram is returned for plotting.
 ///
 /// # Errors
 /// The peer could not be started or reached.
 pub fn transport_case(
-    exe: &Path,
+    launcher: &dyn report::Launcher,
     transport: Transport,
     wheels: usize,
     samples: usize,
@@ -231,11 +196,8 @@ pub fn transport_case(
         Some((_, addr)) => addr.clone(),
         None => peer::endpoint(transport, wheels),
     };
-    let child = Command::new(exe)
-        .args(["bench-peer", transport.name(), &endpoint])
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
+    let child = launcher
+        .bench_peer(transport, &endpoint)
         .map_err(|e| format!("cannot start the bench peer: {e}"))?;
     let _guard = Guard(child);
     let mut client = match udp {
@@ -261,16 +223,15 @@ pub fn transport_case(
 ///
 /// # Errors
 /// The server could not be started or reached, or the runs failed.
-pub fn end_to_end(exe: &Path) -> Result<(f64, f64, usize), String> {
+pub fn end_to_end(launcher: &dyn report::Launcher) -> Result<(f64, f64, usize), String> {
     let s = Scenario::paper2016();
     let speed = s.run.speeds_kmh.iter().copied().fold(f64::MIN, f64::max);
     let t = Instant::now();
     let r = run_speed(&s, speed, &mut |_, _| {}).map_err(|e| e.to_string())?;
     let in_process = t.elapsed().as_secs_f64();
     let instance = format!("bench-e2e-{}", std::process::id());
-    let child = Command::new(exe)
-        .args(["serve", "--quiet", "--instance", &instance])
-        .spawn()
+    let child = launcher
+        .server(&instance)
         .map_err(|e| format!("cannot start the server: {e}"))?;
     let _guard = Guard(child);
     let mut link = ClientLink::open(&instance, WaitMode::Busy, Duration::from_secs(10))

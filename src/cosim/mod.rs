@@ -7,6 +7,7 @@
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
 
 pub mod client;
+pub mod demo;
 pub mod protocol;
 pub mod server;
 pub mod session;

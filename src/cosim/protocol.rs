@@ -13,7 +13,7 @@ pub const PROTOCOL_VERSION: u32 = 1;
 /// Wheels per message.
 pub const MAX_WHEELS: usize = 16;
 /// Probes per response.
-pub const MAX_PROBES: usize = 16;
+pub const MAX_PROBES: usize = crate::model::MAX_COSIM_PROBES;
 /// Bytes of the UTF-8 status message of a response (NUL-terminated).
 pub const MESSAGE_LEN: usize = 160;
 /// Bytes of the checkpoint path of a request (NUL-terminated UTF-8).

@@ -481,7 +481,7 @@ impl<E> TimedLink<E> {
     pub fn new(inner: E) -> Self {
         Self {
             inner,
-            histogram: crate::bench::histogram(),
+            histogram: crate::stats::histogram(),
         }
     }
 

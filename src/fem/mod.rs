@@ -6,8 +6,8 @@
 //! the half-bandwidth is 4 for any number of elements per bay, so factorization and solves cost
 //! `O(n)`.
 
+use crate::linalg::banded::BandMatrix;
 use crate::model::{RailElement, Track};
-use crate::solver::banded::BandMatrix;
 
 /// Half-bandwidth of the assembled track matrices (see the module docs).
 pub const HALF_BANDWIDTH: usize = 4;

@@ -500,6 +500,10 @@ impl Default for Receptance {
     }
 }
 
+/// Most probes a co-simulation server reports (`cosim.probes_x_m`; the protocol's
+/// `MAX_PROBES`).
+pub const MAX_COSIM_PROBES: usize = 16;
+
 /// Co-simulation server settings (scenario table `[cosim]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

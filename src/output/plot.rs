@@ -5,6 +5,9 @@ use std::path::Path;
 use std::sync::Once;
 
 use plotters::prelude::*;
+
+use crate::scenario::Scenario;
+use crate::sim::SpeedRun;
 use plotters::style::FontStyle;
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -124,4 +127,124 @@ fn format_tick(v: f64) -> String {
             .trim_end_matches('.')
             .to_string()
     }
+}
+
+/// The run plots of `railtrack run`: probe responses and contact force around the flat impact
+/// (the seed's Figs. 4–6), one curve per speed, as `rail_acceleration.png`,
+/// `rail_velocity.png`, `rail_displacement.png` and `contact_force.png` in `out`.
+///
+/// # Errors
+/// A PNG that cannot be written.
+pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Result<(), String> {
+    type Pick = fn(&crate::sim::HistoryRow) -> f64;
+    let impact = scenario.flat_impact_x_m();
+    // (file, title, y label, column, scale, half window in s)
+    let plots: [(&str, &str, &str, Pick, f64, f64); 4] = [
+        (
+            "rail_acceleration.png",
+            "Rail acceleration at the probe",
+            "acceleration (m/s²)",
+            |r| r.rail_acc_probe_m_s2,
+            1.0,
+            0.006,
+        ),
+        (
+            "rail_velocity.png",
+            "Rail velocity at the probe",
+            "velocity (m/s)",
+            |r| r.rail_vel_probe_m_s,
+            1.0,
+            0.006,
+        ),
+        (
+            "rail_displacement.png",
+            "Rail displacement at the probe",
+            "displacement (mm)",
+            |r| r.rail_disp_probe_m,
+            1e3,
+            0.03,
+        ),
+        (
+            "contact_force.png",
+            "Wheel–rail contact force",
+            "contact force (kN)",
+            |r| r.contact_force_n,
+            1e-3,
+            0.006,
+        ),
+    ];
+    for (file, title, ylabel, pick, scale, half) in plots {
+        let window = |run: &SpeedRun| {
+            let t_imp = (impact - scenario.run.start_x_m) / (run.summary.speed_kmh / 3.6);
+            let pts: Vec<(f64, f64)> = run
+                .history
+                .iter()
+                .filter(|r| (r.t_s - t_imp).abs() <= half)
+                .map(|r| ((r.t_s - t_imp) * 1e3, pick(r) * scale))
+                .collect();
+            (pts.len() >= 2).then_some(pts)
+        };
+        // Around the flat impact when every run reaches it, else the whole runs.
+        let windows: Option<Vec<_>> = runs.iter().map(window).collect();
+        let (points, x_label, what): (Vec<Vec<(f64, f64)>>, &str, String) = match windows {
+            Some(w) => (
+                w,
+                "time from impact (ms)",
+                format!("{title} — time from the flat impact at x = {impact} m"),
+            ),
+            None => (
+                runs.iter()
+                    .map(|run| {
+                        run.history
+                            .iter()
+                            .map(|r| (r.t_s, pick(r) * scale))
+                            .collect()
+                    })
+                    .collect(),
+                "time (s)",
+                title.to_string(),
+            ),
+        };
+        let series: Vec<Series> = runs
+            .iter()
+            .zip(points)
+            .map(|(run, points)| Series {
+                label: format!("{} km/h", run.summary.speed_kmh),
+                points,
+            })
+            .collect();
+        let path = out.join(file);
+        line_plot(&path, &what, x_label, ylabel, &series)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The log–log receptance plot of `railtrack receptance`.
+///
+/// # Errors
+/// The PNG cannot be written.
+pub fn write_receptance_plot(
+    path: &Path,
+    rows: &[crate::analysis::receptance::ReceptanceRow],
+) -> Result<(), String> {
+    type Pick = fn(&crate::analysis::receptance::ReceptanceRow) -> f64;
+    let series = |label: &str, f: Pick| Series {
+        label: label.to_string(),
+        points: rows
+            .iter()
+            .map(|r| (r.frequency_hz.log10(), f(r).log10()))
+            .collect(),
+    };
+    line_plot(
+        path,
+        "Track point receptance",
+        "log10 frequency (Hz)",
+        "log10 receptance (m/N)",
+        &[
+            series("rail, mid-span", |r| r.rail_mid_span_m_n),
+            series("rail, over sleeper", |r| r.rail_over_sleeper_m_n),
+            series("sleeper", |r| r.sleeper_m_n),
+        ],
+    )
 }

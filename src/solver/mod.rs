@@ -1,11 +1,17 @@
-//! Time integration of the track: band matrices, integrators, the factorized effective
-//! stiffness and the contact-ready step.
+//! The track as a linear system in time: the factorized effective stiffness and the
+//! contact-ready step ([`track`]); the integrator and band-matrix modules are re-exported under
+//! their former paths.
 
-pub mod banded;
-pub mod complex_band;
-pub mod integrator;
-pub mod kernels;
 pub mod track;
+
+/// The integrators, under their former path (now [`crate::integrate`]).
+pub use crate::integrate as integrator;
+/// The band matrices, under their former path (now [`crate::linalg::banded`]).
+pub use crate::linalg::banded;
+/// The complex band LU, under its former path (now [`crate::linalg::complex_band`]).
+pub use crate::linalg::complex_band;
+/// The hot loops, under their former path (now [`crate::linalg::kernels`]).
+pub use crate::linalg::kernels;
 
 pub use integrator::{Hht, Integrator, Newmark, StepCoefficients, WilsonTheta};
 pub use track::{TrackError, TrackState, TrackStepper, TrackSystem};

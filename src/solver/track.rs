@@ -17,10 +17,11 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
-use super::integrator::{Integrator, StepCoefficients};
-use super::kernels::{FlushDenormals, Kernels, PairedBands};
+use crate::integrate::{Integrator, StepCoefficients};
+use crate::linalg::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
+
 use crate::fem::{assemble, DofMap, RailPoint, TrackMatrices};
+use crate::linalg::kernels::{FlushDenormals, Kernels, PairedBands};
 use crate::model::Track;
 
 /// Errors of the track solver.

@@ -17,7 +17,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::solver::StepCoefficients;
+use crate::integrate::StepCoefficients;
 
 /// A vehicle model that cannot be used.
 #[derive(Debug, Clone, PartialEq, Error)]

@@ -6,7 +6,7 @@
 //! decaying along a long track pass through the subnormal range (< 2.2e-308), where every
 //! operation would cost ~100 cycles. Flushing them to zero changes nothing above 1e-308.
 
-use super::integrator::StepCoefficients;
+use crate::integrate::StepCoefficients;
 
 /// Selected implementation of the hot loops.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -542,7 +542,7 @@ impl Drop for FlushDenormals {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solver::banded::BandMatrix;
+    use crate::linalg::banded::BandMatrix;
 
     fn band(n: usize, seed: usize) -> BandMatrix {
         let mut a = BandMatrix::zeros(n, 4);

@@ -1,0 +1,191 @@
+//! The whole `railtrack bench` run: solver cases, whole coupled steps, the end-to-end run and
+//! the transport round trips, printed as it goes and returned as JSON with the latency curves.
+
+use std::process::Child;
+
+use super::{coupled_case, end_to_end, latency, solver_case, transport_case, Transport};
+use crate::output::plot::Series;
+
+/// How the benchmark starts its second process: the binary runs itself with its own
+/// subcommands; the library only says what the process must do.
+pub trait Launcher {
+    /// A process that runs [`super::run_peer`] for `transport` at `endpoint`.
+    ///
+    /// # Errors
+    /// The process could not be started.
+    fn bench_peer(&self, transport: Transport, endpoint: &str) -> std::io::Result<Child>;
+    /// A process that serves the embedded scenario over iceoryx2 on `instance`
+    /// ([`crate::cosim::server::serve`]).
+    ///
+    /// # Errors
+    /// The process could not be started.
+    fn server(&self, instance: &str) -> std::io::Result<Child>;
+}
+
+/// What `railtrack bench` measured.
+#[derive(Debug, Clone)]
+pub struct BenchReport {
+    /// `bench.json`.
+    pub json: serde_json::Value,
+    /// Cumulative distributions of the 1-wheel round trips (log10 µs, fraction), per transport.
+    pub curves: Vec<Series>,
+}
+
+/// Runs every case: `quick` takes fewer samples, `samples` round trips per transport.
+/// `print` receives the table lines as they are measured.
+///
+/// # Errors
+/// A case that cannot run (a peer that cannot be started or reached, a failing run).
+pub fn run(
+    quick: bool,
+    samples: usize,
+    launcher: &dyn Launcher,
+    print: &mut dyn FnMut(&str),
+) -> Result<BenchReport, String> {
+    macro_rules! say {
+        ($($t:tt)*) => {
+            print(&format!($($t)*))
+        };
+    }
+    let solver_steps = if quick { 2_000 } else { 20_000 };
+    say!("solver: one time step (track + implicit contact), warm-up excluded");
+    say!(
+        "{:<26} {:>8} {:>7} {:>11} {:>11} {:>10}",
+        "case",
+        "DOF",
+        "wheels",
+        "p50 (µs)",
+        "p99 (µs)",
+        "ns/DOF"
+    );
+    let cases: [(&str, f64, usize, usize); 7] = [
+        ("seed_1epb", 100.0, 1, 1),
+        ("seed_2epb", 100.0, 2, 1),
+        ("seed_4epb", 100.0, 4, 1),
+        ("1km_1epb", 1000.0, 1, 1),
+        ("10km_1epb", 10000.0, 1, 1),
+        ("seed_1epb_4wheels", 100.0, 1, 4),
+        ("seed_1epb_16wheels", 100.0, 1, 16),
+    ];
+    let mut solver = serde_json::Map::new();
+    for (name, len, epb, wheels) in cases {
+        // Scale the step count so that every case takes about the same time.
+        let n =
+            (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
+        let c = solver_case(len, epb, wheels, n);
+        say!(
+            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+            c.dofs,
+            c.wheels,
+            c.step_us_p50,
+            c.step_us_p99,
+            c.ns_per_dof
+        );
+        solver.insert(
+            name.to_string(),
+            serde_json::to_value(&c).map_err(|e| e.to_string())?,
+        );
+    }
+    // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track.
+    let base = [
+        "track.length_m=100",
+        "track.elements_per_bay=1",
+        "run.probe_x_m=50",
+        "run.start_x_m=40",
+    ];
+    let coupled: [(&str, &[&str]); 5] = [
+        ("coupled_seed_1epb_2dof", &[]),
+        (
+            "coupled_seed_1epb_timoshenko",
+            &["track.rail.element=timoshenko"],
+        ),
+        ("coupled_seed_1epb_halfcar", &["vehicle.kind=half-car"]),
+        (
+            "coupled_seed_1epb_zone",
+            &["track.zones=[{from_m=39.0, to_m=45.0, ballast_stiffness_n_m=2e7}]"],
+        ),
+        (
+            "coupled_seed_1epb_hanging",
+            &["track.zones=[{from_m=40.5, to_m=42.0, ballast_gap_m=3e-4}]"],
+        ),
+    ];
+    for (name, extra) in coupled {
+        let sets: Vec<String> = base.iter().chain(extra).map(|s| (*s).to_string()).collect();
+        // 40 → 50 m at 18 km/h in 2 s: the wheels stay in the zone's neighbourhood.
+        let c = coupled_case(&sets, 18.0, solver_steps.min(19_000))?;
+        say!(
+            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+            c.dofs,
+            c.wheels,
+            c.step_us_p50,
+            c.step_us_p99,
+            c.ns_per_dof
+        );
+        solver.insert(
+            name.to_string(),
+            serde_json::to_value(&c).map_err(|e| e.to_string())?,
+        );
+    }
+    say!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
+    let (inp, cos, steps_run) = end_to_end(launcher)?;
+    let simulated = steps_run as f64 * 1e-4;
+    say!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
+    let mut transport = serde_json::Map::new();
+    let mut transport16 = serde_json::Map::new();
+    let mut curves = Vec::new();
+    for wheels in [1usize, 16] {
+        say!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
+        say!(
+            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            "transport",
+            "p50 µs",
+            "p90 µs",
+            "p99 µs",
+            "p99.9 µs",
+            "max µs"
+        );
+        for t in Transport::ALL {
+            let h = transport_case(launcher, t, wheels, samples)?;
+            let l = latency(&h);
+            say!(
+                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
+                t.name(),
+                l.p50_us,
+                l.p90_us,
+                l.p99_us,
+                l.p999_us,
+                l.max_us
+            );
+            let v = serde_json::to_value(l).map_err(|e| e.to_string())?;
+            if wheels == 1 {
+                transport.insert(t.name().to_string(), v);
+                let pts: Vec<(f64, f64)> = (0..=400)
+                    .map(|i| {
+                        let q = i as f64 / 400.0 * 0.9999;
+                        ((h.value_at_quantile(q) as f64 / 1e3).log10(), q)
+                    })
+                    .collect();
+                curves.push(Series {
+                    label: t.name().to_string(),
+                    points: pts,
+                });
+            } else {
+                transport16.insert(t.name().to_string(), v);
+            }
+        }
+    }
+    let json = serde_json::json!({
+        "samples": samples,
+        "solver": solver,
+        "transport": transport,
+        "transport_16_wheels": transport16,
+        "end_to_end": {
+            "in_process_s": inp,
+            "cosim_s": cos,
+            "simulated_s": simulated,
+            "in_process_real_time_factor": simulated / inp,
+            "cosim_real_time_factor": simulated / cos,
+        },
+    });
+    Ok(BenchReport { json, curves })
+}

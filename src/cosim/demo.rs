@@ -1,0 +1,72 @@
+//! The comparison behind `railtrack cosim-demo`: a co-simulated history against the in-process
+//! run of the same scenario, and the `cosim.json` summary.
+
+use serde_json::{json, Value};
+
+use crate::scenario::Scenario;
+use crate::sim::run_speed;
+
+/// How a co-simulated run compares with the in-process one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoComparison {
+    /// Time steps of the co-simulated history.
+    pub steps: usize,
+    /// Largest contact force of the leading wheel, co-simulated, N.
+    pub max_contact_force_n: f64,
+    /// Largest |ΔQ| of the leading wheel against the in-process run, N.
+    pub max_abs_contact_force_diff_n: f64,
+}
+
+/// Compares the leading wheel's contact force (third column) of the CSV text `history_csv`
+/// (the columns of `railtrack run`) with the in-process run of `scenario` at `speed_kmh`.
+///
+/// # Errors
+/// The in-process run failed, or a row of the CSV is not numeric.
+pub fn compare_with_in_process(
+    scenario: &Scenario,
+    speed_kmh: f64,
+    history_csv: &str,
+) -> Result<DemoComparison, String> {
+    let reference = run_speed(scenario, speed_kmh, &mut |_, _| {}).map_err(|e| e.to_string())?;
+    let mut worst = 0.0_f64;
+    let mut qmax = 0.0_f64;
+    let mut rows = 0;
+    for (line, r) in history_csv.lines().skip(1).zip(&reference.history) {
+        let q: f64 = line
+            .split(',')
+            .nth(2)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| format!("bad row in the co-simulated history: {line}"))?;
+        worst = worst.max((q - r.contact_force_n).abs());
+        qmax = qmax.max(q);
+        rows += 1;
+    }
+    Ok(DemoComparison {
+        steps: rows.max(1) - 1,
+        max_contact_force_n: qmax,
+        max_abs_contact_force_diff_n: worst,
+    })
+}
+
+/// `cosim.json`: the comparison with the coupling, the wait mode and the vehicle's statistics
+/// (`round_trip_us`, `wall_time_s` of `railtrack vehicle --stats`).
+#[must_use]
+pub fn summary_json(
+    c: &DemoComparison,
+    coupling: &str,
+    wait: &str,
+    speed_kmh: f64,
+    vehicle_stats: &Value,
+) -> Value {
+    json!({
+        "steps": c.steps,
+        "coupling": coupling,
+        "wait": wait,
+        "speed_kmh": speed_kmh,
+        "max_contact_force_n": c.max_contact_force_n,
+        "max_abs_contact_force_diff_n": c.max_abs_contact_force_diff_n,
+        "round_trip_us": vehicle_stats["round_trip_us"],
+        "wall_time_s": vehicle_stats["wall_time_s"],
+        "history_csv": "cosim_history.csv",
+    })
+}
