@@ -25,16 +25,62 @@ macro_rules! fmadd {
 }
 
 macro_rules! dispatch {
-    ($self:ident, $name:ident, $fast:ident, ($($arg:expr),*)) => {{
+    ($self:ident, $name:ident $(::<$b:ident>)?, $fast:ident $(::<$fb:ident>)?, ($($arg:expr),*)) => {{
         #[cfg(target_arch = "x86_64")]
         {
             if $self.fma {
                 // SAFETY: `fma` is only true when the CPU reported AVX2 and FMA.
-                return unsafe { $fast($($arg),*) };
+                return unsafe { $fast $(::<$fb>)? ($($arg),*) };
             }
         }
-        $name::<false>($($arg),*)
+        $name::<$($b,)? false>($($arg),*)
     }};
+}
+
+/// Runs `$body` with the const `$B` bound to the half-bandwidth `$b` when it is one of
+/// [`COMPILED_BANDWIDTHS`], else `$other`.
+macro_rules! with_bandwidth {
+    ($b:expr, $B:ident, $body:block, $other:expr) => {
+        match $b {
+            4 => {
+                const $B: usize = 4;
+                $body
+            }
+            5 => {
+                const $B: usize = 5;
+                $body
+            }
+            6 => {
+                const $B: usize = 6;
+                $body
+            }
+            7 => {
+                const $B: usize = 7;
+                $body
+            }
+            8 => {
+                const $B: usize = 8;
+                $body
+            }
+            9 => {
+                const $B: usize = 9;
+                $body
+            }
+            10 => {
+                const $B: usize = 10;
+                $body
+            }
+            11 => {
+                const $B: usize = 11;
+                $body
+            }
+            12 => {
+                const $B: usize = 12;
+                $body
+            }
+            _ => $other,
+        }
+    };
 }
 
 impl Kernels {
@@ -86,33 +132,48 @@ impl Kernels {
 
     /// `y = A p + B q` for the pair of band matrices `m`.
     pub fn mul2(&self, m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-        if m.b == 4 {
-            dispatch!(self, mul2_impl4, mul2_fma4, (m, p, q, y))
-        } else {
-            mul2_generic(m.b, &m.ad, p, &m.bd, q, y);
-        }
+        with_bandwidth!(
+            m.b,
+            B,
+            { dispatch!(self, mul2_impl::<B>, mul2_fma::<B>, (m, p, q, y)) },
+            mul2_generic(m.b, &m.ad, p, &m.bd, q, y)
+        )
     }
 
     /// Forward sweep `L y = r` in place from row `start` with scaled rows (see
     /// [`super::banded::BandCholesky`]): `y_i = r_i / L_ii − Σ_k (L_ik / L_ii) y_k`. Rows below
     /// `start` are taken as zero and not read.
     pub fn forward(&self, b: usize, ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
-        if b == 4 {
-            dispatch!(self, forward_impl4, forward_fma4, (ls, inv, y, start))
-        } else {
-            forward_generic(b, ls, inv, y, start);
-        }
+        with_bandwidth!(
+            b,
+            B,
+            {
+                dispatch!(
+                    self,
+                    forward_impl::<B>,
+                    forward_fma::<B>,
+                    (ls, inv, y, start)
+                )
+            },
+            forward_generic(b, ls, inv, y, start)
+        )
     }
 
     /// Backward sweep `Lᵀ x = y` in place: `x_i = y_i / L_ii − Σ_k (L_ki / L_ii) x_k`.
     pub fn backward(&self, b: usize, us: &[f64], inv: &[f64], x: &mut [f64]) {
-        if b == 4 {
-            dispatch!(self, backward_impl4, backward_fma4, (us, inv, x))
-        } else {
-            backward_generic(b, us, inv, x);
-        }
+        with_bandwidth!(
+            b,
+            B,
+            { dispatch!(self, backward_impl::<B>, backward_fma::<B>, (us, inv, x)) },
+            backward_generic(b, us, inv, x)
+        )
     }
 }
+
+/// Half-bandwidths with compiled kernels (register-blocked product, sweeps with the last `b`
+/// results in registers): one rail (4), two rails and denser numberings (up to 12). Wider bands
+/// use the plain loops of the same arithmetic.
+pub const COMPILED_BANDWIDTHS: [usize; 9] = [4, 5, 6, 7, 8, 9, 10, 11, 12];
 
 /// Copies a row-band matrix (`n` rows of width `2b + 1`) into `2b + 1` contiguous diagonals:
 /// `diag[d·n + i] = A[i][i + d − b]` (zero outside the matrix).
@@ -280,7 +341,7 @@ fn update_impl<const FMA: bool>(
 }
 
 #[inline(always)]
-fn mul2_row<const FMA: bool>(
+fn mul2_row<const B: usize, const FMA: bool>(
     n: usize,
     i: usize,
     ad: &[f64],
@@ -288,7 +349,6 @@ fn mul2_row<const FMA: bool>(
     bd: &[f64],
     q: &[f64],
 ) -> f64 {
-    const B: usize = 4;
     let mut s = 0.0;
     for d in 0..=2 * B {
         let j = i as isize + d as isize - B as isize;
@@ -302,19 +362,23 @@ fn mul2_row<const FMA: bool>(
 }
 
 #[inline(always)]
-fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-    const B: usize = 4;
-    const W: usize = 2 * B + 1;
+fn mul2_impl<const B: usize, const FMA: bool>(
+    m: &PairedBands,
+    p: &[f64],
+    q: &[f64],
+    y: &mut [f64],
+) {
+    let w = 2 * B + 1;
     let n = y.len();
     let (ad, bd) = (&m.ad[..], &m.bd[..]);
-    assert!(m.n == n && ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
+    assert!(m.n == n && ad.len() >= w * n && bd.len() >= w * n && p.len() >= n && q.len() >= n);
     if n < 2 * B + LANES {
         mul2_generic(B, ad, p, bd, q, y);
         return;
     }
     let (lo, hi) = (m.lo, m.hi);
     for i in 0..lo {
-        y[i] = mul2_row::<FMA>(n, i, ad, p, bd, q);
+        y[i] = mul2_row::<B, FMA>(n, i, ad, p, bd, q);
     }
     let tw = m.period + LANES;
     let mut i = lo;
@@ -327,7 +391,7 @@ fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f
         } else {
             (ad, bd, n, i)
         };
-        for d in 0..W {
+        for d in 0..w {
             let k = d * stride + off;
             let a: &[f64; LANES] = asrc[k..k + LANES].try_into().unwrap();
             let b: &[f64; LANES] = bsrc[k..k + LANES].try_into().unwrap();
@@ -342,7 +406,7 @@ fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f
         i += LANES;
     }
     for k in i..n {
-        y[k] = mul2_row::<FMA>(n, k, ad, p, bd, q);
+        y[k] = mul2_row::<B, FMA>(n, k, ad, p, bd, q);
     }
 }
 
@@ -362,8 +426,12 @@ fn mul2_generic(b: usize, ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut 
 }
 
 #[inline(always)]
-fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
-    const B: usize = 4;
+fn forward_impl<const B: usize, const FMA: bool>(
+    ls: &[f64],
+    inv: &[f64],
+    y: &mut [f64],
+    start: usize,
+) {
     let n = y.len();
     assert!(ls.len() >= B * n && inv.len() >= n);
     let head = (start + B).min(n);
@@ -371,17 +439,21 @@ fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start:
     if head == n {
         return;
     }
-    // The last four results stay in registers: the critical path is one multiply–add per row,
-    // with no store-to-load round trip.
-    let (mut y4, mut y3, mut y2, mut y1) = (y[head - 4], y[head - 3], y[head - 2], y[head - 1]);
+    // The last B results stay in registers (`win[0]` the oldest): the critical path is one
+    // multiply–add per row, with no store-to-load round trip.
+    let mut win = [0.0; B];
+    win.copy_from_slice(&y[head - B..head]);
     for i in head..n {
         let l = &ls[i * B..i * B + B];
-        let t = fmadd!(FMA, -l[0], y4, y[i] * inv[i]);
-        let t = fmadd!(FMA, -l[1], y3, t);
-        let t = fmadd!(FMA, -l[2], y2, t);
-        let yi = fmadd!(FMA, -l[3], y1, t);
-        y[i] = yi;
-        (y4, y3, y2, y1) = (y3, y2, y1, yi);
+        let mut t = y[i] * inv[i];
+        for k in 0..B {
+            t = fmadd!(FMA, -l[k], win[k], t);
+        }
+        y[i] = t;
+        for k in 0..B - 1 {
+            win[k] = win[k + 1];
+        }
+        win[B - 1] = t;
     }
 }
 
@@ -412,8 +484,7 @@ fn forward_generic(b: usize, ls: &[f64], inv: &[f64], y: &mut [f64], start: usiz
 }
 
 #[inline(always)]
-fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
-    const B: usize = 4;
+fn backward_impl<const B: usize, const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
     let n = x.len();
     assert!(us.len() >= B * n && inv.len() >= n);
     if n <= B {
@@ -429,15 +500,20 @@ fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
         }
         x[i] = s;
     }
-    let (mut x1, mut x2, mut x3, mut x4) = (x[n - B], x[n - B + 1], x[n - B + 2], x[n - B + 3]);
+    // `win[k]` = x[i + 1 + k]: the farthest first into the sum, as the scalar loop.
+    let mut win = [0.0; B];
+    win.copy_from_slice(&x[n - B..n]);
     for i in (0..n - B).rev() {
         let u = &us[i * B..i * B + B];
-        let t = fmadd!(FMA, -u[3], x4, x[i] * inv[i]);
-        let t = fmadd!(FMA, -u[2], x3, t);
-        let t = fmadd!(FMA, -u[1], x2, t);
-        let xi = fmadd!(FMA, -u[0], x1, t);
-        x[i] = xi;
-        (x4, x3, x2, x1) = (x3, x2, x1, xi);
+        let mut t = x[i] * inv[i];
+        for k in (0..B).rev() {
+            t = fmadd!(FMA, -u[k], win[k], t);
+        }
+        x[i] = t;
+        for k in (1..B).rev() {
+            win[k] = win[k - 1];
+        }
+        win[0] = t;
     }
 }
 
@@ -474,28 +550,32 @@ unsafe fn update_fma(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn mul2_fma4(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-    mul2_impl4::<true>(m, p, q, y);
+unsafe fn mul2_fma<const B: usize>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
+    mul2_impl::<B, true>(m, p, q, y);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn forward_fma4(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
-    forward_impl4::<true>(ls, inv, y, start);
+unsafe fn forward_fma<const B: usize>(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    forward_impl::<B, true>(ls, inv, y, start);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn backward_fma4(us: &[f64], inv: &[f64], x: &mut [f64]) {
-    backward_impl4::<true>(us, inv, x);
+unsafe fn backward_fma<const B: usize>(us: &[f64], inv: &[f64], x: &mut [f64]) {
+    backward_impl::<B, true>(us, inv, x);
 }
 
 /// Sets flush-to-zero and denormals-are-zero for the current thread while alive, and restores
 /// the previous floating-point control state when dropped (no-op off x86-64).
+///
+/// Not `Send`: the control register belongs to the thread that set it, so the guard must be
+/// dropped there.
 #[derive(Debug)]
 pub struct FlushDenormals {
     #[cfg(target_arch = "x86_64")]
     saved: u32,
+    _not_send: std::marker::PhantomData<*const ()>,
 }
 
 impl FlushDenormals {
@@ -513,11 +593,16 @@ impl FlushDenormals {
                 let new = saved | 0x8040;
                 std::arch::asm!("ldmxcsr [{}]", in(reg) &new, options(nostack, readonly));
             }
-            Self { saved }
+            Self {
+                saved,
+                _not_send: std::marker::PhantomData,
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            Self {}
+            Self {
+                _not_send: std::marker::PhantomData,
+            }
         }
     }
 }
@@ -555,6 +640,52 @@ mod tests {
             a.add(i, i, 10.0);
         }
         a
+    }
+
+    /// Every half-bandwidth, compiled or not: the product against the plain one, the solve
+    /// against its residual, both kernel variants.
+    #[test]
+    fn every_bandwidth_gives_the_product_and_the_solve() {
+        for b in [1, 3, 4, 5, 8, 9, 12, 13] {
+            let n = 6 * b + 23;
+            let mk = |seed: usize| {
+                let mut a = BandMatrix::zeros(n, b);
+                for i in 0..n {
+                    for j in i.saturating_sub(b)..i {
+                        let v = (((i * 31 + j * 17 + seed) % 13) as f64) / 13.0 - 0.5;
+                        a.add(i, j, v);
+                        a.add(j, i, v);
+                    }
+                    a.add(i, i, 4.0 * b as f64 + 2.0);
+                }
+                a
+            };
+            let (a, c) = (mk(1), mk(7));
+            let p: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+            let q: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
+            let mut reference = vec![0.0; n];
+            for i in 0..n {
+                for j in 0..n {
+                    reference[i] += a.get(i, j) * p[j] + c.get(i, j) * q[j];
+                }
+            }
+            for k in [Kernels::baseline(), Kernels::detect()] {
+                let pair = PairedBands::new(&a, &c, 0);
+                let mut y = vec![0.0; n];
+                k.mul2(&pair, &p, &q, &mut y);
+                for i in 0..n {
+                    assert!((y[i] - reference[i]).abs() < 1e-12, "b {b}, {k:?}, row {i}");
+                }
+            }
+            let f = crate::linalg::banded::BandCholesky::factor(&a).unwrap();
+            let mut x = p.clone();
+            f.solve(&mut x);
+            let mut r = vec![0.0; n];
+            a.mul_vec(&x, &mut r);
+            for i in 0..n {
+                assert!((r[i] - p[i]).abs() < 1e-12, "b {b}: residual row {i}");
+            }
+        }
     }
 
     #[test]
