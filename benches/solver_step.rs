@@ -11,14 +11,14 @@ fn main() {
 }
 
 fn setup(length_m: f64, epb: usize) -> InProcess {
-    let sets = [
-        format!("track.length_m={length_m}"),
-        format!("track.elements_per_bay={epb}"),
-        format!("run.start_x_m={}", length_m / 2.0),
-        format!("run.probe_x_m={}", length_m / 2.0),
-        "solver.duration_s=1".to_string(),
-    ];
-    let s = Scenario::load(None, &sets).unwrap();
+    let s = Scenario::paper2016_with(|s| {
+        s.track.length_m = length_m;
+        s.track.elements_per_bay = epb;
+        s.run.start_x_m = length_m / 2.0;
+        s.run.probe_x_m = length_m / 2.0;
+        s.solver.duration_s = 1.0;
+    })
+    .unwrap();
     // 0.1 km/h: the wheel moves 2.8 µm per step, so any number of iterations stays on the track;
     // the cost of a step does not depend on the speed.
     InProcess::from_scenario(&s, 0.1).unwrap()
@@ -42,15 +42,12 @@ mod faer_solve;
 /// `K̂` of the seed integrator for a track of `length_m` at `epb` elements per bay.
 fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::BandMatrix {
     use railtrack::solver::{integrator_for, TrackSystem};
-    let s = Scenario::load(
-        None,
-        &[
-            format!("track.length_m={length_m}"),
-            format!("track.elements_per_bay={epb}"),
-            "run.start_x_m=0".into(),
-            "run.probe_x_m=0".into(),
-        ],
-    )
+    let s = Scenario::paper2016_with(|s| {
+        s.track.length_m = length_m;
+        s.track.elements_per_bay = epb;
+        s.run.start_x_m = 0.0;
+        s.run.probe_x_m = 0.0;
+    })
     .unwrap();
     let sys = TrackSystem::new(&s.track);
     let c = integrator_for(s.solver.integrator, s.solver.theta).coefficients(s.solver.dt_s);

@@ -107,6 +107,18 @@ impl Scenario {
         Self::load(None, &[]).expect("embedded scenario is valid")
     }
 
+    /// The embedded default changed in code by `configure`, then validated: the builder of
+    /// library users (`Scenario::paper2016_with(|s| s.track.length_m = 100.0)`).
+    ///
+    /// # Errors
+    /// A changed value out of its range, as [`Self::validate`].
+    pub fn paper2016_with(configure: impl FnOnce(&mut Scenario)) -> Result<Self, ScenarioError> {
+        let mut s = Self::paper2016();
+        configure(&mut s);
+        s.validate()?;
+        Ok(s)
+    }
+
     /// Loads the embedded default, merges the file `path` over it (if any), applies `--set`
     /// overrides in order, then validates.
     ///

@@ -56,13 +56,13 @@ pub fn solver_case(
     wheels: usize,
     steps: usize,
 ) -> SolverCase {
-    let sets = [
-        format!("track.length_m={length_m}"),
-        format!("track.elements_per_bay={elements_per_bay}"),
-        format!("run.start_x_m={}", length_m / 2.0),
-        format!("run.probe_x_m={}", length_m / 2.0),
-    ];
-    let s = Scenario::load(None, &sets).expect("bench scenario");
+    let s = Scenario::paper2016_with(|s| {
+        s.track.length_m = length_m;
+        s.track.elements_per_bay = elements_per_bay;
+        s.run.start_x_m = length_m / 2.0;
+        s.run.probe_x_m = length_m / 2.0;
+    })
+    .expect("bench scenario");
     let sys = TrackSystem::new(&s.track);
     let integ = integrator_of(&s.solver);
     let mut stepper =
@@ -129,14 +129,14 @@ pub fn solver_case(
     }
 }
 
-/// Times `steps` whole coupled steps (after a warm-up) of the in-process run of the embedded
-/// scenario with `sets` applied (vehicle, contact, irregularity and track together:
-/// [`crate::sim::Coupled::advance`]), at `speed_kmh`.
+/// Times `steps` whole coupled steps (after a warm-up) of the in-process run of `s` (vehicle,
+/// contact, irregularity and track together: [`crate::sim::Coupled::advance`]), at
+/// `speed_kmh`.
 ///
 /// # Errors
-/// An invalid scenario or a run that fails.
-pub fn coupled_case(sets: &[String], speed_kmh: f64, steps: usize) -> Result<SolverCase, String> {
-    let s = Scenario::load(None, sets).map_err(|e| e.to_string())?;
+/// A run that fails or leaves the track.
+pub fn coupled_case(s: &Scenario, speed_kmh: f64, steps: usize) -> Result<SolverCase, String> {
+    let s = s.clone();
     let mut sim = crate::sim::InProcess::from_scenario(&s, speed_kmh).map_err(|e| e.to_string())?;
     let warm = (steps / 10).max(50);
     let mut h = histogram();

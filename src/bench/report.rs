@@ -4,7 +4,9 @@
 use std::process::Child;
 
 use super::{coupled_case, end_to_end, latency, solver_case, transport_case, Transport};
+use crate::model::{RailElement, VehicleKind, Zone};
 use crate::output::plot::Series;
+use crate::scenario::Scenario;
 
 /// How the benchmark starts its second process: the binary runs itself with its own
 /// subcommands; the library only says what the process must do.
@@ -87,32 +89,47 @@ pub fn run(
         );
     }
     // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track.
-    let base = [
-        "track.length_m=100",
-        "track.elements_per_bay=1",
-        "run.probe_x_m=50",
-        "run.start_x_m=40",
+    // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track,
+    // 40 → 50 m at 18 km/h: the wheels stay in the neighbourhood of the zones.
+    let zone = |from_m: f64, to_m: f64| Zone {
+        from_m,
+        to_m,
+        pad_stiffness_n_m: None,
+        pad_damping_ns_m: None,
+        sleeper_mass_kg: None,
+        ballast_stiffness_n_m: None,
+        ballast_damping_ns_m: None,
+        ballast_gap_m: None,
+    };
+    type Configure = fn(&mut Scenario);
+    let coupled: [(&str, Configure); 5] = [
+        ("coupled_seed_1epb_2dof", |_| {}),
+        ("coupled_seed_1epb_timoshenko", |s| {
+            s.track.rail.element = RailElement::Timoshenko;
+        }),
+        ("coupled_seed_1epb_halfcar", |s| {
+            s.vehicle.kind = VehicleKind::HalfCar;
+        }),
+        ("coupled_seed_1epb_zone", |s| {
+            s.track.zones[0].ballast_stiffness_n_m = Some(2e7);
+        }),
+        ("coupled_seed_1epb_hanging", |s| {
+            s.track.zones[0].ballast_gap_m = Some(3e-4);
+            s.track.zones[0].from_m = 40.5;
+            s.track.zones[0].to_m = 42.0;
+        }),
     ];
-    let coupled: [(&str, &[&str]); 5] = [
-        ("coupled_seed_1epb_2dof", &[]),
-        (
-            "coupled_seed_1epb_timoshenko",
-            &["track.rail.element=timoshenko"],
-        ),
-        ("coupled_seed_1epb_halfcar", &["vehicle.kind=half-car"]),
-        (
-            "coupled_seed_1epb_zone",
-            &["track.zones=[{from_m=39.0, to_m=45.0, ballast_stiffness_n_m=2e7}]"],
-        ),
-        (
-            "coupled_seed_1epb_hanging",
-            &["track.zones=[{from_m=40.5, to_m=42.0, ballast_gap_m=3e-4}]"],
-        ),
-    ];
-    for (name, extra) in coupled {
-        let sets: Vec<String> = base.iter().chain(extra).map(|s| (*s).to_string()).collect();
-        // 40 → 50 m at 18 km/h in 2 s: the wheels stay in the zone's neighbourhood.
-        let c = coupled_case(&sets, 18.0, solver_steps.min(19_000))?;
+    for (name, configure) in coupled {
+        let s = Scenario::paper2016_with(|s| {
+            s.track.length_m = 100.0;
+            s.track.elements_per_bay = 1;
+            s.run.probe_x_m = 50.0;
+            s.run.start_x_m = 40.0;
+            s.track.zones = vec![zone(39.0, 45.0)];
+            configure(s);
+        })
+        .map_err(|e| e.to_string())?;
+        let c = coupled_case(&s, 18.0, solver_steps.min(19_000))?;
         say!(
             "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
             c.dofs,

@@ -132,41 +132,53 @@ impl Kernels {
 
     /// `y = A p + B q` for the pair of band matrices `m`.
     pub fn mul2(&self, m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-        with_bandwidth!(
-            m.b,
-            B,
-            { dispatch!(self, mul2_impl::<B>, mul2_fma::<B>, (m, p, q, y)) },
-            mul2_generic(m.b, &m.ad, p, &m.bd, q, y)
-        )
+        if m.b == 4 {
+            dispatch!(self, mul2_impl4, mul2_fma4, (m, p, q, y))
+        } else {
+            with_bandwidth!(
+                m.b,
+                B,
+                { dispatch!(self, mul2_impl::<B>, mul2_fma::<B>, (m, p, q, y)) },
+                mul2_generic(m.b, &m.ad, p, &m.bd, q, y)
+            )
+        }
     }
 
     /// Forward sweep `L y = r` in place from row `start` with scaled rows (see
     /// [`super::banded::BandCholesky`]): `y_i = r_i / L_ii − Σ_k (L_ik / L_ii) y_k`. Rows below
     /// `start` are taken as zero and not read.
     pub fn forward(&self, b: usize, ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
-        with_bandwidth!(
-            b,
-            B,
-            {
-                dispatch!(
-                    self,
-                    forward_impl::<B>,
-                    forward_fma::<B>,
-                    (ls, inv, y, start)
-                )
-            },
-            forward_generic(b, ls, inv, y, start)
-        )
+        if b == 4 {
+            dispatch!(self, forward_impl4, forward_fma4, (ls, inv, y, start))
+        } else {
+            with_bandwidth!(
+                b,
+                B,
+                {
+                    dispatch!(
+                        self,
+                        forward_impl::<B>,
+                        forward_fma::<B>,
+                        (ls, inv, y, start)
+                    )
+                },
+                forward_generic(b, ls, inv, y, start)
+            )
+        }
     }
 
     /// Backward sweep `Lᵀ x = y` in place: `x_i = y_i / L_ii − Σ_k (L_ki / L_ii) x_k`.
     pub fn backward(&self, b: usize, us: &[f64], inv: &[f64], x: &mut [f64]) {
-        with_bandwidth!(
-            b,
-            B,
-            { dispatch!(self, backward_impl::<B>, backward_fma::<B>, (us, inv, x)) },
-            backward_generic(b, us, inv, x)
-        )
+        if b == 4 {
+            dispatch!(self, backward_impl4, backward_fma4, (us, inv, x))
+        } else {
+            with_bandwidth!(
+                b,
+                B,
+                { dispatch!(self, backward_impl::<B>, backward_fma::<B>, (us, inv, x)) },
+                backward_generic(b, us, inv, x)
+            )
+        }
     }
 }
 
@@ -408,6 +420,147 @@ fn mul2_impl<const B: usize, const FMA: bool>(
     for k in i..n {
         y[k] = mul2_row::<B, FMA>(n, k, ad, p, bd, q);
     }
+}
+
+// The one-rail bandwidth, written out: four scalars carry the sweeps' window (measured
+// faster than the generic array window at this width).
+#[inline(always)]
+fn mul2_row4<const FMA: bool>(
+    n: usize,
+    i: usize,
+    ad: &[f64],
+    p: &[f64],
+    bd: &[f64],
+    q: &[f64],
+) -> f64 {
+    const B: usize = 4;
+    let mut s = 0.0;
+    for d in 0..=2 * B {
+        let j = i as isize + d as isize - B as isize;
+        if j >= 0 && (j as usize) < n {
+            let j = j as usize;
+            s = fmadd!(FMA, ad[d * n + i], p[j], s);
+            s = fmadd!(FMA, bd[d * n + i], q[j], s);
+        }
+    }
+    s
+}
+
+#[inline(always)]
+fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
+    const B: usize = 4;
+    const W: usize = 2 * B + 1;
+    let n = y.len();
+    let (ad, bd) = (&m.ad[..], &m.bd[..]);
+    assert!(m.n == n && ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
+    if n < 2 * B + LANES {
+        mul2_generic(B, ad, p, bd, q, y);
+        return;
+    }
+    let (lo, hi) = (m.lo, m.hi);
+    for i in 0..lo {
+        y[i] = mul2_row4::<FMA>(n, i, ad, p, bd, q);
+    }
+    let tw = m.period + LANES;
+    let mut i = lo;
+    while i + LANES <= hi {
+        let mut acc = [0.0; LANES];
+        // Diagonal d of this block: full storage at d·n + i, or the period table at
+        // d·tw + phase.
+        let (asrc, bsrc, stride, off) = if m.period > 0 {
+            (&m.at[..], &m.bt[..], tw, (i - lo) % m.period)
+        } else {
+            (ad, bd, n, i)
+        };
+        for d in 0..W {
+            let k = d * stride + off;
+            let a: &[f64; LANES] = asrc[k..k + LANES].try_into().unwrap();
+            let b: &[f64; LANES] = bsrc[k..k + LANES].try_into().unwrap();
+            let pp: &[f64; LANES] = p[i + d - B..i + d - B + LANES].try_into().unwrap();
+            let qq: &[f64; LANES] = q[i + d - B..i + d - B + LANES].try_into().unwrap();
+            for l in 0..LANES {
+                acc[l] = fmadd!(FMA, a[l], pp[l], acc[l]);
+                acc[l] = fmadd!(FMA, b[l], qq[l], acc[l]);
+            }
+        }
+        y[i..i + LANES].copy_from_slice(&acc);
+        i += LANES;
+    }
+    for k in i..n {
+        y[k] = mul2_row4::<FMA>(n, k, ad, p, bd, q);
+    }
+}
+
+#[inline(always)]
+fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    const B: usize = 4;
+    let n = y.len();
+    assert!(ls.len() >= B * n && inv.len() >= n);
+    let head = (start + B).min(n);
+    forward_rows(B, ls, inv, y, start, start, head);
+    if head == n {
+        return;
+    }
+    // The last four results stay in registers: the critical path is one multiply–add per row,
+    // with no store-to-load round trip.
+    let (mut y4, mut y3, mut y2, mut y1) = (y[head - 4], y[head - 3], y[head - 2], y[head - 1]);
+    for i in head..n {
+        let l = &ls[i * B..i * B + B];
+        let t = fmadd!(FMA, -l[0], y4, y[i] * inv[i]);
+        let t = fmadd!(FMA, -l[1], y3, t);
+        let t = fmadd!(FMA, -l[2], y2, t);
+        let yi = fmadd!(FMA, -l[3], y1, t);
+        y[i] = yi;
+        (y4, y3, y2, y1) = (y3, y2, y1, yi);
+    }
+}
+
+#[inline(always)]
+fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
+    const B: usize = 4;
+    let n = x.len();
+    assert!(us.len() >= B * n && inv.len() >= n);
+    if n <= B {
+        backward_generic(B, us, inv, x);
+        return;
+    }
+    for i in (n - B..n).rev() {
+        let mut s = x[i] * inv[i];
+        for k in 0..B {
+            if i + 1 + k < n {
+                s -= us[i * B + k] * x[i + 1 + k];
+            }
+        }
+        x[i] = s;
+    }
+    let (mut x1, mut x2, mut x3, mut x4) = (x[n - B], x[n - B + 1], x[n - B + 2], x[n - B + 3]);
+    for i in (0..n - B).rev() {
+        let u = &us[i * B..i * B + B];
+        let t = fmadd!(FMA, -u[3], x4, x[i] * inv[i]);
+        let t = fmadd!(FMA, -u[2], x3, t);
+        let t = fmadd!(FMA, -u[1], x2, t);
+        let xi = fmadd!(FMA, -u[0], x1, t);
+        x[i] = xi;
+        (x4, x3, x2, x1) = (x3, x2, x1, xi);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn mul2_fma4(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
+    mul2_impl4::<true>(m, p, q, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn forward_fma4(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
+    forward_impl4::<true>(ls, inv, y, start);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn backward_fma4(us: &[f64], inv: &[f64], x: &mut [f64]) {
+    backward_impl4::<true>(us, inv, x);
 }
 
 fn mul2_generic(b: usize, ad: &[f64], p: &[f64], bd: &[f64], q: &[f64], y: &mut [f64]) {

@@ -1,16 +1,24 @@
 //! Line plots as PNG (plotters' bitmap backend with an embedded DejaVu Sans font, so nothing
 //! depends on the fonts of the machine).
 
+#[cfg(feature = "plots")]
 use std::path::Path;
+#[cfg(feature = "plots")]
 use std::sync::Once;
 
+#[cfg(feature = "plots")]
 use plotters::prelude::*;
 
+#[cfg(feature = "plots")]
 use crate::scenario::Scenario;
+#[cfg(feature = "plots")]
 use crate::sim::SpeedRun;
+#[cfg(feature = "plots")]
 use plotters::style::FontStyle;
 
+#[cfg(feature = "plots")]
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+#[cfg(feature = "plots")]
 static REGISTER: Once = Once::new();
 
 /// One curve: a legend label and `(x, y)` points.
@@ -22,6 +30,7 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+#[cfg(feature = "plots")]
 const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -31,6 +40,7 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+#[cfg(feature = "plots")]
 /// Draws the series into a 1000 × 600 PNG at `path`.
 ///
 /// # Errors
@@ -115,6 +125,7 @@ pub fn line_plot(
     Ok(())
 }
 
+#[cfg(feature = "plots")]
 fn format_tick(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
@@ -129,6 +140,7 @@ fn format_tick(v: f64) -> String {
     }
 }
 
+#[cfg(feature = "plots")]
 /// The run plots of `railtrack run`: probe responses and contact force around the flat impact
 /// (the seed's Figs. 4–6), one curve per speed, as `rail_acceleration.png`,
 /// `rail_velocity.png`, `rail_displacement.png` and `contact_force.png` in `out`.
@@ -220,6 +232,7 @@ pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Re
     Ok(())
 }
 
+#[cfg(feature = "plots")]
 /// The log–log receptance plot of `railtrack receptance`.
 ///
 /// # Errors
