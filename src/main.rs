@@ -59,6 +59,20 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
+    /// Write the rail's vertical profile (random, measured, joints, corrugation) as CSV.
+    Irregularity {
+        /// Scenario file (TOML); without it the embedded default `paper2016`.
+        scenario: Option<PathBuf>,
+        /// CSV to write.
+        #[arg(long, default_value = "out/irregularity.csv")]
+        out: PathBuf,
+        /// Spacing of the written points, m.
+        #[arg(long = "dx-m", default_value_t = 0.05)]
+        dx_m: f64,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Static deflection of the track under point loads on the rail.
     Static {
         /// Scenario file (TOML); without it the embedded default `paper2016`.
@@ -172,6 +186,12 @@ fn main() -> ExitCode {
             out,
             sets,
         } => cmd_static(scenario.as_deref(), &loads, &out, &sets),
+        Command::Irregularity {
+            scenario,
+            out,
+            dx_m,
+            sets,
+        } => cmd_irregularity(scenario.as_deref(), &out, dx_m, &sets),
         Command::Receptance {
             scenario,
             out,
@@ -226,6 +246,52 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn cmd_irregularity(
+    path: Option<&Path>,
+    out: &Path,
+    dx_m: f64,
+    sets: &[String],
+) -> Result<(), String> {
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let len = scenario.track.modelled_length_m();
+    if !(dx_m.is_finite() && dx_m > 0.0 && dx_m <= len) {
+        return Err(format!(
+            "--dx-m {dx_m}: must be in (0, {len}] m (the track length)"
+        ));
+    }
+    if len / dx_m > 5.0e7 {
+        return Err(format!(
+            "--dx-m {dx_m}: {:.0} points over {len} m; at most 5e7 allowed",
+            len / dx_m
+        ));
+    }
+    let profile = railtrack::irregularity::RailProfile::from_scenario(&scenario)?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let n = (len / dx_m).floor() as usize;
+    let points: Vec<(f64, f64)> = (0..=n)
+        .map(|i| {
+            let x = i as f64 * dx_m;
+            (x, profile.as_ref().map_or(0.0, |p| p.at(x)))
+        })
+        .collect();
+    output::write_profile_csv(out, &points)
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    let mean = points.iter().map(|p| p.1).sum::<f64>() / points.len() as f64;
+    let rms =
+        (points.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    out!(
+        "irregularity: {} points over {len} m every {dx_m} m; rms {:.3} mm, max dip {:.3} mm",
+        points.len(),
+        rms * 1e3,
+        points.iter().fold(0.0_f64, |m, p| m.max(p.1)) * 1e3
+    );
+    out!("wrote {}", out.display());
+    Ok(())
 }
 
 fn cmd_receptance(

@@ -271,6 +271,7 @@ impl Scenario {
         if let Some(x) = f.impact_x_m {
             within("irregularity.wheel_flat.impact_x_m", x, 0.0, len)?;
         }
+        self.validate_rail_irregularity()?;
         let s = &self.solver;
         if s.integrator == crate::model::IntegratorKind::WilsonTheta
             && !(WILSON_THETA_MIN..=WILSON_THETA_MAX).contains(&s.theta)
@@ -396,6 +397,73 @@ impl Scenario {
                     + (v.cars.max(1) - 1) as f64 * v.car_length_m
             }
         }
+    }
+
+    fn validate_rail_irregularity(&self) -> Result<(), ScenarioError> {
+        let irr = &self.irregularity;
+        let len = self.track.modelled_length_m();
+        let tr = &irr.track;
+        if tr.psd == crate::model::Psd::ChinaHsr {
+            return Err(range(
+                "irregularity.track.psd",
+                "\"china-hsr\"",
+                "is not available yet: its TB/T 3352-2014 coefficients are not verified against \
+                 the standard here; use \"german-low\", \"german-high\" or \"fra-1\" … \"fra-6\", or a \
+                 measured profile_csv"
+                    .to_string(),
+            ));
+        }
+        positive("irregularity.track.wavelength_min_m", tr.wavelength_min_m)?;
+        if !(tr.wavelength_max_m.is_finite() && tr.wavelength_max_m > tr.wavelength_min_m) {
+            return Err(range(
+                "irregularity.track.wavelength_max_m",
+                tr.wavelength_max_m,
+                format!(
+                    "must be a finite number > irregularity.track.wavelength_min_m = {} m",
+                    tr.wavelength_min_m
+                ),
+            ));
+        }
+        if let Some(p) = &tr.profile_csv {
+            if tr.psd != crate::model::Psd::None {
+                return Err(ScenarioError::Key {
+                    key: "irregularity.track.profile_csv".into(),
+                    reason: "give either a measured profile or a psd, not both".into(),
+                });
+            }
+            crate::irregularity::read_profile_csv(std::path::Path::new(p)).map_err(|e| {
+                ScenarioError::Key {
+                    key: "irregularity.track.profile_csv".into(),
+                    reason: e,
+                }
+            })?;
+        }
+        for (i, j) in irr.joints.iter().enumerate() {
+            let key = |f: &str| format!("irregularity.joints[{i}].{f}");
+            within(&key("x_m"), j.x_m, 0.0, len)?;
+            if !j.depth_m.is_finite() {
+                return Err(range(
+                    &key("depth_m"),
+                    j.depth_m,
+                    "must be finite".to_string(),
+                ));
+            }
+            positive(&key("length_m"), j.length_m)?;
+        }
+        if let Some(c) = &irr.corrugation {
+            positive("irregularity.corrugation.wavelength_m", c.wavelength_m)?;
+            non_negative("irregularity.corrugation.amplitude_m", c.amplitude_m)?;
+            within("irregularity.corrugation.from_m", c.from_m, 0.0, len)?;
+            within("irregularity.corrugation.to_m", c.to_m, 0.0, len)?;
+            if c.to_m <= c.from_m {
+                return Err(range(
+                    "irregularity.corrugation.to_m",
+                    c.to_m,
+                    format!("must be greater than from_m = {} m", c.from_m),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_zones(&self) -> Result<(), ScenarioError> {

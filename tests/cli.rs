@@ -248,3 +248,37 @@ fn receptance_writes_the_table_and_the_plot() {
     assert_eq!(&png[1..4], b"PNG");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn irregularity_writes_the_rail_profile() {
+    let out = temp_dir("irregularity").join("profile.csv");
+    let o = railtrack()
+        .args(["irregularity", "--dx-m", "0.1", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "irregularity.track.psd=german-low",
+            "--set",
+            "track.length_m=60",
+        ])
+        .args(["--set", "run.probe_x_m=30"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "x_m,rail_0_m");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 601);
+    assert!((rows[600][0] - 60.0).abs() < 1e-9);
+    assert!(rows.iter().any(|r| r[1].abs() > 1e-4), "a rough profile");
+    let o = railtrack()
+        .args(["irregularity", "--dx-m", "0"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--dx-m 0: must be in (0, 180] m"));
+    let _ = std::fs::remove_dir_all(out.parent().unwrap());
+}

@@ -58,6 +58,8 @@ impl WheelFlatProfile {
 pub struct Irregularities {
     /// Wheel flat of each wheel (`None`: a round wheel), leading wheel first.
     pub wheel_flats: Vec<Option<WheelFlatProfile>>,
+    /// The rail's vertical profile, met by every wheel at the same track position.
+    pub rail: Option<RailProfile>,
 }
 
 impl Irregularities {
@@ -66,6 +68,7 @@ impl Irregularities {
     pub fn none(n_wheels: usize) -> Self {
         Self {
             wheel_flats: vec![None; n_wheels],
+            rail: None,
         }
     }
 
@@ -87,9 +90,324 @@ impl Irregularities {
     #[inline]
     #[must_use]
     pub fn at(&self, wheel: usize, x_m: f64) -> f64 {
-        match self.wheel_flats.get(wheel) {
+        let flat = match self.wheel_flats.get(wheel) {
             Some(Some(f)) => f.depth_at(x_m),
             _ => 0.0,
+        };
+        match &self.rail {
+            Some(r) => flat + r.at(x_m),
+            None => flat,
         }
     }
+}
+
+/// One-sided spectral density of the vertical rail profile, m²/(rad/m), at the wavenumber
+/// `omega` (rad/m): the variance of the profile is `∫₀^∞ S(Ω) dΩ`.
+///
+/// - German high-speed spectra (low and high interference), as tabulated by Zhai,
+///   *Vehicle–Track Coupled Dynamics* (2020), ch. 3: `S(Ω) = A_v Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²))`,
+///   `Ω_c = 0.8246`, `Ω_r = 0.0206` rad/m, `A_v = 4.032e-7` (low) and `1.080e-6` (high) m·rad.
+/// - FRA classes 1–6 (Hamid & Yang 1981, as tabulated by Garg & Dukkipati, *Dynamics of Railway
+///   Vehicle Systems*, 1984): `S(Ω) = k A_v Ω_c² / (Ω² (Ω² + Ω_c²))` in cm²/(rad/m) with
+///   `k = 0.25`, `Ω_c = 0.8245` rad/m and `A_v` = 1.2107, 1.0181, 0.6816, 0.5376, 0.2095,
+///   0.0339 cm²·rad/m for classes 1 … 6; converted here to m² (× 1e-4).
+///
+/// Both are read as one-sided densities over Ω in rad/m, which is how these codes are used to
+/// synthesize profiles (`z = Σ √(2 S(Ω_k) ΔΩ_k) cos(Ω_k x + φ_k)`); other conventions in the
+/// literature differ by 2π (cycles/m) or by a factor 2 (two-sided).
+#[must_use]
+pub fn psd_m2_per_rad_m(psd: crate::model::Psd, omega: f64) -> f64 {
+    use crate::model::Psd;
+    let german = |av: f64| {
+        let (oc, or) = (0.8246_f64, 0.0206_f64);
+        av * oc * oc / ((omega * omega + or * or) * (omega * omega + oc * oc))
+    };
+    let fra = |av_cm2: f64| {
+        let (k, oc) = (0.25, 0.8245_f64);
+        1e-4 * k * av_cm2 * oc * oc / (omega * omega * (omega * omega + oc * oc))
+    };
+    match psd {
+        Psd::None | Psd::ChinaHsr => 0.0,
+        Psd::GermanLow => german(4.032e-7),
+        Psd::GermanHigh => german(1.080e-6),
+        Psd::Fra1 => fra(1.2107),
+        Psd::Fra2 => fra(1.0181),
+        Psd::Fra3 => fra(0.6816),
+        Psd::Fra4 => fra(0.5376),
+        Psd::Fra5 => fra(0.2095),
+        Psd::Fra6 => fra(0.0339),
+    }
+}
+
+/// SplitMix64: a small, well-mixed deterministic generator for the random phases (the same seed
+/// gives the same profile on every machine).
+#[derive(Debug, Clone)]
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Number of spectral components of a synthesized profile (log-spaced bins between the
+/// shortest and the longest wavelength; one random wavenumber and phase in each).
+pub const PSD_COMPONENTS: usize = 2000;
+
+/// The vertical profile of the rail along the line (downward positive: a dip is positive), m:
+/// a sampled random or measured part plus closed-form dipped joints and corrugation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RailProfile {
+    /// Position of the first sample, m.
+    pub x0_m: f64,
+    /// Sample spacing, m.
+    pub dx_m: f64,
+    /// Samples of the random or measured part, m (cubic interpolation between them; a measured
+    /// profile is resampled linearly onto this grid first).
+    pub samples_m: Vec<f64>,
+    /// Dipped joints.
+    pub joints: Vec<crate::model::Joint>,
+    /// Corrugation.
+    pub corrugation: Option<crate::model::Corrugation>,
+}
+
+impl RailProfile {
+    /// A profile over `[0, length_m]` synthesized from `psd` between the wavelengths
+    /// `λ_min … λ_max` with the phases of `seed`:
+    /// `z(x) = Σ_k √(2 S(Ω_k) ΔΩ_k) cos(Ω_k x + φ_k)` over [`PSD_COMPONENTS`] log-spaced bins
+    /// (variance `Σ S ΔΩ ≈ ∫ S dΩ` over the band), sampled every `λ_min / 20` (at most 0.05 m).
+    #[must_use]
+    pub fn synthesize(
+        psd: crate::model::Psd,
+        wavelength_min_m: f64,
+        wavelength_max_m: f64,
+        seed: u64,
+        length_m: f64,
+    ) -> Self {
+        let dx = (wavelength_min_m / 20.0).min(0.05);
+        let n = (length_m / dx).ceil() as usize + 4;
+        let mut samples = vec![0.0; n];
+        let (o_min, o_max) = (
+            2.0 * std::f64::consts::PI / wavelength_max_m,
+            2.0 * std::f64::consts::PI / wavelength_min_m,
+        );
+        let mut rng = SplitMix64(seed ^ 0x005E_ED0F_7AC3);
+        let ratio = (o_max / o_min).ln() / PSD_COMPONENTS as f64;
+        // Sum component by component with a rotating phasor, re-anchored every block so that the
+        // rounding does not build up along a long line.
+        const BLOCK: usize = 4096;
+        for k in 0..PSD_COMPONENTS {
+            let lo = o_min * (ratio * k as f64).exp();
+            let hi = o_min * (ratio * (k + 1) as f64).exp();
+            let omega = lo + (hi - lo) * rng.next_f64();
+            let phase = 2.0 * std::f64::consts::PI * rng.next_f64();
+            let a = (2.0 * psd_m2_per_rad_m(psd, omega) * (hi - lo)).sqrt();
+            if a == 0.0 {
+                continue;
+            }
+            let (sd, cd) = (omega * dx).sin_cos();
+            let mut i = 0;
+            while i < n {
+                let (mut s, mut c) = (omega * (i as f64 * dx) + phase).sin_cos();
+                for v in samples.iter_mut().skip(i).take(BLOCK) {
+                    *v += a * c;
+                    (c, s) = (c * cd - s * sd, s * cd + c * sd);
+                }
+                i += BLOCK;
+            }
+        }
+        Self {
+            x0_m: 0.0,
+            dx_m: dx,
+            samples_m: samples,
+            joints: Vec::new(),
+            corrugation: None,
+        }
+    }
+
+    /// A profile of measured points `(x_m, z_m)` (strictly increasing `x`), resampled linearly
+    /// every `dx_m`; zero outside the measured range.
+    #[must_use]
+    pub fn from_points(points: &[(f64, f64)], dx_m: f64) -> Self {
+        let (x0, x1) = (points[0].0, points[points.len() - 1].0);
+        let n = ((x1 - x0) / dx_m).floor() as usize + 1;
+        let mut samples = Vec::with_capacity(n);
+        let mut j = 0;
+        for i in 0..n {
+            let x = x0 + i as f64 * dx_m;
+            while j + 2 < points.len() && points[j + 1].0 <= x {
+                j += 1;
+            }
+            let ((xa, za), (xb, zb)) = (points[j], points[(j + 1).min(points.len() - 1)]);
+            let t = if xb > xa {
+                ((x - xa) / (xb - xa)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            samples.push(za + t * (zb - za));
+        }
+        Self {
+            x0_m: x0,
+            dx_m,
+            samples_m: samples,
+            joints: Vec::new(),
+            corrugation: None,
+        }
+    }
+
+    /// No sampled part (joints and corrugation only).
+    #[must_use]
+    pub fn empty() -> Self {
+        Self {
+            x0_m: 0.0,
+            dx_m: 1.0,
+            samples_m: Vec::new(),
+            joints: Vec::new(),
+            corrugation: None,
+        }
+    }
+
+    /// The profile at `x_m`, m: the sampled part (Catmull–Rom cubic between samples, zero
+    /// outside them) plus the joints and the corrugation.
+    #[must_use]
+    pub fn at(&self, x_m: f64) -> f64 {
+        let mut r = 0.0;
+        let n = self.samples_m.len();
+        if n >= 2 {
+            let s = (x_m - self.x0_m) / self.dx_m;
+            if s >= 0.0 && s <= (n - 1) as f64 {
+                let i = (s.floor() as usize).min(n - 2);
+                let t = s - i as f64;
+                let z = &self.samples_m;
+                let p1 = z[i];
+                let p2 = z[i + 1];
+                let p0 = if i > 0 { z[i - 1] } else { 2.0 * p1 - p2 };
+                let p3 = if i + 2 < n { z[i + 2] } else { 2.0 * p2 - p1 };
+                r += p1
+                    + 0.5
+                        * t
+                        * (p2 - p0
+                            + t * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3
+                                + t * (3.0 * (p1 - p2) + p3 - p0)));
+            }
+        }
+        for j in &self.joints {
+            let d = x_m - j.x_m;
+            if d.abs() <= 0.5 * j.length_m {
+                r += 0.5 * j.depth_m * (1.0 + (2.0 * std::f64::consts::PI * d / j.length_m).cos());
+            }
+        }
+        if let Some(c) = &self.corrugation {
+            if x_m >= c.from_m && x_m < c.to_m {
+                let lam = c.wavelength_m;
+                let taper = |d: f64| {
+                    if d >= lam {
+                        1.0
+                    } else {
+                        0.5 * (1.0 - (std::f64::consts::PI * d / lam).cos())
+                    }
+                };
+                let w = taper(x_m - c.from_m).min(taper(c.to_m - x_m));
+                r +=
+                    c.amplitude_m * w * (2.0 * std::f64::consts::PI * (x_m - c.from_m) / lam).sin();
+            }
+        }
+        r
+    }
+
+    /// The scenario's rail profile over the modelled track (`None` when it has none).
+    ///
+    /// # Errors
+    /// A measured profile that cannot be read (file, line and problem named).
+    pub fn from_scenario(s: &crate::scenario::Scenario) -> Result<Option<Self>, String> {
+        let irr = &s.irregularity;
+        let t = &irr.track;
+        let len = s.track.modelled_length_m();
+        let mut p = if let Some(path) = &t.profile_csv {
+            let pts = read_profile_csv(std::path::Path::new(path))?;
+            Self::from_points(&pts, (t.wavelength_min_m / 20.0).min(0.01))
+        } else if t.psd != crate::model::Psd::None {
+            Self::synthesize(t.psd, t.wavelength_min_m, t.wavelength_max_m, t.seed, len)
+        } else {
+            Self::empty()
+        };
+        p.joints.clone_from(&irr.joints);
+        p.corrugation.clone_from(&irr.corrugation);
+        let none = p.samples_m.is_empty() && p.joints.is_empty() && p.corrugation.is_none();
+        Ok((!none).then_some(p))
+    }
+}
+
+/// Reads a measured rail profile: a CSV whose header names `x_m` and `rail_0_m` (an optional
+/// `rail_1_m` is accepted for two-rail tracks), at least two rows, `x` strictly increasing.
+///
+/// # Errors
+/// The file, the line and the problem.
+pub fn read_profile_csv(path: &std::path::Path) -> Result<Vec<(f64, f64)>, String> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("irregularity.track.profile_csv = {name}: {e}"))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, head) = lines
+        .next()
+        .ok_or_else(|| format!("{name}: empty file (expected a header x_m,rail_0_m)"))?;
+    let cols: Vec<&str> = head.split(',').map(str::trim).collect();
+    let find = |c: &str| cols.iter().position(|h| *h == c);
+    let (ix, iz) = match (find("x_m"), find("rail_0_m")) {
+        (Some(a), Some(b)) => (a, b),
+        _ => {
+            return Err(format!(
+                "{name}, line 1: header {head:?} must name the columns x_m and rail_0_m"
+            ))
+        }
+    };
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for (k, line) in lines {
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |i: usize, what: &str| -> Result<f64, String> {
+            let v = f
+                .get(i)
+                .ok_or_else(|| format!("{name}, line {}: no {what} column", k + 1))?;
+            let x: f64 = v
+                .parse()
+                .map_err(|_| format!("{name}, line {}: {what} = {v:?} is not a number", k + 1))?;
+            if x.is_finite() {
+                Ok(x)
+            } else {
+                Err(format!(
+                    "{name}, line {}: {what} = {v} is not finite",
+                    k + 1
+                ))
+            }
+        };
+        let (x, z) = (get(ix, "x_m")?, get(iz, "rail_0_m")?);
+        if let Some(&(xp, _)) = pts.last() {
+            if x <= xp {
+                return Err(format!(
+                    "{name}, line {}: x_m = {x} does not increase (previous {xp})",
+                    k + 1
+                ));
+            }
+        }
+        pts.push((x, z));
+    }
+    if pts.len() < 2 {
+        return Err(format!(
+            "{name}: at least two rows are needed, found {}",
+            pts.len()
+        ));
+    }
+    Ok(pts)
 }

@@ -421,6 +421,141 @@ pub struct WheelFlat {
 pub struct Irregularity {
     /// Wheel flat.
     pub wheel_flat: WheelFlat,
+    /// Random vertical rail profile from a standard spectrum, or a measured one.
+    #[serde(default)]
+    pub track: TrackIrregularity,
+    /// Dipped joints (`[[irregularity.joints]]`), default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<Joint>,
+    /// Rail corrugation over a stretch (`[irregularity.corrugation]`), default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corrugation: Option<Corrugation>,
+}
+
+/// A standard spectrum of the vertical rail profile (`irregularity.track.psd`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Psd {
+    /// No random profile (default).
+    #[default]
+    #[serde(rename = "none")]
+    None,
+    /// German high-speed spectrum, low interference.
+    #[serde(rename = "german-low")]
+    GermanLow,
+    /// German high-speed spectrum, high interference.
+    #[serde(rename = "german-high")]
+    GermanHigh,
+    /// FRA (US Federal Railroad Administration) class 1 … 6.
+    #[serde(rename = "fra-1")]
+    Fra1,
+    /// FRA class 2.
+    #[serde(rename = "fra-2")]
+    Fra2,
+    /// FRA class 3.
+    #[serde(rename = "fra-3")]
+    Fra3,
+    /// FRA class 4.
+    #[serde(rename = "fra-4")]
+    Fra4,
+    /// FRA class 5.
+    #[serde(rename = "fra-5")]
+    Fra5,
+    /// FRA class 6.
+    #[serde(rename = "fra-6")]
+    Fra6,
+    /// Chinese high-speed ballastless track (TB/T 3352-2014): accepted as a name, refused by
+    /// validation until its coefficients are checked against the standard.
+    #[serde(rename = "china-hsr")]
+    ChinaHsr,
+}
+
+/// How the profiles of two rails relate (`irregularity.track.rails`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum RailsProfile {
+    /// Both rails have the same profile (default; the only one for a one-rail track).
+    #[default]
+    #[serde(rename = "same")]
+    Same,
+    /// Independent profiles from the same spectrum (two-rail tracks).
+    #[serde(rename = "independent")]
+    Independent,
+}
+
+fn default_wavelength_min_m() -> f64 {
+    1.0
+}
+fn default_wavelength_max_m() -> f64 {
+    80.0
+}
+fn default_seed() -> u64 {
+    1
+}
+
+/// The random or measured vertical rail profile (`[irregularity.track]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackIrregularity {
+    /// Spectrum (default `"none"`).
+    #[serde(default)]
+    pub psd: Psd,
+    /// Shortest wavelength generated, m (default 1.0).
+    #[serde(default = "default_wavelength_min_m")]
+    pub wavelength_min_m: f64,
+    /// Longest wavelength generated, m (default 80.0).
+    #[serde(default = "default_wavelength_max_m")]
+    pub wavelength_max_m: f64,
+    /// Seed of the random phases (default 1): the same seed gives the same profile.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Two rails: the same or independent profiles (default `"same"`).
+    #[serde(default)]
+    pub rails: RailsProfile,
+    /// A measured profile instead: CSV with columns `x_m, rail_0_m[, rail_1_m]` (m, downward
+    /// positive), linearly interpolated, zero outside its range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile_csv: Option<String>,
+}
+
+impl Default for TrackIrregularity {
+    fn default() -> Self {
+        Self {
+            psd: Psd::None,
+            wavelength_min_m: default_wavelength_min_m(),
+            wavelength_max_m: default_wavelength_max_m(),
+            seed: default_seed(),
+            rails: RailsProfile::Same,
+            profile_csv: None,
+        }
+    }
+}
+
+/// A dipped rail joint: a cosine dip `r = D/2 (1 + cos(2π (x − x_j)/L))` for `|x − x_j| ≤ L/2`
+/// (depth `D` at the joint, zero with zero slope at both ends), the common smooth idealization
+/// of a dipped (welded or fishplated) joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    /// Position of the joint, m.
+    pub x_m: f64,
+    /// Depth of the dip, m (downward positive).
+    pub depth_m: f64,
+    /// Length of the dip, m.
+    pub length_m: f64,
+}
+
+/// Rail corrugation: `r = a sin(2π (x − from)/λ)` for `from ≤ x < to`, tapered by a raised
+/// cosine over the first and the last wavelength so that the profile starts and ends smoothly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Corrugation {
+    /// Wavelength λ, m.
+    pub wavelength_m: f64,
+    /// Amplitude `a` (half the peak-to-peak depth), m.
+    pub amplitude_m: f64,
+    /// Start, m.
+    pub from_m: f64,
+    /// End, m.
+    pub to_m: f64,
 }
 
 /// Time integration scheme.

@@ -157,3 +157,16 @@ pub fn write_receptance_csv(
     }
     w.flush()
 }
+
+/// Writes a rail profile `x_m, rail_0_m` (m, downward positive).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_profile_csv(path: &Path, points: &[(f64, f64)]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "x_m,rail_0_m")?;
+    for &(x, z) in points {
+        write_row(&mut w, &[x, z])?;
+    }
+    w.flush()
+}

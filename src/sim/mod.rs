@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::contact::{ContactLaw, ContactNotConverged, ContactSolver};
-use crate::irregularity::{Irregularities, WheelFlatProfile};
+use crate::irregularity::{Irregularities, RailProfile, WheelFlatProfile};
 use crate::scenario::Scenario;
 use crate::solver::{integrator_of, StepCoefficients, TrackError};
 use crate::vehicle::{builtin, LinearVehicle, VehicleError, VehicleState, VehicleStepper};
@@ -585,13 +585,19 @@ pub fn scenario_vehicle(
         scenario.vehicle.wheel_radius_m,
         scenario.flat_impact_x_m(),
     );
+    let mut irregularities = Irregularities::leading_flat(m, flat);
+    irregularities.rail =
+        RailProfile::from_scenario(scenario).map_err(|what| VehicleError::Shape {
+            name: "rail profile".into(),
+            what,
+        })?;
     let wheels = WheelSet {
         kinematics: Kinematics {
             start_x_m: scenario.run.start_x_m,
             speed_m_s: speed_kmh / 3.6,
             offsets_m: vehicle.wheel_offsets_m.clone(),
         },
-        irregularities: Irregularities::leading_flat(m, flat),
+        irregularities,
         laws: vec![ContactLaw::from_params(&scenario.contact); m],
     };
     Ok((vehicle, wheels, coeffs))

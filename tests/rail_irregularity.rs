@@ -1,0 +1,268 @@
+//! Rail irregularities along the line: a synthesized profile has the spectrum it was made from
+//! (Welch periodogram in octave bands, computed here with its own FFT) and its variance (the
+//! integral of the one-sided PSD over the band); the seed fixes it; joints, corrugation and a
+//! measured profile follow their formulas; the contact sees flat + rail profile, in-process and
+//! co-simulated alike.
+
+mod common;
+
+use common::{rel, scenario};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::Session;
+use railtrack::irregularity::{psd_m2_per_rad_m, RailProfile};
+use railtrack::model::{Corrugation, Joint, Psd};
+use railtrack::simulation::run_speed;
+
+const TAU: f64 = 2.0 * std::f64::consts::PI;
+
+/// ∫ S dΩ over [a, b] by the trapezoidal rule in log Ω (20 000 points).
+fn integral(psd: Psd, a: f64, b: f64) -> f64 {
+    let n = 20_000;
+    let (la, lb) = (a.ln(), b.ln());
+    let h = (lb - la) / n as f64;
+    (0..=n)
+        .map(|i| {
+            let o = (la + i as f64 * h).exp();
+            let w = if i == 0 || i == n { 0.5 } else { 1.0 };
+            w * psd_m2_per_rad_m(psd, o) * o * h
+        })
+        .sum()
+}
+
+/// In-place radix-2 FFT of (re, im).
+fn fft(re: &mut [f64], im: &mut [f64]) {
+    let n = re.len();
+    let mut j = 0;
+    for i in 1..n {
+        let mut bit = n >> 1;
+        while j & bit != 0 {
+            j ^= bit;
+            bit >>= 1;
+        }
+        j |= bit;
+        if i < j {
+            re.swap(i, j);
+            im.swap(i, j);
+        }
+    }
+    let mut len = 2;
+    while len <= n {
+        let ang = -TAU / len as f64;
+        for start in (0..n).step_by(len) {
+            for k in 0..len / 2 {
+                let (s, c) = (ang * k as f64).sin_cos();
+                let (a, b) = (start + k, start + k + len / 2);
+                let (tr, ti) = (re[b] * c - im[b] * s, re[b] * s + im[b] * c);
+                re[b] = re[a] - tr;
+                im[b] = im[a] - ti;
+                re[a] += tr;
+                im[a] += ti;
+            }
+        }
+        len <<= 1;
+    }
+}
+
+/// Welch estimate of the one-sided PSD (m²/(rad/m)) of samples `z` every `dx`, Hann segments of
+/// `seg` points with 50 % overlap: `(Ω_k, S_k)` for k = 1 … seg/2.
+fn welch(z: &[f64], dx: f64, seg: usize) -> Vec<(f64, f64)> {
+    let w: Vec<f64> = (0..seg)
+        .map(|i| 0.5 * (1.0 - (TAU * i as f64 / seg as f64).cos()))
+        .collect();
+    let u: f64 = w.iter().map(|v| v * v).sum::<f64>();
+    let mut acc = vec![0.0; seg / 2 + 1];
+    let mut count = 0;
+    let mut start = 0;
+    while start + seg <= z.len() {
+        let mean = z[start..start + seg].iter().sum::<f64>() / seg as f64;
+        let mut re: Vec<f64> = (0..seg).map(|i| (z[start + i] - mean) * w[i]).collect();
+        let mut im = vec![0.0; seg];
+        fft(&mut re, &mut im);
+        for k in 0..=seg / 2 {
+            acc[k] += re[k] * re[k] + im[k] * im[k];
+        }
+        count += 1;
+        start += seg / 2;
+    }
+    // One-sided density in Ω: 2 |Z_k|² dx / (2π Σ w²).
+    (1..seg / 2)
+        .map(|k| {
+            (
+                TAU * k as f64 / (seg as f64 * dx),
+                2.0 * acc[k] / count as f64 * dx / (TAU * u),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_synthesized_profile_has_its_spectrum_and_variance() {
+    for psd in [Psd::GermanLow, Psd::GermanHigh, Psd::Fra4, Psd::Fra6] {
+        let (lmin, lmax) = (1.0, 80.0);
+        let p = RailProfile::synthesize(psd, lmin, lmax, 7, 20_000.0);
+        let z = &p.samples_m;
+        let mean = z.iter().sum::<f64>() / z.len() as f64;
+        let var = z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / z.len() as f64;
+        let expected = integral(psd, TAU / lmax, TAU / lmin);
+        // 20 km hold 250 of the longest waves: the sample variance is within a few per cent.
+        assert!(
+            rel(var, expected) < 0.05,
+            "{psd:?}: variance {var:e} vs ∫S {expected:e}"
+        );
+        // Welch in octave bands strictly inside the generated band.
+        let est = welch(z, p.dx_m, 4096);
+        let mut lo = 2.0 * TAU / lmax;
+        while 2.0 * lo <= 0.5 * TAU / lmin {
+            let hi = 2.0 * lo;
+            let d_omega = est[1].0 - est[0].0;
+            let got: f64 = est
+                .iter()
+                .filter(|(o, _)| *o >= lo && *o < hi)
+                .map(|(_, s)| s * d_omega)
+                .sum();
+            let want = integral(psd, lo, hi);
+            assert!(
+                rel(got, want) < 0.15,
+                "{psd:?}, band [{lo:.3}, {hi:.3}) rad/m: Welch {got:e} vs ∫S {want:e}"
+            );
+            lo = hi;
+        }
+    }
+}
+
+#[test]
+fn the_seed_fixes_the_profile() {
+    let a = RailProfile::synthesize(Psd::GermanLow, 1.0, 80.0, 1, 300.0);
+    let b = RailProfile::synthesize(Psd::GermanLow, 1.0, 80.0, 1, 300.0);
+    let c = RailProfile::synthesize(Psd::GermanLow, 1.0, 80.0, 2, 300.0);
+    assert_eq!(a, b);
+    let d: f64 = a
+        .samples_m
+        .iter()
+        .zip(&c.samples_m)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(d > 1e-4, "different seeds, max difference {d}");
+    // Interpolation between the samples is smooth and passes through them.
+    for i in [10, 1000, 4321] {
+        let x = i as f64 * a.dx_m;
+        assert!((a.at(x) - a.samples_m[i]).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn joints_corrugation_and_measured_profiles_follow_their_formulas() {
+    let mut p = RailProfile::empty();
+    p.joints.push(Joint {
+        x_m: 10.0,
+        depth_m: 2e-3,
+        length_m: 1.0,
+    });
+    p.corrugation = Some(Corrugation {
+        wavelength_m: 0.05,
+        amplitude_m: 1e-5,
+        from_m: 20.0,
+        to_m: 21.0,
+    });
+    assert!((p.at(10.0) - 2e-3).abs() < 1e-15);
+    assert!((p.at(10.25) - 1e-3).abs() < 1e-15);
+    assert_eq!(p.at(10.6), 0.0);
+    // Full amplitude inside the taper, a sine of the given wavelength.
+    let x = 20.5 + 0.0125;
+    assert!((p.at(x) - 1e-5 * (TAU * (x - 20.0) / 0.05).sin()).abs() < 1e-15);
+    assert!(p.at(20.001).abs() < 1e-5 * 0.01, "tapered start");
+    assert_eq!(p.at(21.0), 0.0);
+
+    let m = RailProfile::from_points(&[(5.0, 0.0), (6.0, 1e-3), (8.0, -1e-3)], 0.01);
+    assert!((m.at(5.5) - 0.5e-3).abs() < 1e-12);
+    assert!((m.at(7.0) - 0.0).abs() < 1e-12);
+    assert_eq!(m.at(4.0), 0.0);
+    assert_eq!(m.at(9.0), 0.0);
+}
+
+#[test]
+fn a_measured_profile_file_is_checked_line_by_line() {
+    let dir = std::env::temp_dir().join(format!("railtrack-irr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("x_m,rail_0_m\n0,0\n1,1e-3\n", None),
+        ("x,z\n0,0\n1,0\n", Some("line 1: header")),
+        (
+            "x_m,rail_0_m\n0,0\n1,abc\n",
+            Some("line 3: rail_0_m = \"abc\" is not a number"),
+        ),
+        (
+            "x_m,rail_0_m\n0,0\n0,1\n",
+            Some("line 3: x_m = 0 does not increase"),
+        ),
+        ("x_m,rail_0_m\n0,0\n", Some("at least two rows")),
+    ];
+    for (i, (text, err)) in cases.iter().enumerate() {
+        let f = dir.join(format!("p{i}.csv"));
+        std::fs::write(&f, text).unwrap();
+        let r = railtrack::scenario::Scenario::load(
+            None,
+            &[format!("irregularity.track.profile_csv={}", f.display())],
+        );
+        match err {
+            None => assert!(r.is_ok(), "{r:?}"),
+            Some(needle) => {
+                let e = r.unwrap_err().to_string();
+                assert!(
+                    e.contains(needle) && e.contains(&format!("p{i}.csv")),
+                    "{e}"
+                );
+                assert!(e.starts_with("irregularity.track.profile_csv"), "{e}");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_contact_sees_flat_plus_rail_in_process_and_co_simulated() {
+    let s = scenario(&[
+        "irregularity.track.psd=german-high",
+        "irregularity.track.seed=3",
+        "irregularity.joints=[{x_m=89.0, depth_m=1e-3, length_m=1.0}]",
+        "run.start_x_m=87",
+        "solver.duration_s=0.05",
+    ]);
+    let r = run_speed(&s, 200.0, &mut |_, _| {}).unwrap();
+    let profile = RailProfile::from_scenario(&s).unwrap().unwrap();
+    let flat = railtrack::irregularity::WheelFlatProfile::new(
+        s.irregularity.wheel_flat.length_m,
+        s.vehicle.wheel_radius_m,
+        s.flat_impact_x_m(),
+    );
+    for row in &r.history {
+        let want = flat.depth_at(row.wheel_x_m) + profile.at(row.wheel_x_m);
+        assert!((row.irregularity_m - want).abs() < 1e-15);
+    }
+    // The rough rail and the joint change the contact force (vs a smooth rail).
+    let smooth = run_speed(
+        &scenario(&["run.start_x_m=87", "solver.duration_s=0.05"]),
+        200.0,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let diff = r
+        .history
+        .iter()
+        .zip(&smooth.history)
+        .fold(0.0_f64, |m, (a, b)| {
+            m.max((a.contact_force_n - b.contact_force_n).abs())
+        });
+    assert!(diff > 1e3, "{diff} N");
+    for mode in [VehicleCoupling::Exact, VehicleCoupling::Explicit] {
+        let mut link = DirectLink::new(Session::new(&s, 0).unwrap());
+        let c = run_vehicle(&mut link, &s, 200.0, mode).unwrap();
+        if mode == VehicleCoupling::Exact {
+            assert_eq!(c.history.len(), r.history.len());
+            for (a, b) in c.history.iter().zip(&r.history) {
+                assert!((a.contact_force_n - b.contact_force_n).abs() <= 1e-9 * 4e5);
+                assert_eq!(a.irregularity_m, b.irregularity_m);
+            }
+        }
+    }
+}
