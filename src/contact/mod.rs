@@ -18,7 +18,7 @@ use thiserror::Error;
 use crate::model::{Contact, ContactModel};
 
 /// A unilateral contact law `Q = f(δ)`, zero for `δ ≤ 0` (loss of contact).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum ContactLaw {
     /// `Q = k δ` for `δ > 0` (the seed's linearized Hertz spring).
     Linear {

@@ -32,17 +32,31 @@ fn refuse<T>(code: i32, text: String) -> Check<T> {
     Err(Refusal(code, text))
 }
 
-/// Full solver state of a session, as written by a checkpoint.
+/// Everything a restore needs, as written by a checkpoint: the track it belongs to (compared
+/// whole on restore, not only its size), the integrator's step and collocation, the session's
+/// wheels, coupling, contact laws and warm start, the probes, and both states.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Checkpoint {
     protocol: u32,
     dt_s: f64,
+    theta: f64,
+    /// The track data as JSON (self-describing: the track is compared whole on restore).
+    track_json: String,
+    track_length_m: f64,
     n_dof: usize,
     n_wheels: usize,
     coupling: u32,
+    client_wait: u32,
+    laws: Vec<ContactLaw>,
+    warm_start_n: Vec<f64>,
+    probes_x_m: Vec<f64>,
     step_index: i64,
     state: TrackState,
     initial: TrackState,
+}
+
+fn track_json(t: &crate::model::Track) -> String {
+    serde_json::to_string(t).unwrap_or_default()
 }
 
 /// The co-simulation session of one server.
@@ -591,17 +605,9 @@ impl Session {
         if path.is_empty() {
             return refuse(status::INVALID_VALUE, "path: empty".to_string());
         }
-        let cp = Checkpoint {
-            protocol: PROTOCOL_VERSION,
-            dt_s: self.dt_s,
-            n_dof: self.track.system().n_dof(),
-            n_wheels: self.n_wheels,
-            coupling: self.coupling,
-            step_index: self.step_index,
-            state: self.track.state().clone(),
-            initial: self.track.initial_state().clone(),
-        };
-        let bytes = crate::codec::encode(&cp).map_err(|e| Refusal(status::CHECKPOINT_FAILED, e))?;
+        let bytes = self
+            .checkpoint_bytes()
+            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, e))?;
         std::fs::write(path, bytes)
             .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
         out.header.step_index = self.step_index;
@@ -614,40 +620,110 @@ impl Session {
         let path = req.path_str();
         let bytes = std::fs::read(path)
             .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
-        let cp: Checkpoint = crate::codec::decode(&bytes)
+        self.restore_bytes(&bytes)
             .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
-        let n = self.track.system().n_dof();
-        if cp.protocol != PROTOCOL_VERSION
-            || cp.dt_s != self.dt_s
-            || cp.n_dof != n
-            || cp.n_wheels != self.n_wheels
-            || cp.coupling != self.coupling
-            || cp.state.u.len() != n
-            || cp.initial.u.len() != n
-        {
-            return refuse(
-                status::CHECKPOINT_FAILED,
-                format!(
-                    "path = {path}: checkpoint of another session (Δt {} s, {} DOF, {} wheels, \
-                     coupling {}) than this one (Δt {} s, {n} DOF, {} wheels, coupling {})",
-                    cp.dt_s,
-                    cp.n_dof,
-                    cp.n_wheels,
-                    cp.coupling,
-                    self.dt_s,
-                    self.n_wheels,
-                    self.coupling
-                ),
-            );
-        }
-        self.track
-            .set_states(cp.state, cp.initial)
-            .map_err(|e| Refusal(status::CHECKPOINT_FAILED, format!("path = {path}: {e}")))?;
-        self.step_index = cp.step_index;
-        self.prepared = None;
         out.header.step_index = self.step_index;
         out.header.time_s = self.step_index as f64 * self.dt_s;
         self.report_probes(out);
+        Ok(())
+    }
+
+    /// The session's complete state as bytes (the in-memory form of a checkpoint, for
+    /// embedding hosts: C ABI, FMU state get/set).
+    ///
+    /// # Errors
+    /// The encoder failed.
+    pub fn checkpoint_bytes(&self) -> Result<Vec<u8>, String> {
+        let n = self.n_wheels;
+        let cp = Checkpoint {
+            protocol: PROTOCOL_VERSION,
+            dt_s: self.dt_s,
+            theta: self.theta,
+            track_json: track_json(&self.track.system().params),
+            track_length_m: self.track.system().length_m(),
+            n_dof: self.track.system().n_dof(),
+            n_wheels: n,
+            coupling: self.coupling,
+            client_wait: self.client_wait,
+            laws: self.laws.clone(),
+            warm_start_n: self.q[..n + self.track.support_laws().len()].to_vec(),
+            probes_x_m: self.track.probes().iter().map(|p| p.x_m).collect(),
+            step_index: self.step_index,
+            state: self.track.state().clone(),
+            initial: self.track.initial_state().clone(),
+        };
+        crate::codec::encode(&cp)
+    }
+
+    /// Restores a state written by [`Self::checkpoint_bytes`] (or a checkpoint file). The
+    /// checkpoint must belong to this track (the same track data, Δt and integrator); it brings
+    /// its own wheels, coupling, contact laws, warm start and probes. Nothing changes when it is
+    /// refused.
+    ///
+    /// # Errors
+    /// Bytes that do not decode, or a checkpoint of another track, step or integrator.
+    pub fn restore_bytes(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let cp: Checkpoint = crate::codec::decode(bytes)?;
+        let n = self.track.system().n_dof();
+        let here = &self.track.system().params;
+        if cp.protocol != PROTOCOL_VERSION {
+            return Err(format!(
+                "checkpoint of protocol {}, this server speaks {PROTOCOL_VERSION}",
+                cp.protocol
+            ));
+        }
+        if cp.dt_s != self.dt_s || cp.theta != self.theta {
+            return Err(format!(
+                "checkpoint with Δt = {} s, θ = {}; this server integrates with Δt = {} s, θ = {}",
+                cp.dt_s, cp.theta, self.dt_s, self.theta
+            ));
+        }
+        if cp.track_json != track_json(here) || cp.n_dof != n {
+            return Err(format!(
+                "checkpoint of another track ({} m, {} DOF) than this server's ({} m, {n} DOF), or \
+                 of the same size with other track data",
+                cp.track_length_m,
+                cp.n_dof,
+                here.modelled_length_m()
+            ));
+        }
+        let h = self.track.support_laws().len();
+        let sizes_ok = [&cp.state, &cp.initial]
+            .iter()
+            .all(|s| s.u.len() == n && s.v.len() == n && s.a.len() == n);
+        if !sizes_ok
+            || cp.n_wheels == 0
+            || cp.n_wheels > MAX_WHEELS
+            || cp.laws.len() != cp.n_wheels
+            || cp.warm_start_n.len() != cp.n_wheels + h
+            || (cp.coupling != coupling::DISPLACEMENT && cp.coupling != coupling::FORCE)
+            || cp.client_wait > wait::BLOCK
+        {
+            return Err("checkpoint is inconsistent (sizes, wheel count or modes)".into());
+        }
+        // Probes first: the only step that can still fail.
+        if cp.probes_x_m
+            != self
+                .track
+                .probes()
+                .iter()
+                .map(|p| p.x_m)
+                .collect::<Vec<_>>()
+        {
+            self.track
+                .set_probes(&cp.probes_x_m)
+                .map_err(|e| format!("checkpoint probes: {e}"))?;
+        }
+        self.track
+            .set_states(cp.state, cp.initial)
+            .map_err(|e| e.to_string())?;
+        self.n_wheels = cp.n_wheels;
+        self.coupling = cp.coupling;
+        self.client_wait = cp.client_wait;
+        self.laws = cp.laws;
+        self.q[..cp.warm_start_n.len()].copy_from_slice(&cp.warm_start_n);
+        self.step_index = cp.step_index;
+        self.prepared = None;
         Ok(())
     }
 }

@@ -188,6 +188,19 @@ impl LocalTrack {
         &self.probes
     }
 
+    /// Replaces the probes by those at `probes_x_m`.
+    ///
+    /// # Errors
+    /// A probe off the track; nothing changes then.
+    pub fn set_probes(&mut self, probes_x_m: &[f64]) -> Result<(), TrackError> {
+        let probes = probes_x_m
+            .iter()
+            .map(|&x| Probe::new(&self.system, x))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.probes = probes;
+        Ok(())
+    }
+
     /// Static equilibrium under point loads `(x_m, P_n)` becomes the committed and the initial
     /// state.
     ///
