@@ -121,7 +121,7 @@ pub mod status {
 }
 
 /// Common header of requests and responses.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_header_v1")]
 #[repr(C)]
 pub struct Header {
@@ -143,7 +143,7 @@ pub struct Header {
 }
 
 /// Per-wheel input.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_wheel_input_v1")]
 #[repr(C)]
 pub struct WheelInput {
@@ -169,7 +169,7 @@ pub struct WheelInput {
 }
 
 /// Client → server.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_request_v1")]
 #[repr(C)]
 pub struct Request {
@@ -213,7 +213,7 @@ impl Default for Request {
 }
 
 /// Per-wheel output.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_wheel_output_v1")]
 #[repr(C)]
 pub struct WheelOutput {
@@ -236,7 +236,7 @@ pub struct WheelOutput {
 }
 
 /// States at one probe (rail at `x_m`, the sleeper nearest to it), at the end of the step.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_probe_v1")]
 #[repr(C)]
 pub struct ProbeOutput {
@@ -257,7 +257,7 @@ pub struct ProbeOutput {
 }
 
 /// Server → client.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("railtrack_cosim_response_v1")]
 #[repr(C)]
 pub struct Response {

@@ -42,18 +42,30 @@ pub struct ServeStats {
     pub clients_lost: u64,
 }
 
+/// Why `serve` stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The scenario's track cannot be stepped (e.g. its effective stiffness does not factorize,
+    /// or a probe is off the track).
+    #[error("track: {0}")]
+    Track(#[from] crate::solver::TrackError),
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
 /// Serves `scenario`'s track until a shutdown request or a termination signal. `log` receives
 /// one line per session event.
 ///
 /// # Errors
-/// iceoryx2 failures, or a scenario whose effective stiffness cannot be factorized.
+/// [`ServeError::Track`] for a track that cannot be stepped, [`ServeError::Transport`] for
+/// iceoryx2 failures.
 pub fn serve(
     scenario: &Scenario,
     opts: &ServeOptions,
     log: &mut dyn FnMut(&str),
-) -> Result<ServeStats, TransportError> {
-    let mut session = Session::new(scenario, opts.wait.code())
-        .map_err(|e| TransportError::Iceoryx(format!("track: {e}")))?;
+) -> Result<ServeStats, ServeError> {
+    let mut session = Session::new(scenario, opts.wait.code())?;
     let ports = ServerPorts::open(&opts.instance, true)?;
     let mut stats = ServeStats::default();
     loop {
@@ -108,7 +120,7 @@ pub fn serve(
                 log("interrupted");
                 return Ok(stats);
             }
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.into()),
         }
     }
 }

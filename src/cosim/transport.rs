@@ -88,15 +88,9 @@ fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
 
 type Ipc = ipc::Service;
 
-/// Plain data: `#[repr(C)]`, `Copy`, and valid for every bit pattern.
-///
-/// # Safety
-/// Only for types made of integers, floats and arrays of them, without padding invariants.
-pub(crate) unsafe trait Pod: Copy {}
-// SAFETY: both are repr(C) structs of f64, u32, i32, i64, u64 and u8 (arrays) only.
-unsafe impl Pod for Request {}
-// SAFETY: as above.
-unsafe impl Pod for Response {}
+/// The wire types are plain data, checked by `bytemuck`'s derive (no padding, every bit
+/// pattern a valid value).
+pub(crate) use bytemuck::Pod;
 
 /// The ports of one side.
 pub(crate) struct Ports<
@@ -218,12 +212,11 @@ where
         Tx: Pod,
     {
         let mut sample = self.tx.loan_uninit().map_err(ice("loan"))?;
-        // SAFETY: `Tx: Pod` is plain data for which every bit pattern is a valid value, and the
-        // publisher's data segment is shared memory that is zero-filled when created and only
-        // ever holds `Tx` values written by this publisher, so its bytes are initialized.
-        let payload: &mut Tx = unsafe { sample.payload_mut().assume_init_mut() };
+        // Initialize the whole payload first (a memset of the message, no reliance on how the
+        // shared memory was created), then let `fill` write the fields of this message.
+        let payload: &mut Tx = sample.payload_mut().write(Tx::zeroed());
         fill(payload);
-        // SAFETY: as above; `fill` has written every field the protocol lets the receiver read.
+        // SAFETY: the payload was fully initialized by the `write` above.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(ice("send"))?;
         if wake_peer {
