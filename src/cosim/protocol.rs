@@ -121,7 +121,9 @@ pub mod status {
 }
 
 /// Common header of requests and responses.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("railtrack_cosim_header_v1")]
 #[repr(C)]
 pub struct Header {
@@ -143,7 +145,9 @@ pub struct Header {
 }
 
 /// Per-wheel input.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("railtrack_cosim_wheel_input_v1")]
 #[repr(C)]
 pub struct WheelInput {
@@ -213,7 +217,9 @@ impl Default for Request {
 }
 
 /// Per-wheel output.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("railtrack_cosim_wheel_output_v1")]
 #[repr(C)]
 pub struct WheelOutput {
@@ -236,7 +242,9 @@ pub struct WheelOutput {
 }
 
 /// States at one probe (rail at `x_m`, the sleeper nearest to it), at the end of the step.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("railtrack_cosim_probe_v1")]
 #[repr(C)]
 pub struct ProbeOutput {
