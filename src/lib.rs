@@ -42,6 +42,7 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod capi;
 pub mod codec;
 pub mod contact;
 pub mod cosim;

@@ -1,0 +1,113 @@
+/*
+ * railtrack.h — the C ABI of librailtrack (cdylib `librailtrack.so`, staticlib `librailtrack.a`).
+ *
+ * One opaque handle over either
+ *   - an EMBEDDED track, solved in the caller's process (railtrack_open_embedded), or
+ *   - a CLIENT of a running `railtrack serve --instance NAME` over iceoryx2 shared memory
+ *     (railtrack_open_client),
+ * with the same calls and semantics, so a host switches between them with the line that opens
+ * the handle. No knowledge of iceoryx2 or of the message layout is needed.
+ *
+ * Conventions: SI units, vertical quantities downward positive, contact forces compressive
+ * positive. Wheel arrays have the n_wheels of the handshake; matrices are n × n row-major.
+ * Time points: a step from t = kΔt evaluates the contact at the collocation time t + θΔt
+ * (θ from railtrack_info; 1 for Newmark and HHT-α); positions x_m are at the collocation time,
+ * x_end_m at t + Δt, where the rail state is reported.
+ *
+ * Errors: every function returns RAILTRACK_OK (0) or a negative code; the text of the last
+ * error of the calling thread (naming the field and the allowed range) is copied out by
+ * railtrack_last_error. A refused call changes nothing. No panic crosses the boundary.
+ * Threads: a handle is used by one thread at a time; handles are independent.
+ * Pointers: inputs must point to as many readable values as stated; outputs may be NULL
+ * (not written) unless stated otherwise.
+ */
+#ifndef RAILTRACK_H
+#define RAILTRACK_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define RAILTRACK_ABI_VERSION 1
+
+#define RAILTRACK_OK 0
+#define RAILTRACK_ERR_ARGUMENT (-1)
+#define RAILTRACK_ERR_SCENARIO (-2)
+#define RAILTRACK_ERR_REFUSED (-3)
+#define RAILTRACK_ERR_TRANSPORT (-4)
+#define RAILTRACK_ERR_INTERNAL (-5)
+#define RAILTRACK_ERR_BUFFER (-6)
+#define RAILTRACK_ERR_UNSUPPORTED (-7)
+
+/* coupling modes of railtrack_handshake */
+#define RAILTRACK_COUPLING_DISPLACEMENT 1u /* the track solves the contact from wheel displacements */
+#define RAILTRACK_COUPLING_FORCE 2u        /* the caller sends the contact forces */
+
+/* flags of railtrack_step */
+#define RAILTRACK_TENTATIVE 1u    /* compute the step, do not commit it */
+#define RAILTRACK_PREPARE_NEXT 2u /* also return w_free and the compliance of the next step */
+
+typedef struct railtrack_t railtrack_t;
+
+/* Outputs of a step; every pointer may be NULL. */
+typedef struct railtrack_step_outputs {
+    double *contact_force_n;  /* [n] at the collocation time, N */
+    double *rail_disp_m;      /* [n] rail under each wheel at t + Δt (x_end_m), m */
+    double *w_free_m;         /* [n] rail at the collocation time without contact forces, m */
+    double *compliance;       /* [n*n] rail compliance of this step: w = w_free + H Q, m/N */
+    double *next_w_free_m;    /* [n] with RAILTRACK_PREPARE_NEXT: next step's w_free, m */
+    double *next_compliance;  /* [n*n] with RAILTRACK_PREPARE_NEXT: next step's H, m/N */
+} railtrack_step_outputs;
+
+uint32_t railtrack_abi_version(void);
+/* The library version, a static NUL-terminated string. */
+const char *railtrack_version(void);
+/* Copies the calling thread's last error (NUL-terminated, truncated to len) and returns its full
+ * length in bytes. */
+size_t railtrack_last_error(char *buf, size_t len);
+
+/* scenario_toml: TOML text layered over the embedded default scenario (NULL: the default). */
+int railtrack_open_embedded(const char *scenario_toml, railtrack_t **out_handle);
+/* Busy-polling client of `railtrack serve --instance instance`; timeout_s for the server to
+ * appear and for every answer, in (0, 3600]. */
+int railtrack_open_client(const char *instance, double timeout_s, railtrack_t **out_handle);
+/* Closes the handle (NULL is ignored); a client does not stop the server. */
+void railtrack_close(railtrack_t *h);
+
+/* Δt (s), θ and the modelled track length (m); NaN for a client before its handshake. */
+int railtrack_info(railtrack_t *h, double *dt_s, double *theta, double *track_length_m);
+
+/* Starts a session: n_wheels (1..16) at x_m[n] in static equilibrium under static_load_n[n];
+ * dt_s must equal the track's. rail_disp_m[n] (may be NULL): the rail under each wheel. */
+int railtrack_handshake(railtrack_t *h, uint32_t n_wheels, uint32_t coupling, double dt_s,
+                        const double *x_m, const double *static_load_n, double wheel_radius_m,
+                        double *rail_disp_m);
+
+/* One step from t = kΔt (k counts committed steps since the handshake).
+ * x_m[n]: collocation positions; x_end_m[n]: positions at t + Δt;
+ * input[n]: wheel displacements at the collocation time (displacement coupling, m) or contact
+ *           forces (force coupling, N);
+ * irregularity_m[n]: displacement coupling only, may be NULL (0);
+ * next_x_m[n]: with RAILTRACK_PREPARE_NEXT, the next step's collocation positions, else NULL. */
+int railtrack_step(railtrack_t *h, uint32_t flags, const double *x_m, const double *x_end_m,
+                   const double *input, const double *irregularity_m, const double *next_x_m,
+                   const railtrack_step_outputs *outputs);
+
+/* Embedded handles: the complete state into buf[cap]; *len receives its size (with a NULL or
+ * too small buf: RAILTRACK_ERR_BUFFER and the size needed). Client handles:
+ * RAILTRACK_ERR_UNSUPPORTED. */
+int railtrack_checkpoint(railtrack_t *h, uint8_t *buf, size_t cap, size_t *len);
+int railtrack_restore(railtrack_t *h, const uint8_t *buf, size_t len);
+
+int railtrack_reset(railtrack_t *h);    /* back to the state of the handshake */
+int railtrack_ping(railtrack_t *h);     /* a round trip without effect */
+int railtrack_shutdown(railtrack_t *h); /* client: ask the server to stop; embedded: no effect */
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* RAILTRACK_H */
