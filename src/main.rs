@@ -127,6 +127,10 @@ enum Command {
         /// Write the latency distributions (CDF) as PNG.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Instead: a long co-simulation (`--steps`, default 1 000 000) reporting latency and
+        /// resident memory of both processes per 100 000 steps.
+        #[arg(long)]
+        soak: bool,
     },
     /// Echo peer of `railtrack bench` (started by it).
     #[command(hide = true)]
@@ -211,7 +215,14 @@ fn main() -> ExitCode {
             steps,
             json,
             plot,
-        } => cmd_bench(quick, steps, json.as_deref(), plot.as_deref()),
+            soak,
+        } => {
+            if soak {
+                cmd_soak(steps, json.as_deref())
+            } else {
+                cmd_bench(quick, steps, json.as_deref(), plot.as_deref())
+            }
+        }
         Command::BenchPeer {
             transport,
             endpoint,
@@ -666,6 +677,25 @@ fn cmd_cosim_demo(
         vs["round_trip_us"]["p99"]
     );
     out!("wrote {}", path.display());
+    Ok(())
+}
+
+fn cmd_soak(steps: Option<usize>, json: Option<&Path>) -> Result<(), String> {
+    let steps = steps.unwrap_or(1_000_000);
+    if !(1_000..=100_000_000).contains(&steps) {
+        return Err(format!("--steps {steps}: must be in 1000..=100000000"));
+    }
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
+    out!("soak: {steps} co-simulated steps over the embedded track (server and vehicle in two processes)");
+    let v = railtrack::bench::soak::run(steps, &launcher, &mut |l| out!("{l}"))?;
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
     Ok(())
 }
 

@@ -74,3 +74,31 @@ fn bench_rejects_a_bad_sample_count() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--steps 5"));
 }
+
+#[test]
+fn a_short_soak_reports_latency_and_memory_per_window() {
+    let dir = std::env::temp_dir().join(format!("railtrack-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("soak.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["bench", "--soak", "--steps", "200000", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["steps"], 200_000);
+    let w = v["windows"].as_array().unwrap();
+    assert_eq!(w.len(), 2);
+    for x in w {
+        assert!(x["step_us"]["p50_us"].as_f64().unwrap() > 0.0);
+        assert!(x["rss_kb"]["vehicle"].as_u64().unwrap() > 0);
+        assert!(x["rss_kb"]["server"].as_u64().unwrap() > 0);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,6 +4,7 @@
 
 pub mod peer;
 pub mod report;
+pub mod soak;
 
 use std::process::Child;
 use std::time::{Duration, Instant};

@@ -168,6 +168,20 @@ impl<'a, E: Exchange> RemoteTrack<'a, E> {
         Ok(r)
     }
 
+    /// Sends `request` as it is (e.g. a SHUTDOWN at the end of a run) and returns the answer's
+    /// status.
+    ///
+    /// # Errors
+    /// The transport failed.
+    pub fn exchange_raw(&mut self, request: &Request) -> Result<i32, VehicleError> {
+        self.exchanges += 1;
+        let r = self
+            .link
+            .exchange(request)
+            .map_err(|e| VehicleError::Transport(Box::new(e)))?;
+        Ok(r.header.status)
+    }
+
     fn take_prepared(&mut self, r_next_w_free: &[f64], r_next_h: &[f64]) {
         let n = self.n;
         self.w_free[..n].copy_from_slice(&r_next_w_free[..n]);
