@@ -2,6 +2,41 @@
 //! benchmark and by the co-simulation client's round-trip record).
 
 use hdrhistogram::Histogram;
+
+/// CPU time (user + system) this process has used so far, s.
+#[must_use]
+pub fn process_cpu_s() -> f64 {
+    // SAFETY: getrusage writes into the zero-initialized struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// CPU time (user + system) process `pid` has used so far, s (`/proc/<pid>/stat`, in clock
+/// ticks of 10 ms); NaN where unknown.
+#[must_use]
+pub fn other_process_cpu_s(pid: u32) -> f64 {
+    let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return f64::NAN;
+    };
+    // Fields after the command name (which may hold spaces) in parentheses.
+    let Some(rest) = s.rsplit_once(')').map(|x| x.1) else {
+        return f64::NAN;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name.
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (ticks(11) + ticks(12)) / hz
+}
 use serde::Serialize;
 
 /// Percentiles of a latency histogram, µs.

@@ -188,6 +188,20 @@ pub fn transport_case(
     wheels: usize,
     samples: usize,
 ) -> Result<Histogram<u64>, String> {
+    Ok(transport_case_cpu(launcher, transport, wheels, samples)?.0)
+}
+
+/// As [`transport_case`], with the CPU time per round trip of this process and of the peer, µs
+/// (the peer's from `/proc` in 10 ms ticks).
+///
+/// # Errors
+/// As [`transport_case`].
+pub fn transport_case_cpu(
+    launcher: &dyn report::Launcher,
+    transport: Transport,
+    wheels: usize,
+    samples: usize,
+) -> Result<(Histogram<u64>, f64, f64), String> {
     let udp = if transport == Transport::UdpBlocking {
         Some(peer::udp_client_socket()?)
     } else {
@@ -200,6 +214,7 @@ pub fn transport_case(
     let child = launcher
         .bench_peer(transport, &endpoint)
         .map_err(|e| format!("cannot start the bench peer: {e}"))?;
+    let peer_pid = child.id();
     let _guard = Guard(child);
     let mut client = match udp {
         Some((sock, _)) => peer::udp_finish(sock, wheels)?,
@@ -207,7 +222,12 @@ pub fn transport_case(
     };
     let warm = (samples / 10).max(1000);
     let mut h = histogram();
+    let (mut cpu0, mut peer0) = (0.0, 0.0);
     for k in 0..warm + samples {
+        if k == warm {
+            cpu0 = crate::stats::process_cpu_s();
+            peer0 = crate::stats::other_process_cpu_s(peer_pid);
+        }
         let t = Instant::now();
         client.round_trip(k as u64)?;
         let ns = t.elapsed().as_nanos() as u64;
@@ -215,8 +235,11 @@ pub fn transport_case(
             let _ = h.record(ns.max(1));
         }
     }
+    let per = |t1: f64, t0: f64| (t1 - t0) / samples as f64 * 1e6;
+    let cpu = per(crate::stats::process_cpu_s(), cpu0);
+    let peer_cpu = per(crate::stats::other_process_cpu_s(peer_pid), peer0);
     client.stop();
-    Ok(h)
+    Ok((h, cpu, peer_cpu))
 }
 
 /// Wall time of the seed scenario at its highest speed in-process and co-simulated over

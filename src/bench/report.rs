@@ -3,7 +3,7 @@
 
 use std::process::Child;
 
-use super::{coupled_case, end_to_end, latency, solver_case, transport_case, Transport};
+use super::{coupled_case, end_to_end, latency, solver_case, transport_case_cpu, Transport};
 use crate::model::{RailElement, VehicleKind, Zone};
 use crate::output::plot::Series;
 use crate::scenario::Scenario;
@@ -153,27 +153,32 @@ pub fn run(
     for wheels in [1usize, 16] {
         say!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
         say!(
-            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9}",
             "transport",
             "p50 µs",
             "p90 µs",
             "p99 µs",
             "p99.9 µs",
-            "max µs"
+            "max µs",
+            "cpu µs/rt",
+            "peer cpu"
         );
         for t in Transport::ALL {
-            let h = transport_case(launcher, t, wheels, samples)?;
+            let (h, cpu, peer_cpu) = transport_case_cpu(launcher, t, wheels, samples)?;
             let l = latency(&h);
             say!(
-                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
+                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1} {:>10.2} {:>9.2}",
                 t.name(),
                 l.p50_us,
                 l.p90_us,
                 l.p99_us,
                 l.p999_us,
-                l.max_us
+                l.max_us,
+                cpu,
+                peer_cpu
             );
-            let v = serde_json::to_value(l).map_err(|e| e.to_string())?;
+            let mut v = serde_json::to_value(l).map_err(|e| e.to_string())?;
+            v["cpu_us_per_round_trip"] = serde_json::json!({"client": cpu, "peer": peer_cpu});
             if wheels == 1 {
                 transport.insert(t.name().to_string(), v);
                 let pts: Vec<(f64, f64)> = (0..=400)
