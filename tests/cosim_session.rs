@@ -216,7 +216,9 @@ fn requests_before_the_handshake_and_bad_handshakes_are_refused() {
     h.dt_s = 1e-4;
     h.coupling = 7;
     sess.handle(&h, &mut out);
-    assert_eq!(out.header.status, status::UNKNOWN_KIND);
+    // A bad field value is INVALID_VALUE (UNKNOWN_KIND is for header.kind only).
+    assert_eq!(out.header.status, status::INVALID_VALUE);
+    assert!(out.message_str().starts_with("coupling = 7"));
     h.coupling = coupling::FORCE;
     h.wheels[0].radius_m = 0.0;
     sess.handle(&h, &mut out);

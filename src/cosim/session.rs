@@ -244,7 +244,7 @@ impl Session {
         }
         if req.coupling != coupling::DISPLACEMENT && req.coupling != coupling::FORCE {
             return refuse(
-                status::UNKNOWN_KIND,
+                status::INVALID_VALUE,
                 format!(
                     "coupling = {}: expected 1 (displacement) or 2 (force)",
                     req.coupling
