@@ -10,61 +10,12 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
+#[path = "common/transfer_matrix.rs"]
+mod transfer_matrix;
 
 use common::{rel, scenario};
 use railtrack::simulation::{run_speed, InProcess};
 use railtrack::solver::TrackSystem;
-
-/// Transfer-matrix deflections at the supports: support `i` is `k_s (w − g_i)` where `active[i]`.
-fn transfer_matrix(
-    ei: f64,
-    k: f64,
-    gaps: &[f64],
-    active: &[bool],
-    spacing: f64,
-    x_p: f64,
-    p: f64,
-) -> Vec<f64> {
-    type State = [[f64; 3]; 4];
-    let field = |s: &mut State, l: f64| {
-        for c in 0..3 {
-            let (w, t, m, v) = (s[0][c], s[1][c], s[2][c], s[3][c]);
-            s[0][c] = w + t * l + m * l * l / 2.0 + v * l * l * l / 6.0;
-            s[1][c] = t + m * l + v * l * l / 2.0;
-            s[2][c] = m + v * l;
-            s[3][c] = v;
-        }
-    };
-    let mut s: State = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]];
-    let mut at = Vec::new();
-    let mut x = 0.0;
-    for i in 0..gaps.len() {
-        let xi = i as f64 * spacing;
-        if x_p > x && x_p < xi {
-            field(&mut s, x_p - x);
-            s[3][2] += p / ei;
-            x = x_p;
-        }
-        field(&mut s, xi - x);
-        x = xi;
-        if (x_p - xi).abs() < 1e-12 {
-            s[3][2] += p / ei;
-        }
-        at.push([s[0][0], s[0][1], s[0][2]]);
-        if active[i] {
-            for c in 0..2 {
-                s[3][c] -= k * s[0][c] / ei;
-            }
-            s[3][2] -= k * (s[0][2] - gaps[i]) / ei;
-        }
-    }
-    let (a, b, e) = (s[2][0], s[2][1], -s[2][2]);
-    let (c, d, f) = (s[3][0], s[3][1], -s[3][2]);
-    let det = a * d - b * c;
-    let w0 = (e * d - b * f) / det;
-    let t0 = (a * f - e * c) / det;
-    at.iter().map(|r| r[0] * w0 + r[1] * t0 + r[2]).collect()
-}
 
 #[test]
 fn static_deflection_over_hanging_sleepers_matches_the_transfer_matrix() {
@@ -99,11 +50,18 @@ fn static_deflection_over_hanging_sleepers_matches_the_transfer_matrix() {
             let active: Vec<bool> = (0..=bays)
                 .map(|i| gaps[i] == 0.0 || w[i] > gaps[i])
                 .collect();
-            let reference = transfer_matrix(
+            let reference = transfer_matrix::deflections(
                 s.track.rail.bending_stiffness_nm2(),
-                s.track.support_stiffness_n_m(),
-                &gaps,
-                &active,
+                f64::INFINITY,
+                &gaps
+                    .iter()
+                    .zip(&active)
+                    .map(|(&gap, &active)| transfer_matrix::Spring {
+                        k: s.track.support_stiffness_n_m(),
+                        gap,
+                        active,
+                    })
+                    .collect::<Vec<_>>(),
                 s.track.sleeper_spacing_m,
                 x_p,
                 p,

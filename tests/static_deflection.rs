@@ -14,55 +14,11 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
+#[path = "common/transfer_matrix.rs"]
+mod transfer_matrix;
 
 use common::{rel, scenario};
 use railtrack::solver::TrackSystem;
-
-/// Transfer-matrix deflections at the supports of a beam on `bays + 1` springs of stiffness
-/// `k[i]`, load `p` at `x_p`.
-fn transfer_matrix(ei: f64, k: &[f64], spacing: f64, bays: usize, x_p: f64, p: f64) -> Vec<f64> {
-    // Carry the affine map state(x) = A·[w0, θ0] + b along the beam.
-    type State = [[f64; 3]; 4]; // columns: coefficient of w0, of θ0, constant
-    let field = |s: &mut State, l: f64| {
-        for c in 0..3 {
-            let (w, t, m, v) = (s[0][c], s[1][c], s[2][c], s[3][c]);
-            s[0][c] = w + t * l + m * l * l / 2.0 + v * l * l * l / 6.0;
-            s[1][c] = t + m * l + v * l * l / 2.0;
-            s[2][c] = m + v * l;
-            s[3][c] = v;
-        }
-    };
-    let mut s: State = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]];
-    let mut at_support = Vec::new();
-    let mut x = 0.0;
-    for i in 0..=bays {
-        let xi = i as f64 * spacing;
-        if x_p > x && x_p < xi {
-            field(&mut s, x_p - x);
-            s[3][2] += p / ei;
-            x = x_p;
-        }
-        field(&mut s, xi - x);
-        x = xi;
-        if (x_p - xi).abs() < 1e-12 {
-            s[3][2] += p / ei;
-        }
-        at_support.push([s[0][0], s[0][1], s[0][2]]);
-        for c in 0..3 {
-            s[3][c] -= k[i] * s[0][c] / ei;
-        }
-    }
-    // Free right end: w'' = w''' = 0.
-    let (a, b, e) = (s[2][0], s[2][1], -s[2][2]);
-    let (c, d, f) = (s[3][0], s[3][1], -s[3][2]);
-    let det = a * d - b * c;
-    let w0 = (e * d - b * f) / det;
-    let t0 = (a * f - e * c) / det;
-    at_support
-        .iter()
-        .map(|r| r[0] * w0 + r[1] * t0 + r[2])
-        .collect()
-}
 
 #[test]
 fn fem_matches_transfer_matrix_at_every_sleeper() {
@@ -78,11 +34,14 @@ fn fem_matches_transfer_matrix_at_every_sleeper() {
             let p = 1.0e5;
             let u = sys.static_displacement(&[(x_p, p)]).unwrap();
             let ei = s.track.rail.bending_stiffness_nm2();
-            let reference = transfer_matrix(
+            let reference = transfer_matrix::deflections(
                 ei,
-                &vec![s.track.support_stiffness_n_m(); s.track.bays() + 1],
+                f64::INFINITY,
+                &transfer_matrix::bilateral(&vec![
+                    s.track.support_stiffness_n_m();
+                    s.track.bays() + 1
+                ]),
                 s.track.sleeper_spacing_m,
-                s.track.bays(),
                 x_p,
                 p,
             );
@@ -127,11 +86,11 @@ fn soft_zone_matches_transfer_matrix_at_every_sleeper() {
                 3,
                 "three soft supports: {k:?}"
             );
-            let reference = transfer_matrix(
+            let reference = transfer_matrix::deflections(
                 s.track.rail.bending_stiffness_nm2(),
-                &k,
+                f64::INFINITY,
+                &transfer_matrix::bilateral(&k),
                 s.track.sleeper_spacing_m,
-                s.track.bays(),
                 x_p,
                 p,
             );

@@ -10,6 +10,8 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
+#[path = "common/transfer_matrix.rs"]
+mod transfer_matrix;
 
 use common::{rel, scenario};
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -17,59 +19,6 @@ use railtrack::fem::{shear_parameter, timoshenko_mass, timoshenko_stiffness};
 use railtrack::solver::TrackSystem;
 
 const TIMO: &str = "track.rail.element=timoshenko";
-
-/// Transfer-matrix deflections at the supports (stiffness `k`) of a Timoshenko beam, load `p`
-/// at `x_p`, free ends (`M = Q = 0`).
-fn transfer_matrix(
-    ei: f64,
-    kga: f64,
-    k: f64,
-    spacing: f64,
-    bays: usize,
-    x_p: f64,
-    p: f64,
-) -> Vec<f64> {
-    // state(x) = A·[w0, ψ0] + b, columns: coefficient of w0, of ψ0, constant.
-    type State = [[f64; 3]; 4]; // rows: w, ψ, ψ', ψ''
-    let field = |s: &mut State, l: f64| {
-        for c in 0..3 {
-            let (w, t, m, v) = (s[0][c], s[1][c], s[2][c], s[3][c]);
-            s[0][c] = w + t * l + m * l * l / 2.0 + v * l * l * l / 6.0 - ei * v * l / kga;
-            s[1][c] = t + m * l + v * l * l / 2.0;
-            s[2][c] = m + v * l;
-            s[3][c] = v;
-        }
-    };
-    let mut s: State = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]];
-    let mut at_support = Vec::new();
-    let mut x = 0.0;
-    for i in 0..=bays {
-        let xi = i as f64 * spacing;
-        if x_p > x && x_p < xi {
-            field(&mut s, x_p - x);
-            s[3][2] += p / ei;
-            x = x_p;
-        }
-        field(&mut s, xi - x);
-        x = xi;
-        if (x_p - xi).abs() < 1e-12 {
-            s[3][2] += p / ei;
-        }
-        at_support.push([s[0][0], s[0][1], s[0][2]]);
-        for c in 0..3 {
-            s[3][c] -= k * s[0][c] / ei;
-        }
-    }
-    let (a, b, e) = (s[2][0], s[2][1], -s[2][2]);
-    let (c, d, f) = (s[3][0], s[3][1], -s[3][2]);
-    let det = a * d - b * c;
-    let w0 = (e * d - b * f) / det;
-    let t0 = (a * f - e * c) / det;
-    at_support
-        .iter()
-        .map(|r| r[0] * w0 + r[1] * t0 + r[2])
-        .collect()
-}
 
 #[test]
 fn static_deflection_including_shear_matches_the_transfer_matrix() {
@@ -86,12 +35,14 @@ fn static_deflection_including_shear_matches_the_transfer_matrix() {
             let p = 1.0e5;
             let u = sys.static_displacement(&[(x_p, p)]).unwrap();
             let r = &s.track.rail;
-            let reference = transfer_matrix(
+            let reference = transfer_matrix::deflections(
                 r.bending_stiffness_nm2(),
                 r.shear_stiffness_n(),
-                s.track.support_stiffness_n_m(),
+                &transfer_matrix::bilateral(&vec![
+                    s.track.support_stiffness_n_m();
+                    s.track.bays() + 1
+                ]),
                 s.track.sleeper_spacing_m,
-                s.track.bays(),
                 x_p,
                 p,
             );
