@@ -132,16 +132,12 @@ impl Kernels {
 
     /// `y = A p + B q` for the pair of band matrices `m`.
     pub fn mul2(&self, m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-        if m.b == 4 {
-            dispatch!(self, mul2_impl4, mul2_fma4, (m, p, q, y))
-        } else {
-            with_bandwidth!(
-                m.b,
-                B,
-                { dispatch!(self, mul2_impl::<B>, mul2_fma::<B>, (m, p, q, y)) },
-                mul2_generic(m.b, &m.ad, p, &m.bd, q, y)
-            )
-        }
+        with_bandwidth!(
+            m.b,
+            B,
+            { dispatch!(self, mul2_impl::<B>, mul2_fma::<B>, (m, p, q, y)) },
+            mul2_generic(m.b, &m.ad, p, &m.bd, q, y)
+        )
     }
 
     /// Forward sweep `L y = r` in place from row `start` with scaled rows (see
@@ -422,75 +418,8 @@ fn mul2_impl<const B: usize, const FMA: bool>(
     }
 }
 
-// The one-rail bandwidth, written out: four scalars carry the sweeps' window (measured
-// faster than the generic array window at this width).
-#[inline(always)]
-fn mul2_row4<const FMA: bool>(
-    n: usize,
-    i: usize,
-    ad: &[f64],
-    p: &[f64],
-    bd: &[f64],
-    q: &[f64],
-) -> f64 {
-    const B: usize = 4;
-    let mut s = 0.0;
-    for d in 0..=2 * B {
-        let j = i as isize + d as isize - B as isize;
-        if j >= 0 && (j as usize) < n {
-            let j = j as usize;
-            s = fmadd!(FMA, ad[d * n + i], p[j], s);
-            s = fmadd!(FMA, bd[d * n + i], q[j], s);
-        }
-    }
-    s
-}
-
-#[inline(always)]
-fn mul2_impl4<const FMA: bool>(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-    const B: usize = 4;
-    const W: usize = 2 * B + 1;
-    let n = y.len();
-    let (ad, bd) = (&m.ad[..], &m.bd[..]);
-    assert!(m.n == n && ad.len() >= W * n && bd.len() >= W * n && p.len() >= n && q.len() >= n);
-    if n < 2 * B + LANES {
-        mul2_generic(B, ad, p, bd, q, y);
-        return;
-    }
-    let (lo, hi) = (m.lo, m.hi);
-    for i in 0..lo {
-        y[i] = mul2_row4::<FMA>(n, i, ad, p, bd, q);
-    }
-    let tw = m.period + LANES;
-    let mut i = lo;
-    while i + LANES <= hi {
-        let mut acc = [0.0; LANES];
-        // Diagonal d of this block: full storage at d·n + i, or the period table at
-        // d·tw + phase.
-        let (asrc, bsrc, stride, off) = if m.period > 0 {
-            (&m.at[..], &m.bt[..], tw, (i - lo) % m.period)
-        } else {
-            (ad, bd, n, i)
-        };
-        for d in 0..W {
-            let k = d * stride + off;
-            let a: &[f64; LANES] = asrc[k..k + LANES].try_into().unwrap();
-            let b: &[f64; LANES] = bsrc[k..k + LANES].try_into().unwrap();
-            let pp: &[f64; LANES] = p[i + d - B..i + d - B + LANES].try_into().unwrap();
-            let qq: &[f64; LANES] = q[i + d - B..i + d - B + LANES].try_into().unwrap();
-            for l in 0..LANES {
-                acc[l] = fmadd!(FMA, a[l], pp[l], acc[l]);
-                acc[l] = fmadd!(FMA, b[l], qq[l], acc[l]);
-            }
-        }
-        y[i..i + LANES].copy_from_slice(&acc);
-        i += LANES;
-    }
-    for k in i..n {
-        y[k] = mul2_row4::<FMA>(n, k, ad, p, bd, q);
-    }
-}
-
+// The one-rail bandwidth's sweeps, written out: four scalars carry the window (measured twice
+// as fast as the generic array window at this width; the band product needs no such help).
 #[inline(always)]
 fn forward_impl4<const FMA: bool>(ls: &[f64], inv: &[f64], y: &mut [f64], start: usize) {
     const B: usize = 4;
@@ -543,12 +472,6 @@ fn backward_impl4<const FMA: bool>(us: &[f64], inv: &[f64], x: &mut [f64]) {
         x[i] = xi;
         (x4, x3, x2, x1) = (x3, x2, x1, xi);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn mul2_fma4(m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
-    mul2_impl4::<true>(m, p, q, y);
 }
 
 #[cfg(target_arch = "x86_64")]
