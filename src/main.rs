@@ -16,7 +16,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use railtrack::cosim::server::{serve, ServeOptions};
 use railtrack::cosim::transport::{ClientLink, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle_2dof, TimedLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
 use railtrack::output::{self, plot};
 use railtrack::scenario::Scenario;
 use railtrack::simulation::{run_speed, SpeedRun};
@@ -31,7 +31,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run a scenario in-process (built-in 2-DOF vehicle) for each of its speeds.
+    /// Run a scenario in-process (the scenario's vehicle on its track) for each of its speeds.
     Run {
         /// Scenario file (TOML); without it the embedded default `paper2016`.
         scenario: Option<PathBuf>,
@@ -110,7 +110,7 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Run the scenario's 2-DOF vehicle as an external co-simulation client of `railtrack serve`.
+    /// Run the scenario's vehicle as an external co-simulation client of `railtrack serve`.
     Vehicle(VehicleArgs),
     /// Measure the solver step, the transport round trip (iceoryx2 and socket baselines) and
     /// the whole seed run, in one run.
@@ -559,7 +559,7 @@ fn cmd_vehicle(a: &VehicleArgs) -> Result<(), String> {
     link.wait_for_server(timeout).map_err(|e| e.to_string())?;
     let mut timed = TimedLink::new(link);
     let started = std::time::Instant::now();
-    let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode).map_err(|e| e.to_string())?;
+    let run = run_vehicle(&mut timed, &scenario, speed, mode).map_err(|e| e.to_string())?;
     let wall = started.elapsed().as_secs_f64();
     if a.shutdown {
         let mut req = railtrack::cosim::protocol::Request::default();
