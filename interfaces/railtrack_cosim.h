@@ -41,6 +41,7 @@
 #define RAILTRACK_KIND_RESTORE 5u
 #define RAILTRACK_KIND_SHUTDOWN 6u
 #define RAILTRACK_KIND_PING 7u
+#define RAILTRACK_KIND_RELEASE 8u /* end the session (owner only); the server keeps serving */
 
 /* railtrack_request.coupling */
 #define RAILTRACK_COUPLING_DISPLACEMENT 1u
@@ -72,6 +73,8 @@
 #define RAILTRACK_STATUS_UNKNOWN_KIND 8
 #define RAILTRACK_STATUS_CONTACT_FAILED 9
 #define RAILTRACK_STATUS_CHECKPOINT_FAILED 10
+#define RAILTRACK_STATUS_BUSY 11      /* handshake while another live client owns the session */
+#define RAILTRACK_STATUS_NOT_OWNER 12 /* request from a client that does not own the session */
 
 typedef struct railtrack_header {
     uint32_t version;    /* RAILTRACK_PROTOCOL_VERSION */

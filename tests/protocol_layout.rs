@@ -112,6 +112,9 @@ fn c_header_matches_the_rust_types() {
             "RAILTRACK_STATUS_CHECKPOINT_FAILED",
             status::CHECKPOINT_FAILED.to_string(),
         ),
+        ("RAILTRACK_STATUS_BUSY", status::BUSY.to_string()),
+        ("RAILTRACK_STATUS_NOT_OWNER", status::NOT_OWNER.to_string()),
+        ("RAILTRACK_KIND_RELEASE", kind::RELEASE.to_string()),
     ];
     for (name, value) in consts {
         rust.push(format!("{name} {value}"));

@@ -53,6 +53,8 @@ pub mod kind {
     pub const SHUTDOWN: u32 = 6;
     /// Answered at once without solver work, in any state (liveness, transport latency).
     pub const PING: u32 = 7;
+    /// End the session (the owner only); the server keeps serving and accepts a new handshake.
+    pub const RELEASE: u32 = 8;
 }
 
 /// Coupling modes (`Request::coupling`, fixed by the handshake).
@@ -118,6 +120,10 @@ pub mod status {
     pub const CONTACT_FAILED: i32 = 9;
     /// Checkpoint file could not be written or read, or does not match this session.
     pub const CHECKPOINT_FAILED: i32 = 10;
+    /// A handshake while another live client owns the session.
+    pub const BUSY: i32 = 11;
+    /// A request (other than PING) from a client that does not own the session.
+    pub const NOT_OWNER: i32 = 12;
 }
 
 /// Common header of requests and responses.

@@ -66,6 +66,7 @@ pub fn serve(
     log: &mut dyn FnMut(&str),
 ) -> Result<ServeStats, ServeError> {
     let mut session = Session::new(scenario, opts.wait.code())?;
+    session.set_instance_name(&opts.instance);
     let ports = ServerPorts::open(&opts.instance, true)?;
     let mut stats = ServeStats::default();
     loop {
@@ -73,10 +74,11 @@ pub fn serve(
         match ports.receive(opts.wait, deadline, |_| true) {
             Ok(Some(sample)) => {
                 let req: &Request = sample.payload();
+                let client = sample.header().publisher_id().value();
                 let mut outcome = Outcome::Continue;
                 let mut refusal = None;
                 ports.send_in_place(req.wait != protocol::wait::BUSY, |resp: &mut Response| {
-                    outcome = session.handle(req, resp);
+                    outcome = session.handle_from(client, req, resp);
                     if resp.header.status != protocol::status::OK {
                         refusal = Some((resp.header.status, resp.message_str().to_string()));
                     }
@@ -107,12 +109,12 @@ pub fn serve(
                 }
             }
             Ok(None) => {
-                if session.is_connected() {
+                if let Some(owner) = session.owner() {
                     let _ = ports.node.try_cleanup_dead_nodes();
-                    if ports.peer_publishers() == 0 {
+                    if !ports.has_publisher(owner) {
                         session.disconnect();
                         stats.clients_lost += 1;
-                        log("client gone (no publisher on the request service); waiting for a new handshake");
+                        log("client gone (its publisher left the request service); waiting for a new handshake");
                     }
                 }
             }

@@ -70,6 +70,9 @@ pub struct Session {
     scenario_contact: crate::model::Contact,
     // session
     connected: bool,
+    /// The client that owns the session (its transport identity).
+    owner: Option<u128>,
+    instance: String,
     n_wheels: usize,
     coupling: u32,
     client_wait: u32,
@@ -108,6 +111,8 @@ impl Session {
             server_wait,
             scenario_contact: scenario.contact.clone(),
             connected: false,
+            owner: None,
+            instance: String::new(),
             n_wheels: 0,
             coupling: coupling::DISPLACEMENT,
             client_wait: wait::BUSY,
@@ -149,11 +154,32 @@ impl Session {
     /// Forgets the client (e.g. after it died); a new handshake starts a new session.
     pub fn disconnect(&mut self) {
         self.connected = false;
+        self.owner = None;
         self.prepared = None;
     }
 
-    /// Handles one request, writing the complete answer into `out`.
+    /// The instance name used in messages (`railtrack serve --instance`).
+    pub fn set_instance_name(&mut self, name: &str) {
+        self.instance = name.to_string();
+    }
+
+    /// The client that owns the session, if one is connected.
+    #[must_use]
+    pub fn owner(&self) -> Option<u128> {
+        self.owner.filter(|_| self.connected)
+    }
+
+    /// Handles one request of an anonymous client (one client only: no ownership checks
+    /// between clients), writing the complete answer into `out`.
     pub fn handle(&mut self, req: &Request, out: &mut Response) -> Outcome {
+        self.handle_from(0, req, out)
+    }
+
+    /// Handles one request from client `client` (its transport identity). A live session
+    /// belongs to the client whose handshake opened it: another client's handshake is refused
+    /// with `BUSY`, its other requests (but PING) with `NOT_OWNER`; the owner's SHUTDOWN or
+    /// RELEASE, or its death ([`Self::disconnect`]), frees the session.
+    pub fn handle_from(&mut self, client: u128, req: &Request, out: &mut Response) -> Outcome {
         out.header = req.header;
         out.header.version = PROTOCOL_VERSION;
         out.header.flags = 0;
@@ -166,6 +192,7 @@ impl Session {
         out.n_wheels = 0;
         out.n_probes = 0;
         out.message[0] = 0;
+        let foreign = self.connected && self.owner.is_some_and(|o| o != client);
         let result = if req.header.version != PROTOCOL_VERSION {
             refuse(
                 status::VERSION_MISMATCH,
@@ -176,7 +203,53 @@ impl Session {
             )
         } else {
             match req.header.kind {
-                kind::HANDSHAKE => self.handshake(req, out),
+                kind::HANDSHAKE
+                | kind::STEP
+                | kind::RESET
+                | kind::CHECKPOINT
+                | kind::RESTORE
+                | kind::SHUTDOWN
+                | kind::RELEASE
+                    if foreign =>
+                {
+                    let name = if self.instance.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" {:?}", self.instance)
+                    };
+                    if req.header.kind == kind::HANDSHAKE {
+                        refuse(
+                            status::BUSY,
+                            format!(
+                                "instance{name} is busy: another client owns its session (at step \
+                                 {}); start another instance (railtrack serve --instance OTHER) or \
+                                 stop the first client",
+                                self.step_index
+                            ),
+                        )
+                    } else {
+                        refuse(
+                            status::NOT_OWNER,
+                            format!(
+                                "header.kind = {}: the session of instance{name} belongs to another \
+                                 client; send a handshake once it is free",
+                                req.header.kind
+                            ),
+                        )
+                    }
+                }
+                kind::RELEASE => {
+                    self.disconnect();
+                    out.header.step_index = self.step_index;
+                    Ok(())
+                }
+                kind::HANDSHAKE => {
+                    let r = self.handshake(req, out);
+                    if r.is_ok() {
+                        self.owner = Some(client);
+                    }
+                    r
+                }
                 kind::STEP => self.step(req, out),
                 kind::RESET => self.reset(out),
                 kind::CHECKPOINT => self.checkpoint(req, out),
@@ -193,7 +266,7 @@ impl Session {
                 }
                 k => refuse(
                     status::UNKNOWN_KIND,
-                    format!("header.kind = {k}: expected 1 (handshake) … 7 (ping)"),
+                    format!("header.kind = {k}: expected 1 (handshake) … 8 (release)"),
                 ),
             }
         };

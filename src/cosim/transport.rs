@@ -270,15 +270,36 @@ where
         }
     }
 
-    /// Number of publishers on the receiving service besides this side's (the peer's).
-    pub fn peer_publishers(&self) -> usize {
-        self.rx_service.dynamic_config().number_of_publishers()
+    /// Whether the publisher `id` (`UniquePublisherId::value`) is still on the receiving
+    /// service.
+    pub fn has_publisher(&self, id: u128) -> bool {
+        let mut found = false;
+        self.rx_service.dynamic_config().list_publishers(|p| {
+            if p.publisher_id.value() == id {
+                found = true;
+                iceoryx2::prelude::CallbackProgression::Stop
+            } else {
+                iceoryx2::prelude::CallbackProgression::Continue
+            }
+        });
+        found
     }
 
     /// Number of subscribers on the sending service (the peer's, once it is up).
     pub fn peer_subscribers(&self) -> usize {
         self.tx_service.dynamic_config().number_of_subscribers()
     }
+}
+
+fn initial_sequence() -> u64 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    // SplitMix64 of time and pid.
+    let mut z = t ^ (u64::from(std::process::id()) << 32) ^ 0x9E37_79B9_7F4A_7C15;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (z ^ (z >> 31)) >> 1
 }
 
 /// The client's ports and its last response (held in shared memory until the next call).
@@ -333,7 +354,9 @@ impl ClientLink {
             wait,
             timeout,
             server_blocks: true,
-            sequence: 0,
+            // Answers go to every subscriber and a client keeps only its own sequence numbers:
+            // start at a random point so that two clients' numbers do not collide.
+            sequence: initial_sequence(),
             last: None,
         })
     }
