@@ -145,7 +145,7 @@ fn compare(csv: &Path) -> (f64, f64, usize) {
     let mut worst = 0.0_f64;
     let mut rows = 0;
     for (line, r) in text.lines().skip(1).zip(&reference.history) {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
         assert!((v[0] - r.t_s).abs() < 1e-12, "{line}");
         worst = worst.max((v[2] - r.contact_force_n).abs());
         rows += 1;
@@ -197,5 +197,48 @@ fn the_c_vehicle_matches_the_in_process_run_embedded_and_as_a_client() {
     let (dq, peak, rows) = compare(&csv);
     assert_eq!(rows, 20_001);
     assert!(dq <= 1e-9 * peak, "client: max |ΔQ| {dq} N of {peak} N");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_fortran_vehicle_matches_the_in_process_run() {
+    let have = Command::new("gfortran")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have {
+        assert!(
+            std::env::var_os("RAILTRACK_REQUIRE_FORTRAN").is_none(),
+            "RAILTRACK_REQUIRE_FORTRAN is set, but gfortran is not installed"
+        );
+        eprintln!("SKIPPED the_fortran_vehicle_matches_the_in_process_run: no gfortran");
+        return;
+    }
+    let dir = work_dir("fortran");
+    let exe = dir.join("vehicle_2dof_f");
+    let lib = target_dir();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let st = Command::new("gfortran")
+        .args(["-std=f2008", "-O2", "-Wall", "-Werror", "-J"])
+        .arg(&dir)
+        .arg(format!("{root}/interfaces/railtrack.f90"))
+        .arg(format!("{root}/examples/fortran/vehicle_2dof.f90"))
+        .arg("-L")
+        .arg(&lib)
+        .arg("-lrailtrack")
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .arg("-o")
+        .arg(&exe)
+        .status()
+        .unwrap();
+    assert!(st.success(), "gfortran failed");
+    let csv = dir.join("fortran.csv");
+    let mut c = Command::new(&exe).arg(&csv).arg("300").spawn().unwrap();
+    assert!(wait(&mut c, Duration::from_secs(120)).success());
+    let (dq, peak, rows) = compare(&csv);
+    assert_eq!(rows, 20_001);
+    assert!(dq <= 1e-9 * peak, "Fortran: max |ΔQ| {dq} N of {peak} N");
     let _ = std::fs::remove_dir_all(&dir);
 }
