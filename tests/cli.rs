@@ -282,3 +282,47 @@ fn irregularity_writes_the_rail_profile() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dx-m 0: must be in (0, 180] m"));
     let _ = std::fs::remove_dir_all(out.parent().unwrap());
 }
+
+#[test]
+fn a_half_car_run_writes_every_wheel() {
+    let out = temp_dir("halfcar");
+    let o = railtrack()
+        .args(["run", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "vehicle.kind=half-car",
+            "--set",
+            "run.start_x_m=20",
+        ])
+        .args([
+            "--set",
+            "solver.duration_s=0.01",
+            "--set",
+            "run.speeds_kmh=[100]",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("100kmh").join("history.csv")).unwrap();
+    let head = csv.lines().next().unwrap();
+    assert!(
+        head.ends_with(
+            "rail_moment_probe_n_m,contact_force_w0_n,contact_force_w1_n,contact_force_w2_n,\
+             contact_force_w3_n"
+        ),
+        "{head}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["runs"][0]["max_contact_force_per_wheel_n"]
+            .as_array()
+            .unwrap()
+            .len(),
+        4
+    );
+    let png = std::fs::read(out.join("contact_force_wheels.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -143,7 +143,8 @@ fn format_tick(v: f64) -> String {
 #[cfg(feature = "plots")]
 /// The run plots of `railtrack run`: probe responses and contact force around the flat impact
 /// (the seed's Figs. 4–6), one curve per speed, as `rail_acceleration.png`,
-/// `rail_velocity.png`, `rail_displacement.png` and `contact_force.png` in `out`.
+/// `rail_velocity.png`, `rail_displacement.png` and `contact_force.png` in `out`; for a vehicle
+/// on several wheels also `contact_force_wheels.png` (every wheel at the highest speed).
 ///
 /// # Errors
 /// A PNG that cannot be written.
@@ -228,6 +229,37 @@ pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Re
         let path = out.join(file);
         line_plot(&path, &what, x_label, ylabel, &series)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    // A vehicle on several wheels: every wheel's contact force over the run at the highest speed.
+    if let Some(run) = runs
+        .iter()
+        .filter(|r| r.n_wheels > 1)
+        .max_by(|a, b| a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh))
+    {
+        let m = run.n_wheels;
+        let series: Vec<Series> = (0..m)
+            .map(|j| Series {
+                label: format!("wheel {j}"),
+                points: run
+                    .history
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| (r.t_s, run.wheel_forces_n[i * m + j] * 1e-3))
+                    .collect(),
+            })
+            .collect();
+        let path = out.join("contact_force_wheels.png");
+        line_plot(
+            &path,
+            &format!(
+                "Contact force of every wheel at {} km/h",
+                run.summary.speed_kmh
+            ),
+            "time (s)",
+            "contact force (kN)",
+            &series,
+        )
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     Ok(())
 }
