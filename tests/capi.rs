@@ -105,6 +105,23 @@ int main(void) {
     size_t need = 0;
     if (railtrack_checkpoint(h, NULL, 0, &need) != RAILTRACK_ERR_BUFFER || need == 0) return 17;
     printf("checkpoint %zu bytes, static rail %.6e m, version %s\n", need, w, railtrack_version());
+    /* checkpoint, two steps, restore, the same two steps: the same answers */
+    static uint8_t cp[1 << 20];
+    size_t len = 0;
+    if (need > sizeof cp || railtrack_checkpoint(h, cp, sizeof cp, &len) != RAILTRACK_OK) return 18;
+    double f = 9e4, r1[2], r2[2];
+    railtrack_step_outputs o = {0};
+    for (int k = 0; k < 2; k++) {
+        o.rail_disp_m = &r1[k];
+        if (railtrack_step(h, 0, &x, &x, &f, NULL, NULL, &o) != RAILTRACK_OK) return 19;
+    }
+    if (railtrack_restore(h, cp, len) != RAILTRACK_OK) return 20;
+    for (int k = 0; k < 2; k++) {
+        o.rail_disp_m = &r2[k];
+        if (railtrack_step(h, 0, &x, &x, &f, NULL, NULL, &o) != RAILTRACK_OK) return 21;
+    }
+    if (memcmp(r1, r2, sizeof r1) != 0) return 22;
+    if (railtrack_restore(h, cp, 10) != RAILTRACK_ERR_ARGUMENT) return 23;
     railtrack_close(h);
     return 0;
 }
