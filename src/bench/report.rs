@@ -24,6 +24,24 @@ pub trait Launcher {
     fn server(&self, instance: &str) -> std::io::Result<Child>;
 }
 
+/// Prints one solver case as a table row and adds it to the JSON map.
+fn record(
+    name: &str,
+    c: &super::SolverCase,
+    solver: &mut serde_json::Map<String, serde_json::Value>,
+    print: &mut dyn FnMut(&str),
+) -> Result<(), String> {
+    print(&format!(
+        "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
+        c.dofs, c.wheels, c.step_us_p50, c.step_us_p99, c.ns_per_dof
+    ));
+    solver.insert(
+        name.to_string(),
+        serde_json::to_value(c).map_err(|e| e.to_string())?,
+    );
+    Ok(())
+}
+
 /// What `railtrack bench` measured.
 #[derive(Debug, Clone)]
 pub struct BenchReport {
@@ -75,20 +93,8 @@ pub fn run(
         let n =
             (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
         let c = solver_case(len, epb, wheels, n);
-        say!(
-            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
-            c.dofs,
-            c.wheels,
-            c.step_us_p50,
-            c.step_us_p99,
-            c.ns_per_dof
-        );
-        solver.insert(
-            name.to_string(),
-            serde_json::to_value(&c).map_err(|e| e.to_string())?,
-        );
+        record(name, &c, &mut solver, print)?;
     }
-    // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track.
     // Whole coupled steps (vehicle + contact + track) of the in-process run on the 100 m track,
     // 40 → 50 m at 18 km/h: the wheels stay in the neighbourhood of the zones.
     let zone = |from_m: f64, to_m: f64| Zone {
@@ -130,18 +136,7 @@ pub fn run(
         })
         .map_err(|e| e.to_string())?;
         let c = coupled_case(&s, 18.0, solver_steps.min(19_000))?;
-        say!(
-            "{name:<26} {:>8} {:>7} {:>11.2} {:>11.2} {:>10.2}",
-            c.dofs,
-            c.wheels,
-            c.step_us_p50,
-            c.step_us_p99,
-            c.ns_per_dof
-        );
-        solver.insert(
-            name.to_string(),
-            serde_json::to_value(&c).map_err(|e| e.to_string())?,
-        );
+        record(name, &c, &mut solver, print)?;
     }
     say!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
     let (inp, cos, steps_run) = end_to_end(launcher)?;

@@ -202,9 +202,8 @@ fn probe_of(r: &Response) -> ProbeValues {
         sleeper_disp_m: p.sleeper_disp_m,
         sleeper_vel_m_s: p.sleeper_vel_m_s,
         sleeper_acc_m_s2: p.sleeper_acc_m_s2,
-        pad_force_n: f64::NAN,
-        ballast_force_n: f64::NAN,
-        rail_moment_n_m: f64::NAN,
+        // Not carried by protocol 1.
+        ..ProbeValues::nan()
     }
 }
 
