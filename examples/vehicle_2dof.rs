@@ -1,9 +1,13 @@
-//! An external 2-DOF vehicle process coupled to `railtrack serve` over iceoryx2.
+//! An external 2-DOF vehicle process coupled to `railtrack serve` over iceoryx2 (or zenoh).
 //!
 //! ```sh
 //! cargo run --release -- serve --instance demo &
 //! cargo run --release --example vehicle_2dof -- --instance demo --out vehicle.csv --shutdown
 //! ```
+//!
+//! With a server on another host (both built with `--features zenoh`), add
+//! `--transport zenoh --zenoh-config client.json5` here and `--transport zenoh --zenoh-config
+//! server.json5` to `serve`.
 //!
 //! By default it runs the embedded scenario's vehicle at its highest speed with the exact
 //! (compliance) coupling: each answer carries the rail compliance of the next step, the vehicle
@@ -15,7 +19,7 @@ use std::time::Duration;
 
 use clap::Parser;
 use railtrack::cosim::protocol::{kind, Request};
-use railtrack::cosim::transport::{ClientLink, WaitMode};
+use railtrack::cosim::transport::{Link, TransportConfig, TransportKind, WaitMode};
 use railtrack::cosim::vehicle_client::{run_vehicle_2dof, TimedLink, VehicleCoupling};
 use railtrack::scenario::Scenario;
 
@@ -40,6 +44,12 @@ struct Args {
     /// Ask the server to exit at the end.
     #[arg(long)]
     shutdown: bool,
+    /// iceoryx2 (this host) or zenoh (a build with `--features zenoh`).
+    #[arg(long, default_value = "iceoryx2")]
+    transport: String,
+    /// zenoh configuration file (JSON5).
+    #[arg(long = "zenoh-config")]
+    zenoh_config: Option<PathBuf>,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -60,7 +70,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .copied()
             .fold(f64::MIN, f64::max)
     });
-    let link = ClientLink::open(&args.instance, WaitMode::Busy, Duration::from_secs(5))?;
+    let kind = TransportKind::from_name(&args.transport)
+        .ok_or_else(|| format!("--transport {}: expected iceoryx2 or zenoh", args.transport))?;
+    let transport = TransportConfig {
+        kind,
+        zenoh_config: args.zenoh_config.clone(),
+    };
+    let link = Link::open(
+        &transport,
+        &args.instance,
+        WaitMode::Busy,
+        Duration::from_secs(5),
+    )?;
     link.wait_for_server(Duration::from_secs(10))?;
     let mut timed = TimedLink::new(link);
     let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode)?;

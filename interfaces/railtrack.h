@@ -74,6 +74,13 @@ int railtrack_open_embedded(const char *scenario_toml, railtrack_t **out_handle)
 /* Busy-polling client of `railtrack serve --instance instance`; timeout_s for the server to
  * appear and for every answer, in (0, 3600]. */
 int railtrack_open_client(const char *instance, double timeout_s, railtrack_t **out_handle);
+/* As railtrack_open_client over transport "iceoryx2" or "zenoh" (`railtrack serve --transport
+ * zenoh` on this or another host; needs a library built with the `zenoh` feature, else
+ * RAILTRACK_ERR_ARGUMENT). zenoh_config: a zenoh configuration file (JSON5), NULL for zenoh's
+ * defaults; must be NULL with iceoryx2. */
+int railtrack_open_client_transport(const char *instance, const char *transport,
+                                    const char *zenoh_config, double timeout_s,
+                                    railtrack_t **out_handle);
 /* Closes the handle (NULL is ignored); a client does not stop the server. */
 void railtrack_close(railtrack_t *h);
 

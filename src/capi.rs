@@ -17,7 +17,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Duration;
 
 use crate::cosim::protocol::{coupling, flags, kind, status, Request, Response, MAX_WHEELS};
-use crate::cosim::transport::{ClientLink, WaitMode};
+use crate::cosim::transport::{Link, TransportConfig, TransportKind, WaitMode};
 use crate::cosim::Session;
 use crate::scenario::Scenario;
 
@@ -71,7 +71,7 @@ fn arg(text: impl Into<String>) -> (c_int, String) {
 
 enum Backend {
     Embedded(Box<Session>, Box<Response>),
-    Client(Box<ClientLink>),
+    Client(Box<Link>),
 }
 
 /// The opaque handle of the header (`railtrack_t`).
@@ -232,21 +232,85 @@ pub unsafe extern "C" fn railtrack_open_client(
         let name = unsafe { CStr::from_ptr(instance) }
             .to_str()
             .map_err(|e| arg(format!("instance: not UTF-8: {e}")))?;
-        let t = Duration::from_secs_f64(timeout_s);
-        let link = ClientLink::open(name, WaitMode::Busy, t)
-            .map_err(|e| (RAILTRACK_ERR_TRANSPORT, e.to_string()))?;
-        link.wait_for_server(t)
-            .map_err(|e| (RAILTRACK_ERR_TRANSPORT, e.to_string()))?;
-        let h = new_handle(
-            Backend::Client(Box::new(link)),
-            f64::NAN,
-            f64::NAN,
-            f64::NAN,
-        );
         // SAFETY: checked non-null above.
-        unsafe { *out_handle = h };
-        Ok(())
+        unsafe { open_client(name, &TransportConfig::iceoryx2(), timeout_s, out_handle) }
     })
+}
+
+/// Opens a client handle of the server instance `instance` over `transport`: `"iceoryx2"`
+/// (as [`railtrack_open_client`]) or `"zenoh"` (a server on another host; needs a library
+/// built with the `zenoh` feature), with the zenoh configuration file `zenoh_config` (JSON5;
+/// NULL for zenoh's defaults; must be NULL with iceoryx2). Waits up to `timeout_s` for the
+/// server and for every answer.
+#[no_mangle]
+pub unsafe extern "C" fn railtrack_open_client_transport(
+    instance: *const c_char,
+    transport: *const c_char,
+    zenoh_config: *const c_char,
+    timeout_s: f64,
+    out_handle: *mut *mut Handle,
+) -> c_int {
+    guard(|| {
+        if out_handle.is_null() || instance.is_null() || transport.is_null() {
+            return Err(arg("instance, transport and out_handle must not be null"));
+        }
+        let text = |p: *const c_char, what: &str| -> Result<String, (c_int, String)> {
+            // SAFETY: a NUL-terminated string (the header's contract).
+            unsafe { CStr::from_ptr(p) }
+                .to_str()
+                .map(str::to_string)
+                .map_err(|e| arg(format!("{what}: not UTF-8: {e}")))
+        };
+        let name = text(instance, "instance")?;
+        let kind_name = text(transport, "transport")?;
+        let kind = TransportKind::from_name(&kind_name).ok_or_else(|| {
+            arg(format!(
+                "transport = {kind_name:?}: expected \"iceoryx2\" or \"zenoh\""
+            ))
+        })?;
+        let config = TransportConfig {
+            kind,
+            zenoh_config: if zenoh_config.is_null() {
+                None
+            } else {
+                Some(text(zenoh_config, "zenoh_config")?.into())
+            },
+        };
+        config.check().map_err(|e| arg(e.to_string()))?;
+        // SAFETY: checked non-null above.
+        unsafe { open_client(&name, &config, timeout_s, out_handle) }
+    })
+}
+
+/// The body of the `railtrack_open_client*` functions.
+///
+/// # Safety
+/// `out_handle` is a valid, non-null pointer.
+unsafe fn open_client(
+    name: &str,
+    config: &TransportConfig,
+    timeout_s: f64,
+    out_handle: *mut *mut Handle,
+) -> Result<(), (c_int, String)> {
+    if !(timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= 3600.0) {
+        return Err(arg(format!(
+            "timeout_s = {timeout_s}: must be in (0, 3600] s"
+        )));
+    }
+    let t = Duration::from_secs_f64(timeout_s);
+    let link = Link::open(config, name, WaitMode::Busy, t)
+        .map_err(|e| (RAILTRACK_ERR_TRANSPORT, e.to_string()))?;
+    link.wait_for_server(t)
+        .map_err(|e| (RAILTRACK_ERR_TRANSPORT, e.to_string()))?;
+    let h = new_handle(
+        Backend::Client(Box::new(link)),
+        f64::NAN,
+        f64::NAN,
+        f64::NAN,
+    );
+    // SAFETY: the caller's contract.
+    unsafe { *out_handle = h };
+    Ok(())
 }
 
 /// Closes a handle (NULL is ignored). A client handle does not stop the server.

@@ -15,7 +15,7 @@ macro_rules! out {
 use indicatif::{ProgressBar, ProgressStyle};
 
 use railtrack::cosim::server::{serve, ServeOptions};
-use railtrack::cosim::transport::{ClientLink, WaitMode};
+use railtrack::cosim::transport::{Link, TransportConfig, TransportKind, WaitMode};
 use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
 use railtrack::output::{self, plot};
 use railtrack::scenario::Scenario;
@@ -127,6 +127,8 @@ enum Command {
         /// How the server waits for requests: busy, spin or block.
         #[arg(long, default_value = "busy")]
         wait: String,
+        #[command(flatten)]
+        transport: TransportArgs,
         /// Override a scenario key (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
@@ -178,6 +180,8 @@ enum Command {
         /// Waiting strategy of both processes: busy, spin or block.
         #[arg(long, default_value = "busy")]
         wait: String,
+        #[command(flatten)]
+        transport: TransportArgs,
         /// Override a scenario key (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
@@ -247,9 +251,17 @@ fn main() -> ExitCode {
             scenario,
             instance,
             wait,
+            transport,
             sets,
             quiet,
-        } => cmd_serve(scenario.as_deref(), &instance, &wait, &sets, quiet),
+        } => cmd_serve(
+            scenario.as_deref(),
+            &instance,
+            &wait,
+            &transport,
+            &sets,
+            quiet,
+        ),
         Command::Vehicle(args) => cmd_vehicle(&args),
         Command::Bench {
             quick,
@@ -275,8 +287,16 @@ fn main() -> ExitCode {
             out,
             coupling,
             wait,
+            transport,
             sets,
-        } => cmd_cosim_demo(scenario.as_deref(), &out, &coupling, &wait, &sets),
+        } => cmd_cosim_demo(
+            scenario.as_deref(),
+            &out,
+            &coupling,
+            &wait,
+            &transport,
+            &sets,
+        ),
         Command::Scenario { action } => match action {
             ScenarioCmd::Show { scenario, sets } => Scenario::load(scenario.as_deref(), &sets)
                 .map(|s| {
@@ -587,6 +607,43 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
     Ok(())
 }
 
+/// The transport flags of `serve`, `vehicle` and `cosim-demo`.
+#[derive(Debug, Clone, clap::Args)]
+struct TransportArgs {
+    /// Transport: iceoryx2 (shared memory, this host) or zenoh (TCP/UDP, across hosts; needs
+    /// a build with `--features zenoh`).
+    #[arg(long, default_value = "iceoryx2")]
+    transport: String,
+    /// zenoh configuration file (JSON5: mode, listen/connect endpoints, scouting); without it
+    /// zenoh's defaults (peer mode, multicast scouting).
+    #[arg(long = "zenoh-config", value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+}
+
+impl TransportArgs {
+    fn config(&self) -> Result<TransportConfig, String> {
+        let kind = TransportKind::from_name(&self.transport)
+            .ok_or_else(|| format!("--transport {}: expected iceoryx2 or zenoh", self.transport))?;
+        if let Some(p) = &self.zenoh_config {
+            if kind != TransportKind::Zenoh {
+                return Err(format!(
+                    "--zenoh-config {}: only with --transport zenoh",
+                    p.display()
+                ));
+            }
+            if !p.is_file() {
+                return Err(format!("--zenoh-config {}: no such file", p.display()));
+            }
+        }
+        let c = TransportConfig {
+            kind,
+            zenoh_config: self.zenoh_config.clone(),
+        };
+        c.check().map_err(|e| format!("--{e}"))?;
+        Ok(c)
+    }
+}
+
 fn parse_wait(s: &str) -> Result<WaitMode, String> {
     WaitMode::from_name(s).ok_or_else(|| format!("--wait {s}: expected busy, spin or block"))
 }
@@ -600,15 +657,18 @@ fn cmd_serve(
     path: Option<&Path>,
     instance: &str,
     wait: &str,
+    transport: &TransportArgs,
     sets: &[String],
     quiet: bool,
 ) -> Result<(), String> {
     let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
     let mut opts = ServeOptions::new(instance);
     opts.wait = parse_wait(wait)?;
+    opts.transport = transport.config()?;
     if !quiet {
         eprintln!(
-            "railtrack serve: instance {instance:?}, {} m of track, Δt = {} s, {} wait",
+            "railtrack serve: instance {instance:?} over {}, {} m of track, Δt = {} s, {} wait",
+            opts.transport.kind.name(),
             scenario.track.modelled_length_m(),
             scenario.solver.dt_s,
             opts.wait.name()
@@ -650,6 +710,8 @@ struct VehicleArgs {
     /// How the client waits for answers: busy, spin or block.
     #[arg(long, default_value = "busy")]
     wait: String,
+    #[command(flatten)]
+    transport: TransportArgs,
     /// Seconds to wait for the server and for each answer.
     #[arg(long, default_value_t = 5.0)]
     timeout: f64,
@@ -687,7 +749,8 @@ fn cmd_vehicle(a: &VehicleArgs) -> Result<(), String> {
             .fold(f64::MIN, f64::max),
     };
     let timeout = std::time::Duration::from_secs_f64(a.timeout);
-    let link = ClientLink::open(&a.instance, wait, timeout).map_err(|e| e.to_string())?;
+    let link = Link::open(&a.transport.config()?, &a.instance, wait, timeout)
+        .map_err(|e| e.to_string())?;
     link.wait_for_server(timeout).map_err(|e| e.to_string())?;
     let mut timed = TimedLink::new(link);
     let started = std::time::Instant::now();
@@ -729,11 +792,13 @@ fn cmd_cosim_demo(
     out: &Path,
     coupling: &str,
     wait: &str,
+    transport: &TransportArgs,
     sets: &[String],
 ) -> Result<(), String> {
     let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
     let mode = parse_coupling(coupling)?;
     parse_wait(wait)?;
+    let transport_config = transport.config()?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let instance = format!("demo-{}", std::process::id());
@@ -745,13 +810,23 @@ fn cmd_cosim_demo(
         common.push("--set".into());
         common.push(s.clone());
     }
+    common.push("--transport".into());
+    common.push(transport_config.kind.name().into());
+    if let Some(p) = &transport_config.zenoh_config {
+        common.push("--zenoh-config".into());
+        common.push(p.display().to_string());
+    }
     let speed = scenario
         .run
         .speeds_kmh
         .iter()
         .copied()
         .fold(f64::MIN, f64::max);
-    out!("cosim-demo: server and vehicle as two processes on instance {instance:?}, {speed} km/h, {} coupling, {wait} wait", mode.name());
+    out!(
+        "cosim-demo: server and vehicle as two processes on instance {instance:?} over {}, {speed} km/h, {} coupling, {wait} wait",
+        transport_config.kind.name(),
+        mode.name()
+    );
     let mut server = std::process::Command::new(&exe)
         .arg("serve")
         .args(&common)

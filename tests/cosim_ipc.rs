@@ -321,3 +321,42 @@ fn the_client_builder_covers_every_request_kind() {
     let _ = std::fs::remove_file(&path);
     c.shutdown().unwrap();
 }
+
+/// A build without the `zenoh` feature refuses the transport and says how to get it.
+#[cfg(not(feature = "zenoh"))]
+#[test]
+fn without_the_zenoh_feature_the_zenoh_transport_is_refused_with_what_to_do() {
+    for cmd in [
+        &["serve"][..],
+        &["vehicle", "--out", "x.csv"],
+        &["cosim-demo"],
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+            .args(cmd)
+            .args(["--transport", "zenoh"])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--transport zenoh: this build has no zenoh transport")
+                && err.contains("--features zenoh"),
+            "{cmd:?}: {err}"
+        );
+    }
+    let inst = std::ffi::CString::new("x").unwrap();
+    let zenoh = std::ffi::CString::new("zenoh").unwrap();
+    let mut h = std::ptr::null_mut();
+    // SAFETY: NUL-terminated strings, a null configuration and a valid out pointer.
+    let code = unsafe {
+        railtrack::capi::railtrack_open_client_transport(
+            inst.as_ptr(),
+            zenoh.as_ptr(),
+            std::ptr::null(),
+            1.0,
+            &mut h,
+        )
+    };
+    assert_eq!(code, railtrack::capi::RAILTRACK_ERR_ARGUMENT);
+    assert!(h.is_null());
+}

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::cosim::protocol::{self, kind, Request, Response, MAX_WHEELS};
-use crate::cosim::transport::{ClientLink, ServerPorts, WaitMode};
+use crate::cosim::transport::{Link, ServerPorts, ServerTransport, WaitMode};
 
 /// The transports compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,17 +28,33 @@ pub enum Transport {
     UdsSpin,
     /// bincode over UDP on 127.0.0.1, blocking reads.
     UdpBlocking,
+    /// The real protocol over zenoh (TCP on 127.0.0.1), both sides block on their queues
+    /// (busy-polling starves zenoh's own I/O threads on a small machine; feature `zenoh`).
+    ZenohLoopback,
 }
 
 impl Transport {
-    /// All, in report order.
-    pub const ALL: [Transport; 6] = [
+    /// All this build carries, in report order.
+    #[cfg(not(feature = "zenoh"))]
+    pub const ALL: &'static [Transport] = &[
         Self::Iceoryx2Busy,
         Self::Iceoryx2Spin,
         Self::Iceoryx2Block,
         Self::UdsBlocking,
         Self::UdsSpin,
         Self::UdpBlocking,
+    ];
+
+    /// All this build carries, in report order.
+    #[cfg(feature = "zenoh")]
+    pub const ALL: &'static [Transport] = &[
+        Self::Iceoryx2Busy,
+        Self::Iceoryx2Spin,
+        Self::Iceoryx2Block,
+        Self::UdsBlocking,
+        Self::UdsSpin,
+        Self::UdpBlocking,
+        Self::ZenohLoopback,
     ];
 
     /// Report and JSON name.
@@ -51,19 +67,20 @@ impl Transport {
             Self::UdsBlocking => "uds_blocking",
             Self::UdsSpin => "uds_spin",
             Self::UdpBlocking => "udp_blocking",
+            Self::ZenohLoopback => "zenoh_loopback",
         }
     }
 
     /// Parses [`Self::name`].
     #[must_use]
     pub fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|t| t.name() == s)
+        Self::ALL.iter().copied().find(|t| t.name() == s)
     }
 
     fn wait(self) -> WaitMode {
         match self {
             Self::Iceoryx2Spin => WaitMode::Spin,
-            Self::Iceoryx2Block => WaitMode::Block,
+            Self::Iceoryx2Block | Self::ZenohLoopback => WaitMode::Block,
             _ => WaitMode::Busy,
         }
     }
@@ -124,6 +141,14 @@ pub fn endpoint(t: Transport, wheels: usize) -> String {
             .display()
             .to_string(),
         Transport::UdpBlocking => String::new(), // exchanged at start-up
+        // `<instance>@<TCP port on 127.0.0.1>`.
+        Transport::ZenohLoopback => format!(
+            "bench-{id}-{}-{wheels}@{}",
+            t.name(),
+            std::net::TcpListener::bind("127.0.0.1:0")
+                .and_then(|l| l.local_addr())
+                .map_or(17447, |a| a.port())
+        ),
         _ => format!("bench-{id}-{}-{wheels}", t.name()),
     }
 }
@@ -164,34 +189,20 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
     match transport {
         Transport::Iceoryx2Busy | Transport::Iceoryx2Spin | Transport::Iceoryx2Block => {
-            let mode = transport.wait();
-            let ports = ServerPorts::open(endpoint, true).map_err(|x| e(&x))?;
-            let idle_limit = Instant::now() + Duration::from_secs(600);
-            loop {
-                let got = ports
-                    .receive(mode, Instant::now() + Duration::from_secs(1), |_| true)
-                    .map_err(|x| e(&x))?;
-                let Some(sample) = got else {
-                    if Instant::now() > idle_limit {
-                        return Ok(());
-                    }
-                    continue;
-                };
-                let req: &Request = sample.payload();
-                let stop = req.header.kind == kind::SHUTDOWN;
-                let client = sample.header().publisher_id().value();
-                ports
-                    .reply_to(
-                        client,
-                        req.wait != protocol::wait::BUSY,
-                        |r: &mut Response| echo_response(req, r, mode),
-                    )
-                    .map_err(|x| e(&x))?;
-                if stop {
-                    return Ok(());
-                }
-            }
+            let mut ports = ServerPorts::open(endpoint, true).map_err(|x| e(&x))?;
+            echo_loop(&mut ports, transport.wait())
         }
+        #[cfg(feature = "zenoh")]
+        Transport::ZenohLoopback => {
+            use crate::cosim::zenoh_link::{loopback_config_json5, ConfigSource, ZenohServer};
+            let (instance, port) = zenoh_endpoint(endpoint)?;
+            let config = loopback_config_json5(port, true);
+            let mut server =
+                ZenohServer::open(instance, ConfigSource::Json5(&config)).map_err(|x| e(&x))?;
+            echo_loop(&mut server, transport.wait())
+        }
+        #[cfg(not(feature = "zenoh"))]
+        Transport::ZenohLoopback => Err("this build has no zenoh transport".to_string()),
         Transport::UdsBlocking | Transport::UdsSpin => {
             let _ = std::fs::remove_file(endpoint);
             let listener = UnixListener::bind(endpoint).map_err(|x| e(&x))?;
@@ -229,6 +240,39 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
     }
 }
 
+/// `<instance>@<port>` of [`Transport::ZenohLoopback`].
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+fn zenoh_endpoint(endpoint: &str) -> Result<(&str, u16), String> {
+    endpoint
+        .rsplit_once('@')
+        .and_then(|(i, p)| Some((i, p.parse().ok()?)))
+        .ok_or_else(|| format!("zenoh bench endpoint {endpoint:?}: expected <instance>@<port>"))
+}
+
+/// Answers echo responses until a SHUTDOWN (or 10 min without traffic).
+fn echo_loop(server: &mut dyn ServerTransport, mode: WaitMode) -> Result<(), String> {
+    let idle_limit = Instant::now() + Duration::from_secs(600);
+    loop {
+        let mut stop = false;
+        let got = server
+            .serve_one(
+                mode,
+                Instant::now() + Duration::from_secs(1),
+                &mut |_, req: &Request, r: &mut Response| {
+                    stop = req.header.kind == kind::SHUTDOWN;
+                    echo_response(req, r, mode);
+                },
+            )
+            .map_err(|x| x.to_string())?;
+        if stop {
+            return Ok(());
+        }
+        if !got && Instant::now() > idle_limit {
+            return Ok(());
+        }
+    }
+}
+
 fn echo_response(req: &Request, r: &mut Response, mode: WaitMode) {
     let n = (req.n_wheels as usize).min(MAX_WHEELS);
     r.header = req.header;
@@ -258,8 +302,8 @@ fn echo_response(req: &Request, r: &mut Response, mode: WaitMode) {
 
 /// The client side of a benchmark pair.
 pub enum PeerClient {
-    /// iceoryx2.
-    Iceoryx(Box<ClientLink>, Box<Request>, usize),
+    /// The real protocol (iceoryx2 or zenoh).
+    Iceoryx(Box<Link>, Box<Request>, usize),
     /// Unix-domain socket.
     Uds(UnixStream, bool, usize, Vec<u8>),
     /// UDP.
@@ -274,9 +318,22 @@ impl PeerClient {
     pub fn connect(transport: Transport, endpoint: &str, wheels: usize) -> Result<Self, String> {
         let deadline = Instant::now() + Duration::from_secs(20);
         match transport {
-            Transport::Iceoryx2Busy | Transport::Iceoryx2Spin | Transport::Iceoryx2Block => {
-                let link = ClientLink::open(endpoint, transport.wait(), Duration::from_secs(10))
-                    .map_err(|e| e.to_string())?;
+            Transport::Iceoryx2Busy
+            | Transport::Iceoryx2Spin
+            | Transport::Iceoryx2Block
+            | Transport::ZenohLoopback => {
+                let link = if transport == Transport::ZenohLoopback {
+                    zenoh_client(endpoint, transport.wait())?
+                } else {
+                    Link::Iceoryx2(Box::new(
+                        crate::cosim::transport::ClientLink::open(
+                            endpoint,
+                            transport.wait(),
+                            Duration::from_secs(10),
+                        )
+                        .map_err(|e| e.to_string())?,
+                    ))
+                };
                 link.wait_for_server(Duration::from_secs(20))
                     .map_err(|e| e.to_string())?;
                 let mut req = Request::default();
@@ -368,6 +425,26 @@ impl PeerClient {
             }
         }
     }
+}
+
+#[cfg(feature = "zenoh")]
+fn zenoh_client(endpoint: &str, wait: WaitMode) -> Result<Link, String> {
+    use crate::cosim::zenoh_link::{loopback_config_json5, ConfigSource, ZenohLink};
+    let (instance, port) = zenoh_endpoint(endpoint)?;
+    let config = loopback_config_json5(port, false);
+    ZenohLink::open_with(
+        instance,
+        ConfigSource::Json5(&config),
+        wait,
+        Duration::from_secs(10),
+    )
+    .map(|l| Link::Zenoh(Box::new(l)))
+    .map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh_client(_: &str, _: WaitMode) -> Result<Link, String> {
+    Err("this build has no zenoh transport".to_string())
 }
 
 fn wire_request(k: u64, n: usize, stop: bool) -> WireRequest {

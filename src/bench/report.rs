@@ -206,7 +206,7 @@ pub fn run(
             "cpu µs/rt",
             "peer cpu"
         );
-        for t in Transport::ALL {
+        for &t in Transport::ALL {
             let (h, cpu, peer_cpu) = transport_case_cpu(launcher, t, wheels, samples)?;
             let l = latency(&h);
             say!(

@@ -24,12 +24,12 @@ use std::time::Duration;
 use thiserror::Error;
 
 use super::protocol::{kind, status, Request, Response, WheelInput, MAX_WHEELS};
-use super::transport::{ClientLink, TransportError, WaitMode};
+use super::transport::{Link, TransportConfig, TransportError, WaitMode};
 
 /// Errors of client calls.
 #[derive(Debug, Error)]
 pub enum ClientError {
-    /// Transport failure (timeout, iceoryx2 error, interrupted).
+    /// Transport failure (timeout, iceoryx2 or zenoh error, interrupted).
     #[error(transparent)]
     Transport(#[from] TransportError),
     /// The server answered with an error status; its state is unchanged.
@@ -53,6 +53,7 @@ pub struct ClientBuilder {
     wait: WaitMode,
     timeout: Duration,
     connect_timeout: Duration,
+    transport: TransportConfig,
 }
 
 impl Default for ClientBuilder {
@@ -63,6 +64,7 @@ impl Default for ClientBuilder {
             // 5 s: far above any step of a sane track, short enough to notice a dead server.
             timeout: Duration::from_secs(5),
             connect_timeout: Duration::from_secs(10),
+            transport: TransportConfig::default(),
         }
     }
 }
@@ -86,6 +88,13 @@ impl ClientBuilder {
         self
     }
 
+    /// The transport (default iceoryx2; [`TransportConfig::zenoh`] to reach a server on
+    /// another host).
+    pub fn transport(mut self, t: TransportConfig) -> Self {
+        self.transport = t;
+        self
+    }
+
     /// Longest wait for the server to appear in [`Self::connect`] (default 10 s).
     pub fn connect_timeout(mut self, t: Duration) -> Self {
         self.connect_timeout = t;
@@ -97,7 +106,7 @@ impl ClientBuilder {
     /// # Errors
     /// Bad instance name, iceoryx2 failures, or no server within the connect timeout.
     pub fn connect(self) -> Result<Client, ClientError> {
-        let link = ClientLink::open(&self.instance, self.wait, self.timeout)?;
+        let link = Link::open(&self.transport, &self.instance, self.wait, self.timeout)?;
         link.wait_for_server(self.connect_timeout)?;
         Ok(Client { link })
     }
@@ -106,7 +115,7 @@ impl ClientBuilder {
 /// A connected client of a `railtrack serve` instance.
 #[derive(Debug)]
 pub struct Client {
-    link: ClientLink,
+    link: Link,
 }
 
 fn checked(r: &Response) -> Result<&Response, ClientError> {
@@ -220,7 +229,7 @@ impl Client {
     }
 
     /// The underlying link (for [`super::vehicle_client::run_vehicle_2dof`]).
-    pub fn link(&mut self) -> &mut ClientLink {
+    pub fn link(&mut self) -> &mut Link {
         &mut self.link
     }
 }

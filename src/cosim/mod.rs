@@ -13,10 +13,12 @@ pub mod server;
 pub mod session;
 pub mod transport;
 pub mod vehicle_client;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_link;
 
 pub use client::{Client, ClientBuilder, ClientError};
 pub use session::{Outcome, Session};
-pub use transport::WaitMode;
+pub use transport::{Link, TransportConfig, TransportKind, WaitMode};
 
 /// Lowers iceoryx2's log level to errors (unless `IOX2_LOG_LEVEL` says otherwise), so that its
 /// notes about default configuration do not clutter the command line.

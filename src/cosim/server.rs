@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use super::protocol::{self, Request, Response};
 use super::session::{Outcome, Session};
-use super::transport::{ServerPorts, TransportError, WaitMode};
+use super::transport::{open_server, TransportConfig, TransportError, WaitMode};
 use crate::scenario::Scenario;
 
 /// Server settings.
@@ -17,6 +17,8 @@ pub struct ServeOptions {
     /// Idle time after which the server checks whether its client is still alive (and runs
     /// iceoryx2's dead-node cleanup): 200 ms bounds the time to notice a killed client.
     pub liveness_check: Duration,
+    /// The transport (default iceoryx2).
+    pub transport: TransportConfig,
 }
 
 impl ServeOptions {
@@ -27,6 +29,7 @@ impl ServeOptions {
             instance: instance.to_string(),
             wait: WaitMode::Busy,
             liveness_check: Duration::from_millis(200),
+            transport: TransportConfig::default(),
         }
     }
 }
@@ -67,44 +70,49 @@ pub fn serve(
 ) -> Result<ServeStats, ServeError> {
     let mut session = Session::new(scenario, opts.wait.code())?;
     session.set_instance_name(&opts.instance);
-    let ports = ServerPorts::open(&opts.instance, true)?;
+    let mut ports = open_server(&opts.transport, &opts.instance)?;
     let mut stats = ServeStats::default();
     loop {
         let deadline = Instant::now() + opts.liveness_check;
-        match ports.receive(opts.wait, deadline, |_| true) {
-            Ok(Some(sample)) => {
-                let req: &Request = sample.payload();
-                let client = sample.header().publisher_id().value();
-                let mut outcome = Outcome::Continue;
-                let mut refusal = None;
-                ports.reply_to(
-                    client,
-                    req.wait != protocol::wait::BUSY,
-                    |resp: &mut Response| {
-                        outcome = session.handle_from(client, req, resp);
-                        if resp.header.status != protocol::status::OK {
-                            refusal = Some((resp.header.status, resp.message_str().to_string()));
-                        }
-                    },
-                )?;
+        // What the log says about the request just answered.
+        let mut outcome = Outcome::Continue;
+        let mut refusal = None;
+        let (mut req_kind, mut req_step, mut req_wheels, mut req_coupling, mut req_wait) =
+            (0, 0, 0, 0, 0);
+        let served = ports.serve_one(
+            opts.wait,
+            deadline,
+            &mut |client, req: &Request, resp: &mut Response| {
+                outcome = session.handle_from(client, req, resp);
+                if resp.header.status != protocol::status::OK {
+                    refusal = Some((resp.header.status, resp.message_str().to_string()));
+                }
+                (req_kind, req_step, req_wheels, req_coupling, req_wait) = (
+                    req.header.kind,
+                    req.header.step_index,
+                    req.n_wheels,
+                    req.coupling,
+                    req.wait,
+                );
+            },
+        );
+        match served {
+            Ok(true) => {
                 stats.requests += 1;
                 if let Some((code, text)) = refusal {
                     log(&format!(
-                        "refused request (kind {}, step {}): status {code}: {text}",
-                        req.header.kind, req.header.step_index
+                        "refused request (kind {req_kind}, step {req_step}): status {code}: {text}"
                     ));
-                } else if req.header.kind == protocol::kind::HANDSHAKE {
+                } else if req_kind == protocol::kind::HANDSHAKE {
                     stats.sessions += 1;
                     log(&format!(
-                        "session {}: {} wheel(s), coupling {}, client waits {}",
+                        "session {}: {req_wheels} wheel(s), coupling {}, client waits {req_wait}",
                         stats.sessions,
-                        req.n_wheels,
-                        if req.coupling == protocol::coupling::FORCE {
+                        if req_coupling == protocol::coupling::FORCE {
                             "force"
                         } else {
                             "displacement"
                         },
-                        req.wait
                     ));
                 }
                 if outcome == Outcome::Shutdown {
@@ -112,11 +120,10 @@ pub fn serve(
                     return Ok(stats);
                 }
             }
-            Ok(None) => {
-                ports.forget_gone_clients();
+            Ok(false) => {
+                ports.idle();
                 if let Some(owner) = session.owner() {
-                    let _ = ports.node.try_cleanup_dead_nodes();
-                    if !ports.has_publisher(owner) {
+                    if !ports.client_alive(owner) {
                         session.disconnect();
                         stats.clients_lost += 1;
                         log("client gone (its publisher left the request service); waiting for a new handshake");

@@ -65,12 +65,111 @@ impl WaitMode {
     }
 }
 
+/// Which transport carries the protocol's messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TransportKind {
+    /// iceoryx2 shared memory, on one host (the default; zero-copy).
+    #[default]
+    Iceoryx2,
+    /// zenoh (TCP/UDP), across hosts: the same request and response bytes under the same key
+    /// expressions (`railtrack/<instance>/request`, `…/response/<client id>`). Needs the
+    /// crate's `zenoh` feature.
+    Zenoh,
+}
+
+impl TransportKind {
+    /// Parses `iceoryx2` or `zenoh`.
+    #[must_use]
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "iceoryx2" => Some(Self::Iceoryx2),
+            "zenoh" => Some(Self::Zenoh),
+            _ => None,
+        }
+    }
+
+    /// The name of the transport.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Iceoryx2 => "iceoryx2",
+            Self::Zenoh => "zenoh",
+        }
+    }
+
+    /// Whether this build carries the transport (zenoh needs the `zenoh` feature).
+    #[must_use]
+    pub fn available(self) -> bool {
+        match self {
+            Self::Iceoryx2 => true,
+            Self::Zenoh => cfg!(feature = "zenoh"),
+        }
+    }
+}
+
+/// The transport of a server or client and its settings.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TransportConfig {
+    /// iceoryx2 or zenoh.
+    pub kind: TransportKind,
+    /// zenoh only: a zenoh configuration file (JSON5: mode, listen and connect endpoints,
+    /// scouting); without it zenoh's defaults (peer mode, multicast scouting).
+    pub zenoh_config: Option<std::path::PathBuf>,
+}
+
+impl TransportConfig {
+    /// iceoryx2 (the default).
+    #[must_use]
+    pub fn iceoryx2() -> Self {
+        Self::default()
+    }
+
+    /// zenoh with the given configuration file (or zenoh's defaults).
+    #[must_use]
+    pub fn zenoh(config: Option<std::path::PathBuf>) -> Self {
+        Self {
+            kind: TransportKind::Zenoh,
+            zenoh_config: config,
+        }
+    }
+
+    /// Checks that this build carries the transport and that a zenoh configuration is given
+    /// only with zenoh.
+    ///
+    /// # Errors
+    /// [`TransportError::Unavailable`] naming the flag and what to do.
+    pub fn check(&self) -> Result<(), TransportError> {
+        if !self.kind.available() {
+            return Err(TransportError::Unavailable(format!(
+                "transport {}: this build has no zenoh transport; rebuild with `--features zenoh` \
+                 (cargo build --release --features zenoh)",
+                self.kind.name()
+            )));
+        }
+        if self.kind == TransportKind::Iceoryx2 {
+            if let Some(p) = &self.zenoh_config {
+                return Err(TransportError::Unavailable(format!(
+                    "zenoh configuration {}: given with transport iceoryx2; add --transport zenoh",
+                    p.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Errors of the transport.
 #[derive(Debug, Error)]
 pub enum TransportError {
     /// An iceoryx2 call failed.
     #[error("iceoryx2: {0}")]
     Iceoryx(String),
+    /// A zenoh call failed (or its configuration file could not be used).
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// The transport asked for is not in this build, or its settings do not fit it.
+    #[error("{0}")]
+    Unavailable(String),
     /// No answer within the timeout (the peer is gone, hangs, or was killed).
     #[error("no answer from the server within {0:?} (is `railtrack serve --instance …` running?)")]
     Timeout(Duration),
@@ -143,7 +242,7 @@ fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(ice("open publish-subscribe service"))
 }
 
-fn check_instance(instance: &str) -> Result<(), TransportError> {
+pub(crate) fn check_instance(instance: &str) -> Result<(), TransportError> {
     let ok = !instance.is_empty()
         && instance.len() <= 64
         && instance
@@ -388,7 +487,7 @@ where
     }
 }
 
-fn initial_sequence() -> u64 {
+pub(crate) fn initial_sequence() -> u64 {
     let t = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
@@ -419,7 +518,7 @@ impl std::fmt::Debug for ClientLink {
 }
 
 /// Copies the parts of `src` a server reads for its kind into the loaned `dst`.
-fn copy_request(src: &Request, dst: &mut Request, sequence: u64, wait: u32) {
+pub(crate) fn copy_request(src: &Request, dst: &mut Request, sequence: u64, wait: u32) {
     dst.header = src.header;
     dst.header.sequence = sequence;
     dst.dt_s = src.dt_s;
@@ -506,3 +605,145 @@ impl super::vehicle_client::Exchange for ClientLink {
 
 /// Server-side ports.
 pub(crate) type ServerPorts = Ports<Response, Request>;
+
+/// The server side of a transport: the loop of [`super::server::serve`] and of the bench's
+/// echo peer runs over this.
+pub(crate) trait ServerTransport {
+    /// Waits until `deadline` for one request, lets `handle` write the answer (into a zeroed
+    /// response) from the id of the client that asked and its request, and sends the answer to
+    /// that client only. `Ok(false)` when nothing came.
+    ///
+    /// # Errors
+    /// Transport failures; [`TransportError::Interrupted`] on a termination request.
+    fn serve_one(
+        &mut self,
+        mode: WaitMode,
+        deadline: Instant,
+        handle: &mut dyn FnMut(u128, &Request, &mut Response),
+    ) -> Result<bool, TransportError>;
+
+    /// Idle housekeeping: closes the answer ports of clients that are gone.
+    fn idle(&mut self);
+
+    /// Whether the client `id` is still connected.
+    fn client_alive(&mut self, id: u128) -> bool;
+}
+
+impl ServerTransport for ServerPorts {
+    fn serve_one(
+        &mut self,
+        mode: WaitMode,
+        deadline: Instant,
+        handle: &mut dyn FnMut(u128, &Request, &mut Response),
+    ) -> Result<bool, TransportError> {
+        let Some(sample) = self.receive(mode, deadline, |_| true)? else {
+            return Ok(false);
+        };
+        let req: &Request = sample.payload();
+        let client = sample.header().publisher_id().value();
+        self.reply_to(client, req.wait != protocol::wait::BUSY, |resp| {
+            handle(client, req, resp);
+        })?;
+        Ok(true)
+    }
+
+    fn idle(&mut self) {
+        self.forget_gone_clients();
+    }
+
+    fn client_alive(&mut self, id: u128) -> bool {
+        let _ = self.node.try_cleanup_dead_nodes();
+        self.has_publisher(id)
+    }
+}
+
+/// Opens the server side of `instance` on the configured transport.
+///
+/// # Errors
+/// Bad instance name, a transport this build lacks, or the transport's failures.
+pub(crate) fn open_server(
+    config: &TransportConfig,
+    instance: &str,
+) -> Result<Box<dyn ServerTransport>, TransportError> {
+    config.check()?;
+    match config.kind {
+        TransportKind::Iceoryx2 => Ok(Box::new(ServerPorts::open(instance, true)?)),
+        #[cfg(feature = "zenoh")]
+        TransportKind::Zenoh => Ok(Box::new(super::zenoh_link::ZenohServer::open(
+            instance,
+            super::zenoh_link::ConfigSource::File(config.zenoh_config.as_deref()),
+        )?)),
+        #[cfg(not(feature = "zenoh"))]
+        TransportKind::Zenoh => unreachable!("checked by TransportConfig::check"),
+    }
+}
+
+/// A client's link to a server on either transport.
+#[derive(Debug)]
+pub enum Link {
+    /// iceoryx2 shared memory.
+    Iceoryx2(Box<ClientLink>),
+    /// zenoh.
+    #[cfg(feature = "zenoh")]
+    Zenoh(Box<super::zenoh_link::ZenohLink>),
+}
+
+impl Link {
+    /// Opens the client side of `instance` on the configured transport.
+    ///
+    /// # Errors
+    /// Bad instance name, a transport this build lacks, or the transport's failures.
+    pub fn open(
+        config: &TransportConfig,
+        instance: &str,
+        wait: WaitMode,
+        timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        config.check()?;
+        match config.kind {
+            TransportKind::Iceoryx2 => Ok(Self::Iceoryx2(Box::new(ClientLink::open(
+                instance, wait, timeout,
+            )?))),
+            #[cfg(feature = "zenoh")]
+            TransportKind::Zenoh => Ok(Self::Zenoh(Box::new(super::zenoh_link::ZenohLink::open(
+                instance,
+                config.zenoh_config.as_deref(),
+                wait,
+                timeout,
+            )?))),
+            #[cfg(not(feature = "zenoh"))]
+            TransportKind::Zenoh => unreachable!("checked by TransportConfig::check"),
+        }
+    }
+
+    /// Waits until a server listens to the request service.
+    ///
+    /// # Errors
+    /// [`TransportError::Timeout`] if none appears within `timeout`.
+    pub fn wait_for_server(&self, timeout: Duration) -> Result<(), TransportError> {
+        match self {
+            Self::Iceoryx2(l) => l.wait_for_server(timeout),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(l) => l.wait_for_server(timeout),
+        }
+    }
+
+    /// Sends `request` (with a fresh sequence number) and waits for the matching response.
+    ///
+    /// # Errors
+    /// [`TransportError::Timeout`] if no answer arrives within the timeout.
+    pub fn round_trip(&mut self, request: &Request) -> Result<&Response, TransportError> {
+        match self {
+            Self::Iceoryx2(l) => l.round_trip(request),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(l) => l.round_trip(request),
+        }
+    }
+}
+
+impl super::vehicle_client::Exchange for Link {
+    type Error = TransportError;
+    fn exchange(&mut self, request: &Request) -> Result<&Response, TransportError> {
+        self.round_trip(request)
+    }
+}
