@@ -124,7 +124,8 @@ enum Command {
         /// Instance name: services `railtrack/<instance>/…`.
         #[arg(long, default_value = "railtrack")]
         instance: String,
-        /// How the server waits for requests: busy, spin or block.
+        /// How the server waits for requests: busy (poll), spin (hybrid: poll up to 50 µs,
+        /// adapting to the client, then block) or block.
         #[arg(long, default_value = "busy")]
         wait: String,
         #[command(flatten)]
@@ -177,7 +178,8 @@ enum Command {
         /// Coupling: exact, iterations or explicit.
         #[arg(long, default_value = "exact")]
         coupling: String,
-        /// Waiting strategy of both processes: busy, spin or block.
+        /// Waiting strategy of both processes: busy (poll), spin (hybrid: poll, then block) or
+        /// block.
         #[arg(long, default_value = "busy")]
         wait: String,
         #[command(flatten)]
@@ -707,7 +709,8 @@ struct VehicleArgs {
     /// or explicit (displacement-driven with the previous force).
     #[arg(long, default_value = "exact")]
     coupling: String,
-    /// How the client waits for answers: busy, spin or block.
+    /// How the client waits for answers: busy (poll), spin (hybrid: poll up to 50 µs,
+    /// adapting to the server, then block) or block.
     #[arg(long, default_value = "busy")]
     wait: String,
     #[command(flatten)]

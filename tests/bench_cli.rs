@@ -65,6 +65,12 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
         }
         assert_eq!(v["transport"][name]["samples"], 1000);
     }
+    for name in ["iceoryx2_busy", "iceoryx2_spin", "iceoryx2_block"] {
+        let w = &v["wait_slow_peer_1ms"][name];
+        // The peer sleeps 1 ms before each answer: no round trip can be shorter.
+        assert!(w["p50_us"].as_f64().unwrap() >= 1000.0, "{name}: {w}");
+        assert!(w["cpu_us_per_round_trip"]["client"].as_f64().unwrap() >= 0.0);
+    }
     assert!(v["end_to_end"]["in_process_s"].as_f64().unwrap() > 0.0);
     assert!(v["end_to_end"]["cosim_s"].as_f64().unwrap() > 0.0);
     assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");

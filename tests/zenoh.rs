@@ -695,3 +695,48 @@ fn the_c_library_client_runs_over_zenoh() {
         let _ = std::fs::remove_file(p);
     }
 }
+
+/// Starts the bench's peers from this test's binary.
+struct TestLauncher;
+
+impl railtrack::bench::report::Launcher for TestLauncher {
+    fn bench_peer(
+        &self,
+        transport: railtrack::bench::Transport,
+        endpoint: &str,
+    ) -> std::io::Result<Child> {
+        Command::new(env!("CARGO_BIN_EXE_railtrack"))
+            .args(["bench-peer", transport.name(), endpoint])
+            .spawn()
+    }
+
+    fn server(&self, instance: &str, sets: &[String]) -> std::io::Result<Child> {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+        c.args(["serve", "--quiet", "--instance", instance]);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        c.spawn()
+    }
+}
+
+#[test]
+fn the_bench_measures_the_zenoh_loopback_round_trip() {
+    use railtrack::bench::Transport;
+    assert!(Transport::ALL.contains(&Transport::ZenohLoopback));
+    assert_eq!(
+        Transport::from_name("zenoh_loopback"),
+        Some(Transport::ZenohLoopback)
+    );
+    for wheels in [1, 16] {
+        let (h, cpu, _) = railtrack::bench::transport_case_cpu(
+            &TestLauncher,
+            Transport::ZenohLoopback,
+            wheels,
+            300,
+        )
+        .unwrap();
+        assert_eq!(h.len(), 300);
+        assert!(h.value_at_quantile(0.5) > 0 && cpu >= 0.0);
+    }
+}

@@ -202,6 +202,22 @@ pub fn transport_case_cpu(
     wheels: usize,
     samples: usize,
 ) -> Result<(Histogram<u64>, f64, f64), String> {
+    transport_case_delayed(launcher, transport, wheels, samples, 0)
+}
+
+/// As [`transport_case_cpu`] with a peer that takes `delay_us` µs (sleeping) before each
+/// answer, as a vehicle model busy with its own step: what each wait mode costs in CPU when the
+/// peer is slow (iceoryx2 transports only).
+///
+/// # Errors
+/// As [`transport_case`].
+pub fn transport_case_delayed(
+    launcher: &dyn report::Launcher,
+    transport: Transport,
+    wheels: usize,
+    samples: usize,
+    delay_us: u64,
+) -> Result<(Histogram<u64>, f64, f64), String> {
     let udp = if transport == Transport::UdpBlocking {
         Some(peer::udp_client_socket()?)
     } else {
@@ -209,6 +225,9 @@ pub fn transport_case_cpu(
     };
     let endpoint = match &udp {
         Some((_, addr)) => addr.clone(),
+        None if delay_us > 0 => {
+            format!("{}+delay_us={delay_us}", peer::endpoint(transport, wheels))
+        }
         None => peer::endpoint(transport, wheels),
     };
     let child = launcher

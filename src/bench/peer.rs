@@ -187,10 +187,22 @@ fn frame_read(s: &mut UnixStream, spin: bool, buf: &mut Vec<u8>) -> std::io::Res
 /// Transport failures, as text.
 pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
+    // `<endpoint>+delay_us=<N>`: the peer takes N µs (sleeping) before each answer, as a
+    // vehicle model busy with its own step would.
+    let (endpoint, delay) = match endpoint.split_once("+delay_us=") {
+        Some((ep, us)) => (
+            ep,
+            Duration::from_micros(
+                us.parse()
+                    .map_err(|_| format!("bench endpoint delay {us:?}: not a number"))?,
+            ),
+        ),
+        None => (endpoint, Duration::ZERO),
+    };
     match transport {
         Transport::Iceoryx2Busy | Transport::Iceoryx2Spin | Transport::Iceoryx2Block => {
             let mut ports = ServerPorts::open(endpoint, true).map_err(|x| e(&x))?;
-            echo_loop(&mut ports, transport.wait())
+            echo_loop(&mut ports, transport.wait(), delay)
         }
         #[cfg(feature = "zenoh")]
         Transport::ZenohLoopback => {
@@ -199,7 +211,7 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
             let config = loopback_config_json5(port, true);
             let mut server =
                 ZenohServer::open(instance, ConfigSource::Json5(&config)).map_err(|x| e(&x))?;
-            echo_loop(&mut server, transport.wait())
+            echo_loop(&mut server, transport.wait(), delay)
         }
         #[cfg(not(feature = "zenoh"))]
         Transport::ZenohLoopback => Err("this build has no zenoh transport".to_string()),
@@ -250,7 +262,11 @@ fn zenoh_endpoint(endpoint: &str) -> Result<(&str, u16), String> {
 }
 
 /// Answers echo responses until a SHUTDOWN (or 10 min without traffic).
-fn echo_loop(server: &mut dyn ServerTransport, mode: WaitMode) -> Result<(), String> {
+fn echo_loop(
+    server: &mut dyn ServerTransport,
+    mode: WaitMode,
+    delay: Duration,
+) -> Result<(), String> {
     let idle_limit = Instant::now() + Duration::from_secs(600);
     loop {
         let mut stop = false;
@@ -260,6 +276,9 @@ fn echo_loop(server: &mut dyn ServerTransport, mode: WaitMode) -> Result<(), Str
                 Instant::now() + Duration::from_secs(1),
                 &mut |_, req: &Request, r: &mut Response| {
                     stop = req.header.kind == kind::SHUTDOWN;
+                    if !delay.is_zero() && !stop {
+                        std::thread::sleep(delay);
+                    }
                     echo_response(req, r, mode);
                 },
             )
@@ -316,6 +335,9 @@ impl PeerClient {
     /// # Errors
     /// Connection failures within 20 s.
     pub fn connect(transport: Transport, endpoint: &str, wheels: usize) -> Result<Self, String> {
+        let endpoint = endpoint
+            .split_once("+delay_us=")
+            .map_or(endpoint, |(e, _)| e);
         let deadline = Instant::now() + Duration::from_secs(20);
         match transport {
             Transport::Iceoryx2Busy

@@ -239,8 +239,39 @@ pub fn run(
             }
         }
     }
+    // The hybrid wait against a slow peer: it answers after 1 ms (sleeping), as a vehicle
+    // model busy with its own step would.
+    let slow_samples = if quick { 1_000 } else { 5_000 };
+    say!("\nwaiting for a slow peer: the peer answers after 1 ms, 1 wheel, {slow_samples} samples; CPU of the waiting side");
+    say!(
+        "{:<16} {:>9} {:>9} {:>10}",
+        "transport",
+        "p50 µs",
+        "p99 µs",
+        "cpu µs/rt"
+    );
+    let mut slow = serde_json::Map::new();
+    for t in [
+        Transport::Iceoryx2Busy,
+        Transport::Iceoryx2Spin,
+        Transport::Iceoryx2Block,
+    ] {
+        let (h, cpu, _) = super::transport_case_delayed(launcher, t, 1, slow_samples, 1_000)?;
+        let l = latency(&h);
+        say!(
+            "{:<16} {:>9.1} {:>9.1} {:>10.2}",
+            t.name(),
+            l.p50_us,
+            l.p99_us,
+            cpu
+        );
+        let mut v = serde_json::to_value(l).map_err(|e| e.to_string())?;
+        v["cpu_us_per_round_trip"] = serde_json::json!({ "client": cpu });
+        slow.insert(t.name().to_string(), v);
+    }
     let json = serde_json::json!({
         "samples": samples,
+        "wait_slow_peer_1ms": slow,
         "solver": solver,
         "transport": transport,
         "transport_16_wheels": transport16,

@@ -22,15 +22,18 @@ use super::protocol::{self, service_names, Request, Response};
 pub enum WaitMode {
     /// Busy-poll (lowest latency; keeps one core busy).
     Busy,
-    /// Busy-poll for `spin`, then block on the event service.
+    /// Hybrid: busy-poll for up to [`WaitMode::SPIN_TIME`], then block on the event service;
+    /// the spin time adapts to the peer (it halves after every wait that outlasted it, down
+    /// to none, and is restored by the first quick answer), so a quick peer gets busy-poll
+    /// latency and a slow one costs almost no CPU.
     Spin,
     /// Block on the event service.
     Block,
 }
 
 impl WaitMode {
-    /// Busy-poll time of [`WaitMode::Spin`] before blocking: 50 µs covers a solver step of the
-    /// seed track many times over, so a lockstep peer rarely sleeps.
+    /// Longest busy-poll time of [`WaitMode::Spin`] before blocking: 50 µs covers a solver step
+    /// of the seed track many times over, so a lockstep peer rarely sleeps.
     pub const SPIN_TIME: Duration = Duration::from_micros(50);
 
     /// Protocol code ([`protocol::wait`]).
@@ -158,6 +161,52 @@ impl TransportConfig {
     }
 }
 
+/// The spin budget of [`WaitMode::Spin`], adapted to the peer: while answers come within
+/// [`WaitMode::SPIN_TIME`] the side spins that long before blocking (latency of busy-polling);
+/// after each wait that outlasted it the budget halves, down to no spinning at all (a peer
+/// that takes long, e.g. a vehicle model doing its own heavy step, costs only the blocking
+/// wake-up, not 50 µs of spinning per step); the first quick answer restores it.
+#[derive(Debug)]
+pub(crate) struct SpinBudget(std::cell::Cell<u64>);
+
+impl SpinBudget {
+    const FULL_NS: u64 = WaitMode::SPIN_TIME.as_nanos() as u64;
+
+    pub(crate) fn new() -> Self {
+        Self(std::cell::Cell::new(Self::FULL_NS))
+    }
+
+    /// How long to spin in `mode` before blocking (`None`: until the deadline).
+    pub(crate) fn budget(&self, mode: WaitMode) -> Option<Duration> {
+        match mode {
+            WaitMode::Busy => None,
+            WaitMode::Spin => Some(Duration::from_nanos(self.0.get())),
+            WaitMode::Block => Some(Duration::ZERO),
+        }
+    }
+
+    /// Adapts the budget to a wait of `waited` that ended with a message.
+    pub(crate) fn record(&self, waited: Duration) {
+        let next = if waited <= WaitMode::SPIN_TIME {
+            Self::FULL_NS
+        } else {
+            let half = self.0.get() / 2;
+            if half < 1_000 {
+                0
+            } else {
+                half
+            }
+        };
+        self.0.set(next);
+    }
+
+    /// The current budget, ns.
+    #[cfg(test)]
+    pub(crate) fn ns(&self) -> u64 {
+        self.0.get()
+    }
+}
+
 /// Errors of the transport.
 #[derive(Debug, Error)]
 pub enum TransportError {
@@ -207,6 +256,7 @@ pub(crate) struct Ports<
     /// first request.
     answers: std::cell::RefCell<std::collections::HashMap<u128, Answer<Tx>>>,
     instance: String,
+    spin: SpinBudget,
 }
 
 /// The ports on which a server answers one client: `…/response/<id>` and
@@ -329,6 +379,7 @@ where
             listener,
             answers: std::cell::RefCell::new(std::collections::HashMap::new()),
             instance: instance.to_string(),
+            spin: SpinBudget::new(),
         })
     }
 
@@ -430,15 +481,13 @@ where
         deadline: Instant,
         mut accept: F,
     ) -> Result<Option<Sample<Ipc, Rx, ()>>, TransportError> {
-        let spin_until = match mode {
-            WaitMode::Busy => deadline,
-            WaitMode::Spin => Instant::now() + WaitMode::SPIN_TIME,
-            WaitMode::Block => Instant::now(),
-        };
+        let start = Instant::now();
+        let spin_until = self.spin.budget(mode).map_or(deadline, |b| start + b);
         let mut polls: u32 = 0;
         loop {
             while let Some(sample) = self.rx.receive().map_err(ice("receive"))? {
                 if accept(sample.payload()) {
+                    self.spin.record(start.elapsed());
                     return Ok(Some(sample));
                 }
             }
@@ -745,5 +794,31 @@ impl super::vehicle_client::Exchange for Link {
     type Error = TransportError;
     fn exchange(&mut self, request: &Request) -> Result<&Response, TransportError> {
         self.round_trip(request)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{SpinBudget, WaitMode};
+    use std::time::Duration;
+
+    #[test]
+    fn the_spin_budget_halves_for_a_slow_peer_and_comes_back_for_a_quick_one() {
+        let b = SpinBudget::new();
+        assert_eq!(b.budget(WaitMode::Spin), Some(WaitMode::SPIN_TIME));
+        assert_eq!(b.budget(WaitMode::Busy), None);
+        assert_eq!(b.budget(WaitMode::Block), Some(Duration::ZERO));
+        let mut seen = vec![b.ns()];
+        for _ in 0..8 {
+            b.record(Duration::from_millis(1));
+            seen.push(b.ns());
+        }
+        assert_eq!(
+            seen,
+            [50_000, 25_000, 12_500, 6_250, 3_125, 1_562, 0, 0, 0],
+            "halving down to no spinning"
+        );
+        b.record(Duration::from_micros(45)); // a blocking wake-up that came quickly
+        assert_eq!(b.budget(WaitMode::Spin), Some(WaitMode::SPIN_TIME));
     }
 }

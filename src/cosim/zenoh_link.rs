@@ -34,7 +34,8 @@ use zenoh::{Session, Wait};
 
 use super::protocol::{self, Header, Request, Response};
 use super::transport::{
-    check_instance, copy_request, initial_sequence, ServerTransport, TransportError, WaitMode,
+    check_instance, copy_request, initial_sequence, ServerTransport, SpinBudget, TransportError,
+    WaitMode,
 };
 
 fn zerr<E: std::fmt::Display>(what: &'static str) -> impl Fn(E) -> TransportError {
@@ -111,17 +112,16 @@ fn session_id(session: &Session) -> u128 {
 /// Waits for the next sample of `queue` until `deadline` in `mode`.
 fn next_sample(
     queue: &FifoChannelHandler<Sample>,
+    spin: &SpinBudget,
     mode: WaitMode,
     deadline: Instant,
 ) -> Result<Option<Sample>, TransportError> {
-    let spin_until = match mode {
-        WaitMode::Busy => deadline,
-        WaitMode::Spin => Instant::now() + WaitMode::SPIN_TIME,
-        WaitMode::Block => Instant::now(),
-    };
+    let start = Instant::now();
+    let spin_until = spin.budget(mode).map_or(deadline, |b| start + b);
     let mut polls: u32 = 0;
     loop {
         if let Some(s) = queue.try_recv().map_err(zerr("receive"))? {
+            spin.record(start.elapsed());
             return Ok(Some(s));
         }
         polls = polls.wrapping_add(1);
@@ -136,6 +136,7 @@ fn next_sample(
             if now >= spin_until {
                 let left = (deadline - now).min(Duration::from_millis(100));
                 if let Some(s) = queue.recv_timeout(left).map_err(zerr("receive"))? {
+                    spin.record(start.elapsed());
                     return Ok(Some(s));
                 }
                 continue;
@@ -258,6 +259,7 @@ pub(crate) struct ZenohServer {
     request: Box<Request>,
     response: Box<Response>,
     wire: Vec<u8>,
+    spin: SpinBudget,
 }
 
 impl ZenohServer {
@@ -312,6 +314,7 @@ impl ZenohServer {
             request: bytemuck::allocation::zeroed_box(),
             response: bytemuck::allocation::zeroed_box(),
             wire: Vec::with_capacity(std::mem::size_of::<Response>() + 64),
+            spin: SpinBudget::new(),
         })
     }
 
@@ -341,7 +344,7 @@ impl ServerTransport for ZenohServer {
         deadline: Instant,
         handle: &mut dyn FnMut(u128, &Request, &mut Response),
     ) -> Result<bool, TransportError> {
-        let Some(sample) = next_sample(&self.requests, mode, deadline)? else {
+        let Some(sample) = next_sample(&self.requests, &self.spin, mode, deadline)? else {
             return Ok(false);
         };
         // Without a client id there is no one to answer.
@@ -408,6 +411,7 @@ pub struct ZenohLink {
     request: Box<Request>,
     response: Box<Response>,
     wire: Vec<u8>,
+    spin: SpinBudget,
 }
 
 impl std::fmt::Debug for ZenohLink {
@@ -472,6 +476,7 @@ impl ZenohLink {
             request: bytemuck::allocation::zeroed_box(),
             response: bytemuck::allocation::zeroed_box(),
             wire: Vec::with_capacity(std::mem::size_of::<Response>() + 64),
+            spin: SpinBudget::new(),
         })
     }
 
@@ -523,7 +528,7 @@ impl ZenohLink {
             .map_err(zerr("send request"))?;
         let deadline = Instant::now() + self.timeout;
         loop {
-            let sample = next_sample(&self.answers, self.wait, deadline)?
+            let sample = next_sample(&self.answers, &self.spin, self.wait, deadline)?
                 .ok_or(TransportError::Timeout(self.timeout))?;
             if read_payload(&sample, &mut *self.response).is_ok()
                 && self.response.header.sequence == seq
