@@ -33,6 +33,17 @@ impl Server {
         for s in sets {
             cmd.args(["--set", s]);
         }
+        Self::spawn(cmd)
+    }
+
+    /// A server with extra command-line arguments.
+    fn start_with(instance: &str, args: &[&str]) -> Self {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+        cmd.args(["serve", "--instance", instance]).args(args);
+        Self::spawn(cmd)
+    }
+
+    fn spawn(mut cmd: Command) -> Self {
         let mut child = cmd
             .stderr(Stdio::piped())
             .spawn()
@@ -359,4 +370,30 @@ fn without_the_zenoh_feature_the_zenoh_transport_is_refused_with_what_to_do() {
     };
     assert_eq!(code, railtrack::capi::RAILTRACK_ERR_ARGUMENT);
     assert!(h.is_null());
+}
+
+/// Ctrl-C (SIGINT) or SIGTERM ends `railtrack serve` cleanly in every wait mode, also while it
+/// blocks on the event service.
+#[test]
+fn a_termination_request_ends_the_server_cleanly_in_every_wait_mode() {
+    for (wait, signal) in [
+        ("busy", libc::SIGINT),
+        ("spin", libc::SIGTERM),
+        ("block", libc::SIGINT),
+    ] {
+        let name = instance(&format!("sig-{wait}"));
+        let mut server = Server::start_with(&name, &["--wait", wait]);
+        // Let it reach its wait.
+        std::thread::sleep(Duration::from_millis(300));
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(server.child.id() as i32, signal) };
+        assert!(
+            server
+                .expect_log("interrupted", Duration::from_secs(5))
+                .is_some(),
+            "{wait}: no clean stop"
+        );
+        let status = server.child.wait().unwrap();
+        assert!(status.success(), "{wait}: {status}");
+    }
 }

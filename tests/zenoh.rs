@@ -740,3 +740,37 @@ fn the_bench_measures_the_zenoh_loopback_round_trip() {
         assert!(h.value_at_quantile(0.5) > 0 && cpu >= 0.0);
     }
 }
+
+#[test]
+fn a_termination_request_ends_the_zenoh_server_cleanly() {
+    for wait in ["busy", "block"] {
+        let name = instance(&format!("sig-{wait}"));
+        let (sc, cc) = configs(&name);
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+        cmd.args([
+            "serve",
+            "--instance",
+            &name,
+            "--transport",
+            "zenoh",
+            "--wait",
+            wait,
+        ])
+        .arg("--zenoh-config")
+        .arg(&sc);
+        let mut server = Proc::spawn(cmd);
+        std::thread::sleep(Duration::from_millis(500));
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(server.child.id() as i32, libc::SIGINT) };
+        assert!(
+            server
+                .expect_log("interrupted", Duration::from_secs(5))
+                .is_some(),
+            "{wait}: no clean stop"
+        );
+        assert!(server.child.wait().unwrap().success());
+        for p in [sc, cc] {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}

@@ -226,7 +226,10 @@ pub fn transport_case_delayed(
     let endpoint = match &udp {
         Some((_, addr)) => addr.clone(),
         None if delay_us > 0 => {
-            format!("{}+delay_us={delay_us}", peer::endpoint(transport, wheels))
+            format!(
+                "{}-slow+delay_us={delay_us}",
+                peer::endpoint(transport, wheels)
+            )
         }
         None => peer::endpoint(transport, wheels),
     };

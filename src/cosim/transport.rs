@@ -277,19 +277,56 @@ pub fn answer_service_names(instance: &str, client: u128) -> [String; 2] {
     ]
 }
 
+/// Runs `open` again (for up to 1 s) while it fails because another process is creating or
+/// removing the same service at this moment (iceoryx2's `HangsInCreation`,
+/// `IsMarkedForDestruction`, `SystemInFlux`): two sides starting together, or a side started
+/// while the previous user of the name shuts down.
+fn retry_transient<T, E: std::fmt::Debug>(
+    what: &'static str,
+    mut open: impl FnMut() -> Result<T, E>,
+) -> Result<T, TransportError> {
+    let deadline = Instant::now() + Duration::from_secs(1);
+    loop {
+        match open() {
+            Ok(v) => return Ok(v),
+            Err(e) => {
+                let text = format!("{e:?}");
+                let transient = ["HangsInCreation", "IsMarkedForDestruction", "SystemInFlux"]
+                    .iter()
+                    .any(|t| text.contains(t));
+                if !transient || Instant::now() >= deadline {
+                    return Err(TransportError::Iceoryx(format!("{what}: {text}")));
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+}
+
 /// A publish–subscribe service with the protocol's settings (PROTOCOL.md, "Transport").
 fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     name: &ServiceName,
 ) -> Result<PubSubFactory<Ipc, T, ()>, TransportError> {
-    node.service_builder(name)
-        .publish_subscribe::<T>()
-        .max_publishers(4)
-        .max_subscribers(4)
-        .history_size(0)
-        .subscriber_max_buffer_size(4)
-        .open_or_create()
-        .map_err(ice("open publish-subscribe service"))
+    retry_transient("open publish-subscribe service", || {
+        node.service_builder(name)
+            .publish_subscribe::<T>()
+            .max_publishers(4)
+            .max_subscribers(4)
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+    })
+}
+
+/// An event service with iceoryx2's defaults.
+fn open_event(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, TransportError> {
+    retry_transient("open event service", || {
+        node.service_builder(name).event().open_or_create()
+    })
 }
 
 pub(crate) fn check_instance(instance: &str) -> Result<(), TransportError> {
@@ -351,16 +388,8 @@ where
             .subscriber_builder()
             .create()
             .map_err(ice("subscriber"))?;
-        let tx_event = node
-            .service_builder(&name(&tx_ev)?)
-            .event()
-            .open_or_create()
-            .map_err(ice("open event service"))?;
-        let rx_event = node
-            .service_builder(&name(&rx_ev)?)
-            .event()
-            .open_or_create()
-            .map_err(ice("open event service"))?;
+        let tx_event = open_event(&node, &name(&tx_ev)?)?;
+        let rx_event = open_event(&node, &name(&rx_ev)?)?;
         let notifier = tx_event
             .notifier_builder()
             .create()
@@ -406,12 +435,7 @@ where
                 .backpressure_strategy(BackpressureStrategy::DiscardData)
                 .create()
                 .map_err(ice("publisher"))?;
-            let event = self
-                .node
-                .service_builder(&name(&e)?)
-                .event()
-                .open_or_create()
-                .map_err(ice("open event service"))?;
+            let event = open_event(&self.node, &name(&e)?)?;
             let notifier = event.notifier_builder().create().map_err(ice("notifier"))?;
             slot.insert(Answer {
                 _service: service,
@@ -502,10 +526,20 @@ where
                 }
                 if now >= spin_until {
                     let left = (deadline - now).min(Duration::from_millis(100));
-                    self.listener
-                        .timed_wait(|_| {}, left)
-                        .map_err(ice("wait for event"))?;
-                    if self.node.wait(Duration::ZERO).is_err() {
+                    match self.listener.timed_wait(|_| {}, left) {
+                        Ok(_) => {}
+                        // Ctrl-C or SIGTERM while blocked: a termination request, not a fault.
+                        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                            return Err(TransportError::Interrupted)
+                        }
+                        Err(e) => return Err(ice("wait for event")(e)),
+                    }
+                    // A wake-up with a message goes straight to it. Only without one is the
+                    // termination request checked: `Node::wait` sleeps (nanosleep(0)), which
+                    // can hand the CPU to the idle task and cost a second wake-up.
+                    if !self.rx.has_samples().unwrap_or(true)
+                        && self.node.wait(Duration::ZERO).is_err()
+                    {
                         return Err(TransportError::Interrupted);
                     }
                     continue;
