@@ -5,9 +5,7 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::scenario;
@@ -20,69 +18,22 @@ fn instance(name: &str) -> String {
     format!("test-{}-{name}", std::process::id())
 }
 
-/// A `railtrack serve` child whose stderr lines are forwarded to a channel; killed on drop.
-struct Server {
-    child: Child,
-    log: mpsc::Receiver<String>,
+/// A `railtrack serve` child with its log.
+type Server = common::LoggedChild;
+
+fn server_command(instance: &str) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+    cmd.args(["serve", "--instance", instance]);
+    cmd
 }
 
-impl Server {
-    fn start(instance: &str, sets: &[&str]) -> Self {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
-        cmd.args(["serve", "--instance", instance]);
-        for s in sets {
-            cmd.args(["--set", s]);
-        }
-        Self::spawn(cmd)
+/// A server of `instance` with the scenario overrides `sets`.
+fn start_server(instance: &str, sets: &[&str]) -> Server {
+    let mut cmd = server_command(instance);
+    for s in sets {
+        cmd.args(["--set", s]);
     }
-
-    /// A server with extra command-line arguments.
-    fn start_with(instance: &str, args: &[&str]) -> Self {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
-        cmd.args(["serve", "--instance", instance]).args(args);
-        Self::spawn(cmd)
-    }
-
-    fn spawn(mut cmd: Command) -> Self {
-        let mut child = cmd
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start railtrack serve");
-        let stderr = child.stderr.take().unwrap();
-        let (tx, log) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Self { child, log }
-    }
-
-    /// Waits up to `timeout` for a log line containing `text`.
-    fn expect_log(&self, text: &str, timeout: Duration) -> Option<Duration> {
-        let start = Instant::now();
-        while let Some(left) = timeout.checked_sub(start.elapsed()) {
-            match self.log.recv_timeout(left) {
-                Ok(line) if line.contains(text) => return Some(start.elapsed()),
-                Ok(_) => {}
-                Err(_) => return None,
-            }
-        }
-        None
-    }
-
-    fn kill9(&mut self) {
-        let _ = self.child.kill(); // SIGKILL
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.kill9();
-    }
+    Server::spawn(cmd)
 }
 
 fn client(instance: &str, timeout: Duration) -> ClientLink {
@@ -112,7 +63,7 @@ fn forces(h: &[HistoryRow]) -> Vec<u64> {
 #[test]
 fn two_processes_reproduce_the_in_process_run_bit_identically() {
     let name = instance("equiv");
-    let mut server = Server::start(&name, &[]);
+    let mut server = start_server(&name, &[]);
     let s = short(&[]);
     let reference = run_speed(&s, 300.0, &mut |_, _| {}).unwrap();
     let mut link = client(&name, Duration::from_secs(10));
@@ -145,7 +96,7 @@ fn two_processes_reproduce_the_in_process_run_bit_identically() {
 #[test]
 fn a_killed_server_gives_a_timeout_error_never_a_hang() {
     let name = instance("srvkill");
-    let mut server = Server::start(&name, &[]);
+    let mut server = start_server(&name, &[]);
     // 1.5 s per answer: generous when many busy-polling test processes share two cores.
     let mut link = client(&name, Duration::from_millis(1500));
     let s = short(&[]);
@@ -160,7 +111,7 @@ fn a_killed_server_gives_a_timeout_error_never_a_hang() {
     );
     assert!(waited < Duration::from_secs(8), "returned after {waited:?}");
     // A server started after the crash cleans the stale resources and serves.
-    let mut server = Server::start(&name, &[]);
+    let mut server = start_server(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
     let run = run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
@@ -171,7 +122,7 @@ fn a_killed_server_gives_a_timeout_error_never_a_hang() {
 #[test]
 fn a_killed_client_is_noticed_and_a_new_client_is_accepted() {
     let name = instance("clikill");
-    let server = Server::start(&name, &[]);
+    let server = start_server(&name, &[]);
     let out = std::env::temp_dir().join(format!("{name}.csv"));
     let mut vehicle = Command::new(env!("CARGO_BIN_EXE_railtrack"))
         .args([
@@ -210,8 +161,8 @@ fn a_killed_client_is_noticed_and_a_new_client_is_accepted() {
 #[test]
 fn two_instances_run_side_by_side_without_interference() {
     let (na, nb) = (instance("side-a"), instance("side-b"));
-    let _sa = Server::start(&na, &[]);
-    let _sb = Server::start(&nb, &["contact.model=hertz"]);
+    let _sa = start_server(&na, &[]);
+    let _sb = start_server(&nb, &["contact.model=hertz"]);
     let (s_lin, s_hz) = (short(&[]), short(&["contact.model=hertz"]));
     let ta = std::thread::spawn(move || {
         let mut l = client(&na, Duration::from_secs(10));
@@ -235,7 +186,7 @@ fn two_instances_run_side_by_side_without_interference() {
 #[test]
 fn refused_requests_over_the_wire_keep_the_server_serving() {
     let name = instance("refuse");
-    let _server = Server::start(&name, &[]);
+    let _server = start_server(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
     let mut req = Request::default();
     req.header.kind = kind::STEP;
@@ -255,7 +206,7 @@ fn refused_requests_over_the_wire_keep_the_server_serving() {
 fn shared_memory_is_not_accessible_to_other_users() {
     use std::os::unix::fs::PermissionsExt;
     let name = instance("perm");
-    let _server = Server::start(&name, &[]);
+    let _server = start_server(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
     run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
     // While the services are up, no iceoryx2 segment is readable or writable by "other". The
@@ -296,7 +247,7 @@ fn the_client_builder_covers_every_request_kind() {
     use railtrack::cosim::protocol::{coupling, WheelInput};
     use railtrack::cosim::{Client, ClientError};
     let name = instance("builder");
-    let _server = Server::start(&name, &[]);
+    let _server = start_server(&name, &[]);
     let mut c = Client::builder()
         .instance(&name)
         .timeout(Duration::from_secs(5))
@@ -382,7 +333,9 @@ fn a_termination_request_ends_the_server_cleanly_in_every_wait_mode() {
         ("block", libc::SIGINT),
     ] {
         let name = instance(&format!("sig-{wait}"));
-        let mut server = Server::start_with(&name, &["--wait", wait]);
+        let mut cmd = server_command(&name);
+        cmd.args(["--wait", wait]);
+        let mut server = Server::spawn(cmd);
         // Let it reach its wait.
         std::thread::sleep(Duration::from_millis(300));
         // SAFETY: signalling our own child.

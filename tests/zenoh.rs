@@ -8,10 +8,8 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use common::scenario;
@@ -44,61 +42,41 @@ fn configs(name: &str) -> (PathBuf, PathBuf) {
     (s, c)
 }
 
-/// A child whose stderr lines are forwarded to a channel; killed on drop.
-struct Proc {
-    child: Child,
-    log: mpsc::Receiver<String>,
+/// A `railtrack` child with its log.
+type Proc = common::LoggedChild;
+
+/// `railtrack serve` of `instance` over zenoh with the configuration file `config`.
+fn serve_zenoh(instance: &str, config: &Path, sets: &[&str]) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+    cmd.args(["serve", "--instance", instance, "--transport", "zenoh"])
+        .arg("--zenoh-config")
+        .arg(config);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    Proc::spawn(cmd)
 }
 
-impl Proc {
-    fn spawn(mut cmd: Command) -> Self {
-        let mut child = cmd.stderr(Stdio::piped()).spawn().expect("start railtrack");
-        let stderr = child.stderr.take().unwrap();
-        let (tx, log) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Self { child, log }
+/// Runs the `serve` command `server` and the `vehicle` command `vehicle` (both with `sets`),
+/// the vehicle writing its history to `out` and shutting the server down; returns the history.
+fn run_pair(mut server: Command, mut vehicle: Command, sets: &[&str], out: &Path) -> String {
+    for s in sets {
+        server.args(["--set", s]);
+        vehicle.args(["--set", s]);
     }
-
-    fn serve_zenoh(instance: &str, config: &Path, sets: &[&str]) -> Self {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
-        cmd.args(["serve", "--instance", instance, "--transport", "zenoh"])
-            .arg("--zenoh-config")
-            .arg(config);
-        for s in sets {
-            cmd.args(["--set", s]);
-        }
-        Self::spawn(cmd)
-    }
-
-    /// Waits up to `timeout` for a log line containing `text`.
-    fn expect_log(&self, text: &str, timeout: Duration) -> Option<Duration> {
-        let start = Instant::now();
-        while let Some(left) = timeout.checked_sub(start.elapsed()) {
-            match self.log.recv_timeout(left) {
-                Ok(line) if line.contains(text) => return Some(start.elapsed()),
-                Ok(_) => {}
-                Err(_) => return None,
-            }
-        }
-        None
-    }
-
-    fn kill9(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.kill9();
-    }
+    let mut server = Proc::spawn(server);
+    let status = vehicle
+        .args(["--shutdown", "--out"])
+        .arg(out)
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "vehicle: {status}");
+    let _ = server.child.wait();
+    server.kill9();
+    let text = std::fs::read_to_string(out).unwrap();
+    let _ = std::fs::remove_file(out);
+    text
 }
 
 fn zenoh_client(instance: &str, config: &Path, timeout: Duration) -> Client {
@@ -146,7 +124,7 @@ fn zenoh_between_two_processes_is_bit_identical_to_iceoryx2() {
     let reference = run_vehicle_2dof(&mut ice, &s, 300.0, VehicleCoupling::Exact).unwrap();
     ice_server.kill9();
     // The same over zenoh, for each coupling.
-    let server = Proc::serve_zenoh(&name, &sc, &[]);
+    let server = serve_zenoh(&name, &sc, &[]);
     let mut client = zenoh_client(&name, &cc, Duration::from_secs(10));
     let run = run_vehicle_2dof(client.link(), &s, 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
@@ -196,35 +174,13 @@ fn the_cli_vehicle_over_zenoh_writes_the_iceoryx2_history() {
             transport,
         ]);
         let mut vehicle = Command::new(env!("CARGO_BIN_EXE_railtrack"));
-        vehicle.args([
-            "vehicle",
-            "--instance",
-            &inst,
-            "--transport",
-            transport,
-            "--shutdown",
-        ]);
+        vehicle.args(["vehicle", "--instance", &inst, "--transport", transport]);
         if transport == "zenoh" {
             server.arg("--zenoh-config").arg(&sc);
             vehicle.arg("--zenoh-config").arg(&cc);
         }
-        for s in sets {
-            server.args(["--set", s]);
-            vehicle.args(["--set", s]);
-        }
         let out = dir.join(format!("{inst}.csv"));
-        let mut server = Proc::spawn(server);
-        let status = vehicle
-            .arg("--out")
-            .arg(&out)
-            .stderr(Stdio::null())
-            .status()
-            .unwrap();
-        assert!(status.success(), "vehicle over {transport}: {status}");
-        let _ = server.child.wait();
-        server.kill9();
-        histories.push(std::fs::read_to_string(&out).unwrap());
-        let _ = std::fs::remove_file(&out);
+        histories.push(run_pair(server, vehicle, &sets, &out));
     }
     assert!(histories[0].lines().count() > 200);
     assert_eq!(histories[0], histories[1], "history.csv differs");
@@ -237,7 +193,7 @@ fn the_cli_vehicle_over_zenoh_writes_the_iceoryx2_history() {
 fn a_killed_zenoh_client_is_noticed_and_a_new_client_is_accepted() {
     let name = instance("clikill");
     let (sc, cc) = configs(&name);
-    let server = Proc::serve_zenoh(&name, &sc, &[]);
+    let server = serve_zenoh(&name, &sc, &[]);
     let out = std::env::temp_dir().join(format!("{name}.csv"));
     let mut vehicle = Command::new(env!("CARGO_BIN_EXE_railtrack"))
         .args(["vehicle", "--instance", &name, "--transport", "zenoh"])
@@ -291,7 +247,7 @@ fn handshake_request() -> Request {
 fn ownership_refusals_and_malformed_messages_over_zenoh() {
     let name = instance("own");
     let (sc, cc) = configs(&name);
-    let mut server = Proc::serve_zenoh(&name, &sc, &[]);
+    let mut server = serve_zenoh(&name, &sc, &[]);
     let mut owner = zenoh_client(&name, &cc, Duration::from_secs(10));
     owner.call(&handshake_request()).unwrap();
     let mut other = zenoh_client(&name, &cc, Duration::from_secs(10));
@@ -394,7 +350,7 @@ fn ownership_refusals_and_malformed_messages_over_zenoh() {
 fn a_killed_zenoh_server_gives_a_timeout_error() {
     let name = instance("srvkill");
     let (sc, cc) = configs(&name);
-    let mut server = Proc::serve_zenoh(&name, &sc, &[]);
+    let mut server = serve_zenoh(&name, &sc, &[]);
     let mut client = zenoh_client(&name, &cc, Duration::from_millis(1500));
     client.ping().unwrap();
     server.kill9();
@@ -557,6 +513,7 @@ fn zenoh_across_two_network_namespaces() {
     .unwrap();
     let sets = ["run.start_x_m=89.0", "solver.duration_s=0.02"];
     let exe = env!("CARGO_BIN_EXE_railtrack");
+    let out = dir.join(format!("{name}.csv"));
     let mut server = Command::new("ip");
     server
         .args(["netns", "exec", &ns.names[0], exe, "serve", "--quiet"])
@@ -570,7 +527,7 @@ fn zenoh_across_two_network_namespaces() {
         .arg(&sc);
     let mut vehicle = Command::new("ip");
     vehicle
-        .args(["netns", "exec", &ns.names[1], exe, "vehicle", "--shutdown"])
+        .args(["netns", "exec", &ns.names[1], exe, "vehicle"])
         .args([
             "--instance",
             &name,
@@ -579,47 +536,17 @@ fn zenoh_across_two_network_namespaces() {
             "--zenoh-config",
         ])
         .arg(&cc);
-    for s in sets {
-        server.args(["--set", s]);
-        vehicle.args(["--set", s]);
-    }
-    let out = dir.join(format!("{name}.csv"));
-    let mut server = Proc::spawn(server);
-    let status = vehicle
-        .arg("--out")
-        .arg(&out)
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(
-        status.success(),
-        "vehicle in the second namespace: {status}"
-    );
-    let _ = server.child.wait();
-    server.kill9();
-    let zenoh = std::fs::read_to_string(&out).unwrap();
+    let zenoh = run_pair(server, vehicle, &sets, &out);
     // The same pair over iceoryx2 on this host.
     let inst = format!("{name}-ice");
-    let mut ice = Command::new(exe);
-    ice.args(["serve", "--quiet", "--instance", &inst]);
+    let mut server = Command::new(exe);
+    server.args(["serve", "--quiet", "--instance", &inst]);
     let mut vehicle = Command::new(exe);
-    vehicle.args(["vehicle", "--shutdown", "--instance", &inst]);
-    for s in sets {
-        ice.args(["--set", s]);
-        vehicle.args(["--set", s]);
-    }
-    let mut ice = Proc::spawn(ice);
-    let status = vehicle
-        .arg("--out")
-        .arg(&out)
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let _ = ice.child.wait();
-    let reference = std::fs::read_to_string(&out).unwrap();
+    vehicle.args(["vehicle", "--instance", &inst]);
+    let reference = run_pair(server, vehicle, &sets, &out);
+    assert!(zenoh.lines().count() > 200);
     assert_eq!(zenoh, reference, "the history across namespaces differs");
-    for p in [sc, cc, out] {
+    for p in [sc, cc] {
         let _ = std::fs::remove_file(p);
     }
 }
@@ -642,7 +569,7 @@ fn the_c_library_client_runs_over_zenoh() {
     use std::ffi::CString;
     let name = instance("capi");
     let (sc, cc) = configs(&name);
-    let server = Proc::serve_zenoh(&name, &sc, &[]);
+    let server = serve_zenoh(&name, &sc, &[]);
     let inst = CString::new(name.clone()).unwrap();
     let zenoh = CString::new("zenoh").unwrap();
     let config = CString::new(cc.to_str().unwrap()).unwrap();

@@ -27,3 +27,63 @@ pub fn library_dir() -> std::path::PathBuf {
         bin.to_path_buf()
     }
 }
+
+/// A `railtrack` child process whose stderr lines are forwarded to a channel; killed on drop.
+pub struct LoggedChild {
+    /// The process.
+    pub child: std::process::Child,
+    log: std::sync::mpsc::Receiver<String>,
+}
+
+impl LoggedChild {
+    /// Starts `cmd` with its stderr piped into the log.
+    pub fn spawn(mut cmd: std::process::Command) -> Self {
+        use std::io::BufRead;
+        let mut child = cmd
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("start railtrack");
+        let stderr = child.stderr.take().expect("piped stderr");
+        let (tx, log) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr)
+                .lines()
+                .map_while(Result::ok)
+            {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { child, log }
+    }
+
+    /// Waits up to `timeout` for a log line containing `text`; how long it took.
+    pub fn expect_log(
+        &self,
+        text: &str,
+        timeout: std::time::Duration,
+    ) -> Option<std::time::Duration> {
+        let start = std::time::Instant::now();
+        while let Some(left) = timeout.checked_sub(start.elapsed()) {
+            match self.log.recv_timeout(left) {
+                Ok(line) if line.contains(text) => return Some(start.elapsed()),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
+    }
+
+    /// SIGKILL and reap.
+    pub fn kill9(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for LoggedChild {
+    fn drop(&mut self) {
+        self.kill9();
+    }
+}
