@@ -576,26 +576,22 @@ fn the_c_library_client_runs_over_zenoh() {
     let mut h = std::ptr::null_mut();
     // SAFETY: NUL-terminated strings and a valid out pointer, as the header requires.
     unsafe {
-        let bad = CString::new("carrier-pigeon").unwrap();
-        let code = railtrack_open_client_transport(
-            inst.as_ptr(),
-            bad.as_ptr(),
-            config.as_ptr(),
-            5.0,
-            &mut h,
-        );
-        assert_eq!(code, RAILTRACK_ERR_ARGUMENT);
-        assert!(c_error().contains("carrier-pigeon"), "{}", c_error());
-        let ice = CString::new("iceoryx2").unwrap();
-        let code = railtrack_open_client_transport(
-            inst.as_ptr(),
-            ice.as_ptr(),
-            config.as_ptr(),
-            5.0,
-            &mut h,
-        );
-        assert_eq!(code, RAILTRACK_ERR_ARGUMENT);
-        assert!(c_error().contains("--transport zenoh"), "{}", c_error());
+        // An unknown transport, and a zenoh configuration with iceoryx2: refused, saying why.
+        for (transport, why) in [
+            ("carrier-pigeon", "carrier-pigeon"),
+            ("iceoryx2", "--transport zenoh"),
+        ] {
+            let t = CString::new(transport).unwrap();
+            let code = railtrack_open_client_transport(
+                inst.as_ptr(),
+                t.as_ptr(),
+                config.as_ptr(),
+                5.0,
+                &mut h,
+            );
+            assert_eq!(code, RAILTRACK_ERR_ARGUMENT);
+            assert!(c_error().contains(why), "{}", c_error());
+        }
         let code = railtrack_open_client_transport(
             inst.as_ptr(),
             zenoh.as_ptr(),
