@@ -1,5 +1,5 @@
 /*
- * railtrack co-simulation protocol, version 1 — C11 mirror of src/cosim/protocol.rs.
+ * railtrack co-simulation protocol, version 2 — C11 mirror of src/cosim/protocol.rs.
  *
  * The wire types of the iceoryx2 services a `railtrack serve` instance offers. Every struct is
  * plain data with natural C layout (no packing); tests/protocol_layout.rs compiles this header
@@ -34,6 +34,15 @@
 #define RAILTRACK_SERVICE_FORMAT_RESPONSE "railtrack/%s/response/%016llx%016llx"
 #define RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT "railtrack/%s/request_event"
 #define RAILTRACK_SERVICE_FORMAT_RESPONSE_EVENT "railtrack/%s/response_event/%016llx%016llx"
+
+/* Over zenoh (`railtrack serve --transport zenoh`): the same structs under the key expressions
+ * railtrack/<instance>/request (the attachment: the client id, 16 bytes little endian) and
+ * railtrack/<instance>/response/<id> (<id>: the client's zenoh session id, 32 hex digits),
+ * packed: "RTZ1", u32 total length, then records {u32 skip, u32 len, len bytes} (little-endian
+ * integers; skip zero bytes, copy len bytes). interfaces/PROTOCOL.md, "Over zenoh". */
+#define RAILTRACK_ZENOH_PACK_MAGIC "RTZ1"
+#define RAILTRACK_ZENOH_KEY_FORMAT_REQUEST "railtrack/%s/request"
+#define RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE "railtrack/%s/response/%016llx%016llx"
 
 /* railtrack_header.kind */
 #define RAILTRACK_KIND_HANDSHAKE 1u

@@ -151,6 +151,22 @@ fn c_header_matches_the_rust_types() {
             "printf(\"{name} \"); printf({name}, \"X\", 0x0123456789abcdefULL, 0xfedcba9876543210ULL); printf(\"\\n\");\n"
         ));
     }
+    // The same names as zenoh key expressions, and the packing's magic.
+    rust.push(format!(
+        "RAILTRACK_ZENOH_KEY_FORMAT_REQUEST {}",
+        service_names("X")[0]
+    ));
+    body.push_str("printf(\"RAILTRACK_ZENOH_KEY_FORMAT_REQUEST \"); printf(RAILTRACK_ZENOH_KEY_FORMAT_REQUEST, \"X\"); printf(\"\\n\");\n");
+    rust.push(format!(
+        "RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE {}",
+        railtrack::cosim::transport::answer_service_names("X", id)[0]
+    ));
+    body.push_str("printf(\"RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE \"); printf(RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE, \"X\", 0x0123456789abcdefULL, 0xfedcba9876543210ULL); printf(\"\\n\");\n");
+    rust.push(format!(
+        "RAILTRACK_ZENOH_PACK_MAGIC {}",
+        String::from_utf8_lossy(&railtrack::cosim::protocol::ZENOH_PACK_MAGIC)
+    ));
+    body.push_str("printf(\"RAILTRACK_ZENOH_PACK_MAGIC %s\\n\", RAILTRACK_ZENOH_PACK_MAGIC);\n");
     let dir = std::env::temp_dir().join(format!("railtrack-layout-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let src = dir.join("layout.c");

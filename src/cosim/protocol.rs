@@ -37,6 +37,10 @@ pub fn service_names(instance: &str) -> [String; 4] {
     ]
 }
 
+/// The first four bytes of a message packed for the zenoh transport
+/// (`cosim::zenoh_link::pack`, feature `zenoh`; PROTOCOL.md, "Over zenoh").
+pub const ZENOH_PACK_MAGIC: [u8; 4] = *b"RTZ1";
+
 /// Request kinds (`Header::kind`).
 pub mod kind {
     /// Opens a session: Δt, wheels, coupling; answered with the accepted parameters.

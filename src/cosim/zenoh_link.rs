@@ -34,8 +34,8 @@ use zenoh::{Session, Wait};
 
 use super::protocol::{self, Header, Request, Response};
 use super::transport::{
-    check_instance, copy_request, initial_sequence, ServerTransport, SpinBudget, TransportError,
-    WaitMode,
+    answer_service_names, check_instance, copy_request, initial_sequence, ServerTransport,
+    SpinBudget, TransportError, WaitMode,
 };
 
 fn zerr<E: std::fmt::Display>(what: &'static str) -> impl Fn(E) -> TransportError {
@@ -147,7 +147,7 @@ fn next_sample(
 }
 
 /// The first four bytes of a packed message.
-pub const PACK_MAGIC: [u8; 4] = *b"RTZ1";
+pub const PACK_MAGIC: [u8; 4] = protocol::ZENOH_PACK_MAGIC;
 
 /// Packs the bytes of a message (a `repr(C)` [`Request`] or [`Response`]) for the wire: the
 /// magic `RTZ1`, the message length (u32, little endian), then records of `skip` (u32 LE: bytes
@@ -323,10 +323,7 @@ impl ZenohServer {
         if !self.answers.contains_key(&client) {
             let p = self
                 .session
-                .declare_publisher(format!(
-                    "railtrack/{}/response/{client:032x}",
-                    self.instance
-                ))
+                .declare_publisher(answer_service_names(&self.instance, client)[0].clone())
                 .congestion_control(CongestionControl::Block)
                 .express(true)
                 .wait()
@@ -456,7 +453,7 @@ impl ZenohLink {
             .wait()
             .map_err(zerr("request publisher"))?;
         let answers = session
-            .declare_subscriber(format!("railtrack/{instance}/response/{id:032x}"))
+            .declare_subscriber(answer_service_names(instance, id)[0].clone())
             .wait()
             .map_err(zerr("response subscriber"))?;
         let token = session
