@@ -1,9 +1,11 @@
 //! Co-simulation over iceoryx2: the track solver as a server that an external vehicle
-//! simulator drives step by step through shared memory. This is the only module that uses
-//! iceoryx2.
+//! simulator drives step by step through shared memory (or, with the `zenoh` feature, over
+//! zenoh from another host). This is the only module that uses iceoryx2 and zenoh.
 //!
 //! - [`protocol`]: the wire types (mirrored by `interfaces/railtrack_cosim.h`);
 //! - [`session`]: the server's transport-independent state machine;
+//! - [`transport`]: the iceoryx2 ports, the wait modes, and the client [`Link`] over either
+//!   transport;
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
 
 pub mod client;
