@@ -626,21 +626,11 @@ impl TransportArgs {
     fn config(&self) -> Result<TransportConfig, String> {
         let kind = TransportKind::from_name(&self.transport)
             .ok_or_else(|| format!("--transport {}: expected iceoryx2 or zenoh", self.transport))?;
-        if let Some(p) = &self.zenoh_config {
-            if kind != TransportKind::Zenoh {
-                return Err(format!(
-                    "--zenoh-config {}: only with --transport zenoh",
-                    p.display()
-                ));
-            }
-            if !p.is_file() {
-                return Err(format!("--zenoh-config {}: no such file", p.display()));
-            }
-        }
         let c = TransportConfig {
             kind,
             zenoh_config: self.zenoh_config.clone(),
         };
+        // Its messages start with the flag's name: "transport zenoh: …", "zenoh-config …: …".
         c.check().map_err(|e| format!("--{e}"))?;
         Ok(c)
     }

@@ -392,7 +392,10 @@ fn the_transport_flags_are_checked() {
         "/nonexistent.json5",
     ]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("only with --transport zenoh"), "{err}");
+    assert!(
+        err.contains("--zenoh-config /nonexistent.json5: only with transport zenoh"),
+        "{err}"
+    );
     let (code, err) = run(&[
         "serve",
         "--transport",
@@ -401,7 +404,10 @@ fn the_transport_flags_are_checked() {
         "/nonexistent.json5",
     ]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("/nonexistent.json5: no such file"), "{err}");
+    assert!(
+        err.contains("zenoh configuration /nonexistent.json5"),
+        "{err}"
+    );
     let bad = std::env::temp_dir().join(format!("{}-bad.json5", instance("flags")));
     std::fs::write(&bad, "{ mode: 42 }").unwrap();
     let (code, err) = run(&[
@@ -579,7 +585,7 @@ fn the_c_library_client_runs_over_zenoh() {
         // An unknown transport, and a zenoh configuration with iceoryx2: refused, saying why.
         for (transport, why) in [
             ("carrier-pigeon", "carrier-pigeon"),
-            ("iceoryx2", "--transport zenoh"),
+            ("iceoryx2", "only with transport zenoh"),
         ] {
             let t = CString::new(transport).unwrap();
             let code = railtrack_open_client_transport(

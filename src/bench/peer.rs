@@ -34,20 +34,7 @@ pub enum Transport {
 }
 
 impl Transport {
-    /// All this build carries, in report order.
-    #[cfg(not(feature = "zenoh"))]
-    pub const ALL: &'static [Transport] = &[
-        Self::Iceoryx2Busy,
-        Self::Iceoryx2Spin,
-        Self::Iceoryx2Block,
-        Self::UdsBlocking,
-        Self::UdsSpin,
-        Self::UdpBlocking,
-    ];
-
-    /// All this build carries, in report order.
-    #[cfg(feature = "zenoh")]
-    pub const ALL: &'static [Transport] = &[
+    const EVERY: [Transport; 7] = [
         Self::Iceoryx2Busy,
         Self::Iceoryx2Spin,
         Self::Iceoryx2Block,
@@ -56,6 +43,13 @@ impl Transport {
         Self::UdpBlocking,
         Self::ZenohLoopback,
     ];
+
+    /// All this build carries, in report order (zenoh, the last, with the `zenoh` feature).
+    pub const ALL: &'static [Transport] = if cfg!(feature = "zenoh") {
+        &Self::EVERY
+    } else {
+        Self::EVERY.split_at(6).0
+    };
 
     /// Report and JSON name.
     #[must_use]
@@ -187,17 +181,13 @@ fn frame_read(s: &mut UnixStream, spin: bool, buf: &mut Vec<u8>) -> std::io::Res
 /// Transport failures, as text.
 pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
-    // `<endpoint>+delay_us=<N>`: the peer takes N µs (sleeping) before each answer, as a
-    // vehicle model busy with its own step would.
-    let (endpoint, delay) = match endpoint.split_once("+delay_us=") {
-        Some((ep, us)) => (
-            ep,
-            Duration::from_micros(
-                us.parse()
-                    .map_err(|_| format!("bench endpoint delay {us:?}: not a number"))?,
-            ),
+    let (endpoint, delay) = split_delay(endpoint);
+    let delay = match delay {
+        Some(us) => Duration::from_micros(
+            us.parse()
+                .map_err(|_| format!("bench endpoint delay {us:?}: not a number"))?,
         ),
-        None => (endpoint, Duration::ZERO),
+        None => Duration::ZERO,
     };
     match transport {
         Transport::Iceoryx2Busy | Transport::Iceoryx2Spin | Transport::Iceoryx2Block => {
@@ -249,6 +239,15 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
                 }
             }
         }
+    }
+}
+
+/// Splits `<endpoint>+delay_us=<N>` (a peer that takes N µs, sleeping, before each answer,
+/// as a vehicle model busy with its own step would) into the endpoint and N.
+fn split_delay(endpoint: &str) -> (&str, Option<&str>) {
+    match endpoint.split_once("+delay_us=") {
+        Some((e, us)) => (e, Some(us)),
+        None => (endpoint, None),
     }
 }
 
@@ -335,9 +334,7 @@ impl PeerClient {
     /// # Errors
     /// Connection failures within 20 s.
     pub fn connect(transport: Transport, endpoint: &str, wheels: usize) -> Result<Self, String> {
-        let endpoint = endpoint
-            .split_once("+delay_us=")
-            .map_or(endpoint, |(e, _)| e);
+        let (endpoint, _) = split_delay(endpoint);
         let deadline = Instant::now() + Duration::from_secs(20);
         match transport {
             Transport::Iceoryx2Busy

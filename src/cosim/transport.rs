@@ -152,7 +152,7 @@ impl TransportConfig {
         if self.kind == TransportKind::Iceoryx2 {
             if let Some(p) = &self.zenoh_config {
                 return Err(TransportError::Unavailable(format!(
-                    "zenoh configuration {}: given with transport iceoryx2; add --transport zenoh",
+                    "zenoh-config {}: only with transport zenoh",
                     p.display()
                 )));
             }

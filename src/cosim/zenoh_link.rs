@@ -2,7 +2,7 @@
 //!
 //! The same request and response bytes as over iceoryx2 (the `repr(C)` payloads of
 //! [`Request`] and [`Response`], native byte order), packed on the wire by [`pack`] (their
-//! runs of zeros left out: a 70 kB answer for one wheel travels as about 0.5 kB) and unpacked
+//! runs of zeros left out: a 71 920-byte answer for one wheel and one probe travels as 272 bytes) and unpacked
 //! by [`unpack`] to the same bytes, under the same names as key expressions:
 //!
 //! | key expression | who declares | carries |
@@ -386,8 +386,9 @@ impl ServerTransport for ZenohServer {
     }
 
     fn idle(&mut self) {
-        let alive = self.alive.lock().map(|s| s.clone()).unwrap_or_default();
-        self.answers.retain(|id, _| alive.contains(id));
+        if let Ok(alive) = self.alive.lock() {
+            self.answers.retain(|id, _| alive.contains(id));
+        }
     }
 
     fn client_alive(&mut self, id: u128) -> bool {
@@ -578,6 +579,39 @@ mod tests {
         big[40_000] = 1;
         pack(&big, &mut wire);
         assert!(wire.len() < 64, "{} bytes", wire.len());
+    }
+
+    /// The answer to a one-wheel step with one probe, as the server fills it, packs into well
+    /// under 1 kB (the figure PROTOCOL.md and the README quote).
+    #[test]
+    fn a_one_wheel_answer_packs_into_a_few_hundred_bytes() {
+        use crate::cosim::protocol::{Response, PROTOCOL_VERSION};
+        let mut r: Box<Response> = bytemuck::allocation::zeroed_box();
+        r.header.version = PROTOCOL_VERSION;
+        r.header.kind = 2;
+        r.header.sequence = 0x1234_5678_9abc;
+        r.header.step_index = 4321;
+        r.header.time_s = 0.4321;
+        (r.dt_s, r.theta, r.track_length_m) = (1e-4, 1.4, 180.0);
+        (r.n_dof, r.n_wheels, r.n_probes) = (504, 1, 1);
+        let w = &mut r.wheels[0];
+        (w.contact_force_n, w.rail_disp_colloc_m, w.rail_disp_m) = (84e3, 7.1e-4, 7.2e-4);
+        (w.rail_vel_m_s, w.rail_acc_m_s2, w.w_free_m) = (1e-3, 2.0, 5e-4);
+        (w.next_w_free_m, w.rail_irregularity_m) = (5.1e-4, 1e-5);
+        w.next_rail_irregularity_m = 1.1e-5;
+        (r.compliance[0], r.next_compliance[0]) = (2.6e-9, 2.6e-9);
+        let p = &mut r.probes[0];
+        (p.x_m, p.rail_disp_m, p.rail_vel_m_s, p.rail_acc_m_s2) = (90.0, 3e-4, 1e-3, 3.0);
+        (p.sleeper_disp_m, p.sleeper_vel_m_s, p.sleeper_acc_m_s2) = (1e-4, 5e-4, 1.0);
+        let bytes = bytemuck::bytes_of(&*r);
+        let mut wire = Vec::new();
+        pack(bytes, &mut wire);
+        assert_eq!(bytes.len(), 71_920);
+        eprintln!("a one-wheel answer packs into {} bytes", wire.len());
+        assert!(wire.len() < 400, "{} bytes", wire.len());
+        let mut back: Box<Response> = bytemuck::allocation::zeroed_box();
+        unpack(&wire, bytemuck::bytes_of_mut(&mut *back)).unwrap();
+        assert_eq!(bytemuck::bytes_of(&*back), bytes);
     }
 
     #[test]
