@@ -58,4 +58,5 @@ pub mod sim;
 pub mod simulation;
 pub mod solver;
 pub mod stats;
+pub mod track;
 pub mod vehicle;

@@ -80,7 +80,9 @@ enum Command {
         /// The FMU to write.
         #[arg(long)]
         out: PathBuf,
-        /// Number of wheels N (1..=16; default: the scenario vehicle's).
+        /// Number of wheels N (1..=16; default: the scenario vehicle's wheels on its track).
+        /// Default positions: the vehicle's wheels behind `run.start_x_m`, or axles 2.5 m
+        /// apart; all moved forward when the last would be behind the track's start.
         #[arg(long)]
         wheels: Option<usize>,
         /// `displacement` (the FMU solves the contact law from wheel displacements) or
@@ -340,7 +342,7 @@ fn cmd_fmu(
     };
     let n_wheels = match wheels {
         Some(n) => n,
-        None => railtrack::vehicle::builtin::from_params(&scenario.vehicle).n_wheels(),
+        None => railtrack::fmi::default_wheel_count(&scenario),
     };
     let library = match library {
         Some(p) => p.to_path_buf(),
@@ -410,11 +412,9 @@ fn cmd_irregularity(
             len / dx_m
         ));
     }
-    let profile = railtrack::irregularity::RailProfile::from_scenario(&scenario)?;
+    let profile = scenario.rail_profile(0)?;
     let profile_1 = if scenario.track.rails == 2 {
-        Some(railtrack::irregularity::RailProfile::from_scenario_rail(
-            &scenario, 1,
-        )?)
+        Some(scenario.rail_profile(1)?)
     } else {
         None
     };

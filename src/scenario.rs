@@ -171,6 +171,56 @@ impl Scenario {
         toml::to_string_pretty(&s).unwrap_or_default()
     }
 
+    /// The profile of rail `rail` (0 or 1) over the modelled track, `None` when the scenario
+    /// has none ([`crate::irregularity::RailProfile::from_tables`]).
+    ///
+    /// # Errors
+    /// A measured profile that cannot be read (the file, the line and the problem).
+    pub fn rail_profile(
+        &self,
+        rail: u8,
+    ) -> Result<Option<crate::irregularity::RailProfile>, String> {
+        crate::irregularity::RailProfile::from_tables(
+            &self.irregularity,
+            self.track.rails,
+            self.track.modelled_length_m(),
+            rail,
+        )
+    }
+
+    /// The irregularities of wheels on the rails `wheel_rails` (one entry per wheel): the
+    /// scenario's wheel flat on the leading wheelset and each wheel's rail profile, by the one
+    /// rule of [`crate::irregularity::Irregularities::for_wheels`]. Every run and adapter (the
+    /// in-process run, the co-simulation session, the FMU) builds its irregularities here.
+    ///
+    /// # Errors
+    /// A measured profile that cannot be read (the file, the line and the problem).
+    pub fn irregularities(
+        &self,
+        wheel_rails: &[u8],
+    ) -> Result<crate::irregularity::Irregularities, String> {
+        let flat = crate::irregularity::WheelFlatProfile::new(
+            self.irregularity.wheel_flat.length_m,
+            self.vehicle.wheel_radius_m,
+            self.flat_impact_x_m(),
+        );
+        let rail_0 = self
+            .rail_profile(0)
+            .map_err(|e| format!("rail 0 profile: {e}"))?;
+        let rail_1 = if self.track.rails == 2 && self.irregularity.track.rails.rail_1_differs() {
+            self.rail_profile(1)
+                .map_err(|e| format!("rail 1 profile: {e}"))?
+        } else {
+            None
+        };
+        Ok(crate::irregularity::Irregularities::for_wheels(
+            flat,
+            wheel_rails,
+            rail_0,
+            rail_1,
+        ))
+    }
+
     /// Probe positions of the co-simulation server, m (the run's probe unless set).
     #[must_use]
     pub fn cosim_probes_x_m(&self) -> Vec<f64> {

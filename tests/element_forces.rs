@@ -7,8 +7,8 @@
 mod common;
 
 use common::{rel, scenario};
-use railtrack::sim::LocalTrack;
 use railtrack::solver::Newmark;
+use railtrack::track::LocalTrack;
 
 #[test]
 fn support_forces_balance_the_loads_and_the_moment_follows_from_equilibrium() {

@@ -163,6 +163,12 @@ impl Drop for Fmu3 {
 /// the FMU (displacement coupling), each step repeated from the saved FMU state until the
 /// contact forces stop changing. Returns the contact force at `t + Δt` of the leading wheel
 /// (the law at the end of the step, as `history.csv`) and the mean doStep calls per step.
+///
+/// After every step it checks the FMU's `irregularity_m` of each wheel against the profile of
+/// that wheel's rail (`railtrack irregularity`'s `rail_<r>_m`, `Scenario::rail_profile`) plus
+/// the flat on the leading wheelset (wheel 0, and wheel 1 when it is on the other rail), at the
+/// wheel's collocation position, to 1e-12 m (the positions differ by the rounding of
+/// `x₀ + θ (x₁ − x₀)` against `x(t + θΔt)`).
 fn cosimulate(s: &Scenario, speed_kmh: f64) -> (Vec<f64>, f64) {
     let dir = work_dir(&format!("master-{}", s.vehicle_kind_name()));
     let (vehicle, wheels, coeffs) = scenario_vehicle(s, speed_kmh).unwrap();
@@ -198,6 +204,25 @@ fn cosimulate(s: &Scenario, speed_kmh: f64) -> (Vec<f64>, f64) {
     };
     let mut out = vec![end_force(&state, &rail0, 0.0)];
     let mut calls = 0usize;
+    let rails: Vec<u8> = fmu.get(Var::Rail, m).iter().map(|&r| r as u8).collect();
+    let profiles = [s.rail_profile(0).unwrap(), s.rail_profile(1).unwrap()];
+    let flat = railtrack::irregularity::WheelFlatProfile::new(
+        s.irregularity.wheel_flat.length_m,
+        s.vehicle.wheel_radius_m,
+        s.flat_impact_x_m(),
+    );
+    let theta = fmu.get(Var::Theta, 1)[0];
+    let expected_irregularity = |j: usize, x: f64| {
+        let on_leading_wheelset = j == 0 || (j == 1 && rails[1] != rails[0]);
+        let f = if on_leading_wheelset {
+            flat.depth_at(x)
+        } else {
+            0.0
+        };
+        f + profiles[usize::from(rails[j])]
+            .as_ref()
+            .map_or(0.0, |p| p.at(x))
+    };
     for k in 0..steps {
         let t = k as f64 * dt;
         let x1: Vec<f64> = (0..m).map(|j| x_at(j, t + dt)).collect();
@@ -227,6 +252,15 @@ fn cosimulate(s: &Scenario, speed_kmh: f64) -> (Vec<f64>, f64) {
             fmu.set_state(saved);
         }
         assert!(converged, "step {k}: no convergence");
+        for (j, &r) in fmu.get(Var::Irregularity, m).iter().enumerate() {
+            let e = expected_irregularity(j, x_at(j, t + theta * dt));
+            assert!(
+                (r - e).abs() <= 1e-12,
+                "step {k}, wheel {j} on rail {}: irregularity_m = {r} m, its rail's profile and \
+                 flat give {e} m",
+                rails[j]
+            );
+        }
         fmu.free_state(saved);
         stepper.finish(&state, &q, &mut next);
         std::mem::swap(&mut state, &mut next);
@@ -244,7 +278,12 @@ impl KindName for Scenario {
     }
 }
 
+/// The FMU master against the in-process run; `tolerance` is relative to the peak force.
 fn check_master(s: &Scenario) {
+    check_master_to(s, 1e-6);
+}
+
+fn check_master_to(s: &Scenario, tolerance: f64) {
     let speed = s.run.speeds_kmh[0];
     let reference = run_speed(s, speed, &mut |_, _| {}).unwrap();
     let (fmu, calls) = cosimulate(s, speed);
@@ -267,7 +306,7 @@ fn check_master(s: &Scenario) {
         peak / 1e3
     );
     // The iteration stops at 1e-7 N; the rest is round-off of the same arithmetic.
-    assert!(err <= 1e-6 * peak, "error {err} N vs peak {peak} N");
+    assert!(err <= tolerance * peak, "error {err} N vs peak {peak} N");
     // The run must have gone over the flat (a force well above the static load).
     assert!(peak > 2.0 * reference.history[0].contact_force_n);
 }
@@ -282,6 +321,28 @@ fn a_half_car_on_four_wheels_reproduces_the_in_process_run() {
     check_master(&short(|s| {
         s.vehicle.kind = railtrack::model::VehicleKind::HalfCar
     }));
+}
+
+/// Two rails with independent random profiles: wheel 1 runs on rail 1, whose profile differs
+/// from rail 0's by millimetres, and both wheels of the leading wheelset carry the flat. The
+/// FMU must give each wheel its own rail's profile (it once gave every wheel rail 0's, and the
+/// flat to wheel 0 only). The fixed-point iteration stops at a change of 1e-7 N, far below
+/// 1e-9 of the ~200 kN peak (2e-4 N).
+#[test]
+fn a_two_rail_fmu_with_independent_rails_reproduces_the_in_process_run() {
+    let s = short(|s| {
+        s.track.rails = 2;
+        s.irregularity.track.psd = railtrack::model::Psd::GermanLow;
+        s.irregularity.track.rails = railtrack::model::RailsProfile::Independent;
+    });
+    let (p0, p1) = (s.rail_profile(0).unwrap(), s.rail_profile(1).unwrap());
+    let (p0, p1) = (p0.unwrap(), p1.unwrap());
+    let x = s.run.start_x_m;
+    assert!(
+        (p0.at(x) - p1.at(x)).abs() > 1e-4,
+        "the rails' profiles must differ"
+    );
+    check_master_to(&s, 1e-9);
 }
 
 #[test]
@@ -1005,4 +1066,77 @@ fn wheel_rails_are_a_parameter_of_a_two_rail_fmu() {
         "{}",
         f.last_log()
     );
+}
+
+/// The entries of a stored (uncompressed) zip: name and data (what `zip_stored` writes).
+fn stored_entries(zip: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i + 30 <= zip.len() && zip[i..i + 4] == [0x50, 0x4b, 0x03, 0x04] {
+        let u16_at = |k: usize| usize::from(u16::from_le_bytes([zip[k], zip[k + 1]]));
+        let size = u32::from_le_bytes(zip[i + 18..i + 22].try_into().unwrap()) as usize;
+        let (name_len, extra) = (u16_at(i + 26), u16_at(i + 28));
+        let name = String::from_utf8_lossy(&zip[i + 30..i + 30 + name_len]).into_owned();
+        let start = i + 30 + name_len + extra;
+        out.push((name, zip[start..start + size].to_vec()));
+        i = start + size;
+    }
+    out
+}
+
+/// The section names of an ELF64 little-endian file.
+fn elf_section_names(elf: &[u8]) -> Vec<String> {
+    let u16_at = |k: usize| usize::from(u16::from_le_bytes([elf[k], elf[k + 1]]));
+    let u32_at = |k: usize| u32::from_le_bytes(elf[k..k + 4].try_into().unwrap()) as usize;
+    let u64_at = |k: usize| u64::from_le_bytes(elf[k..k + 8].try_into().unwrap()) as usize;
+    assert_eq!(&elf[..4], b"\x7fELF");
+    let (shoff, shentsize, shnum, shstrndx) =
+        (u64_at(0x28), u16_at(0x3a), u16_at(0x3c), u16_at(0x3e));
+    let strtab = u64_at(shoff + shstrndx * shentsize + 0x18);
+    (0..shnum)
+        .map(|i| {
+            let name = strtab + u32_at(shoff + i * shentsize);
+            let end = elf[name..].iter().position(|&b| b == 0).unwrap();
+            String::from_utf8_lossy(&elf[name..name + end]).into_owned()
+        })
+        .collect()
+}
+
+/// `railtrack fmu --wheels 4` on the default scenario (start 6 m: four axles 2.5 m apart would
+/// reach −1.5 m) places every wheel on the track, and the FMU ships a library without debug
+/// information, at most 10 MB (34 MB with it).
+#[test]
+fn the_fmu_places_its_wheels_on_the_track_and_ships_a_stripped_library() {
+    let dir = work_dir("wheels4");
+    let fmu = dir.join("four.fmu");
+    railtrack(&["fmu", "--wheels", "4", "--out", fmu.to_str().unwrap()]);
+    let zip = std::fs::read(&fmu).unwrap();
+    let entries = stored_entries(&zip);
+    let xml = entries
+        .iter()
+        .find(|(n, _)| n == "modelDescription.xml")
+        .map(|(_, d)| String::from_utf8_lossy(d).into_owned())
+        .expect("modelDescription.xml");
+    let line = xml
+        .lines()
+        .find(|l| l.contains("name=\"wheel_start_x_m\""))
+        .expect("wheel_start_x_m");
+    let start = line.split("start=\"").nth(1).unwrap();
+    let xs: Vec<f64> = start[..start.find('"').unwrap()]
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(xs, [7.5, 5.0, 2.5, 0.0], "{line}");
+    let (name, lib) = entries
+        .iter()
+        .find(|(n, _)| n.starts_with("binaries/"))
+        .expect("a binary");
+    eprintln!("{name}: {} bytes; FMU {} bytes", lib.len(), zip.len());
+    assert!(lib.len() <= 10_000_000, "{name}: {} bytes", lib.len());
+    let debug: Vec<String> = elf_section_names(lib)
+        .into_iter()
+        .filter(|s| s.starts_with(".debug"))
+        .collect();
+    assert!(debug.is_empty(), "{name} carries debug sections {debug:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

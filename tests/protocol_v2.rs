@@ -8,7 +8,6 @@ use common::scenario;
 use railtrack::cosim::protocol::{coupling, flags, kind, status, Request, Response, MAX_WHEELS};
 use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
-use railtrack::irregularity::RailProfile;
 use railtrack::scenario::Scenario;
 use railtrack::simulation::run_speed;
 
@@ -96,8 +95,8 @@ fn answers_carry_the_rail_irregularity_of_each_wheels_rail() {
     let xs = [50.0, 50.0, 47.5];
     let (_, out) = handshake(&s, &[0, 1, 1], &xs);
     assert_eq!(out.header.status, status::OK, "{}", out.message_str());
-    let p0 = RailProfile::from_scenario_rail(&s, 0).unwrap().unwrap();
-    let p1 = RailProfile::from_scenario_rail(&s, 1).unwrap().unwrap();
+    let p0 = s.rail_profile(0).unwrap().unwrap();
+    let p1 = s.rail_profile(1).unwrap().unwrap();
     let expect = [p0.at(50.0), p1.at(50.0), p1.at(47.5)];
     let next = [p0.at(50.01), p1.at(50.01), p1.at(47.51)];
     for j in 0..3 {

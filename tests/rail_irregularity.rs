@@ -235,8 +235,8 @@ fn cross_level_rails_have_the_vertical_and_the_cross_level_spectra() {
         "irregularity.track.wavelength_min_m=2.0",
         "irregularity.track.rails=cross-level",
     ]);
-    let r0 = RailProfile::from_scenario_rail(&s, 0).unwrap().unwrap();
-    let r1 = RailProfile::from_scenario_rail(&s, 1).unwrap().unwrap();
+    let r0 = s.rail_profile(0).unwrap().unwrap();
+    let r1 = s.rail_profile(1).unwrap().unwrap();
     let (z0, z1) = (r0.samples(), r1.samples());
     let mean: Vec<f64> = z0.iter().zip(&z1).map(|(a, b)| 0.5 * (a + b)).collect();
     let diff: Vec<f64> = z0.iter().zip(&z1).map(|(a, b)| b - a).collect();
@@ -357,7 +357,7 @@ fn the_contact_sees_flat_plus_rail_in_process_and_co_simulated() {
         "solver.duration_s=0.05",
     ]);
     let r = run_speed(&s, 200.0, &mut |_, _| {}).unwrap();
-    let profile = RailProfile::from_scenario(&s).unwrap().unwrap();
+    let profile = s.rail_profile(0).unwrap().unwrap();
     let flat = railtrack::irregularity::WheelFlatProfile::new(
         s.irregularity.wheel_flat.length_m,
         s.vehicle.wheel_radius_m,

@@ -11,8 +11,8 @@ use nalgebra::{DMatrix, DVector};
 use railtrack::analysis::static_analysis_rails;
 use railtrack::fem::hermite_stiffness;
 use railtrack::integrate::Newmark;
-use railtrack::sim::LocalTrack;
 use railtrack::simulation::run_speed;
+use railtrack::track::LocalTrack;
 
 #[test]
 fn symmetric_loading_is_the_one_rail_track_with_half_the_sleeper_mass() {
@@ -270,7 +270,6 @@ fn bad_two_rail_inputs_are_refused() {
 
 #[test]
 fn independent_rails_have_their_own_profile_from_the_same_spectrum() {
-    use railtrack::irregularity::RailProfile;
     let s = scenario(&[
         "track.rails=2",
         "track.length_m=20000",
@@ -278,8 +277,8 @@ fn independent_rails_have_their_own_profile_from_the_same_spectrum() {
         "irregularity.track.psd=german-high",
         "irregularity.track.rails=independent",
     ]);
-    let p0 = RailProfile::from_scenario_rail(&s, 0).unwrap().unwrap();
-    let p1 = RailProfile::from_scenario_rail(&s, 1).unwrap().unwrap();
+    let p0 = s.rail_profile(0).unwrap().unwrap();
+    let p1 = s.rail_profile(1).unwrap().unwrap();
     let xs: Vec<f64> = (0..200_000).map(|i| 100.0 + 0.099 * i as f64).collect();
     let a: Vec<f64> = xs.iter().map(|&x| p0.at(x)).collect();
     let b: Vec<f64> = xs.iter().map(|&x| p1.at(x)).collect();
@@ -302,10 +301,10 @@ fn independent_rails_have_their_own_profile_from_the_same_spectrum() {
     assert!(rho.abs() < 0.1, "{rho}");
     // "same" gives rail 1 rail 0's profile; the seed fixes both.
     let same = scenario(&["track.rails=2", "irregularity.track.psd=german-high"]);
-    let q0 = RailProfile::from_scenario_rail(&same, 0).unwrap().unwrap();
-    let q1 = RailProfile::from_scenario_rail(&same, 1).unwrap().unwrap();
+    let q0 = same.rail_profile(0).unwrap().unwrap();
+    let q1 = same.rail_profile(1).unwrap().unwrap();
     assert_eq!(q0, q1);
-    let again = RailProfile::from_scenario_rail(&s, 1).unwrap().unwrap();
+    let again = s.rail_profile(1).unwrap().unwrap();
     assert_eq!(again, p1);
 }
 
@@ -354,9 +353,7 @@ fn independent_profiles_load_the_rails_differently() {
         &format!("irregularity.track.profile_csv={}", csv.display()),
         "irregularity.track.rails=independent",
     ]);
-    let p1 = railtrack::irregularity::RailProfile::from_scenario_rail(&s, 1)
-        .unwrap()
-        .unwrap();
+    let p1 = s.rail_profile(1).unwrap().unwrap();
     for x in [10.0, 55.5, 123.4] {
         assert!(
             (p1.at(x) - (-2e-3 * (x / 5.0f64).cos())).abs() < 1e-6,

@@ -4,7 +4,7 @@
 mod common;
 
 use common::scenario;
-use railtrack::model::WheelFlatProfile;
+use railtrack::irregularity::WheelFlatProfile;
 use railtrack::simulation::run_speed;
 
 #[test]

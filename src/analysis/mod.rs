@@ -96,7 +96,7 @@ pub fn static_analysis(
 }
 
 /// As [`static_analysis`] with the rail of each load `(x_m, P_n, rail)`. A two-rail track is
-/// solved as its symmetric and antisymmetric parts ([`crate::sim::LocalTrack`]).
+/// solved as its symmetric and antisymmetric parts ([`crate::track::LocalTrack`]).
 ///
 /// # Errors
 /// A load off the track, a rail the track does not have, or a singular stiffness.
@@ -119,7 +119,7 @@ pub fn static_analysis_rails(
     }
     let sign = |r: u8| if r == 0 { 1.0 } else { -1.0 };
     let parts: Vec<crate::model::Track> = if rails == 2 {
-        let (s, a) = crate::sim::two_rail_parts(t);
+        let (s, a) = crate::track::two_rail_parts(t);
         vec![s, a]
     } else {
         vec![t.clone()]

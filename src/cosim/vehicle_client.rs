@@ -15,8 +15,9 @@ use super::protocol::{
 use crate::contact::ContactNotConverged;
 use crate::scenario::Scenario;
 use crate::sim::{
-    run_coupled, scenario_vehicle, Coupled, Coupling, HistoryRow, ProbeValues, SimError, TrackSide,
+    run_coupled, scenario_vehicle, Coupled, Coupling, HistoryRow, SimError, TrackSide,
 };
+use crate::track::ProbeValues;
 
 /// How the vehicle couples to the track.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -2,8 +2,11 @@
 //!
 //! `railtrack fmu` packs `librailtrack.so` (which exports the `fmi3*` and `fmi2*` functions
 //! of [`fmi3`] and [`fmi2`]) with a model description ([`package`]) and the resolved scenario.
-//! Both standards share one model, [`Model`]: an embedded co-simulation [`Session`] (the
-//! track of this process) with the FMU's variables around it.
+//! Both standards share one model, [`Model`]: the typed track step
+//! ([`crate::track::TrackSession`], the track of this process) with the FMU's variables around
+//! it. The irregularity under each wheel comes from `Scenario::irregularities` with the wheels'
+//! rails (`wheel_rail`): each wheel meets its own rail's profile, and the flat is on the leading
+//! wheelset (wheel 0, and wheel 1 when it is on the other rail).
 //!
 //! ## Time semantics of `doStep(t, h)`
 //! `h` is a positive multiple `m` of the track's `solver.dt_s` (Δt); the FMU takes `m`
@@ -38,34 +41,21 @@ pub mod package;
 use serde::{Deserialize, Serialize};
 
 use crate::contact::ContactLaw;
-use crate::cosim::protocol::{coupling, kind, status, Request, Response, MAX_WHEELS};
-use crate::cosim::Session;
-use crate::irregularity::{Irregularities, RailProfile, WheelFlatProfile};
+use crate::cosim::protocol::MAX_WHEELS;
+use crate::irregularity::Irregularities;
 use crate::scenario::Scenario;
+use crate::track::{
+    SessionSetup, StepInput, TrackSession, TrackSessionSnapshot, WheelSetup, WheelStep,
+};
 
 /// Name of the FMU's configuration file under `resources/`.
 pub const CONFIG_FILE: &str = "railtrack_fmu.json";
 /// Name of the resolved scenario under `resources/`.
 pub const SCENARIO_FILE: &str = "scenario.toml";
 
-/// How the FMU couples to the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Coupling {
-    /// The master sends wheel displacements; the FMU solves the contact law.
-    Displacement,
-    /// The master sends contact forces.
-    Force,
-}
-
-impl Coupling {
-    fn protocol(self) -> u32 {
-        match self {
-            Self::Displacement => coupling::DISPLACEMENT,
-            Self::Force => coupling::FORCE,
-        }
-    }
-}
+/// How the FMU couples to the vehicle: displacement (the master sends wheel displacements,
+/// the FMU solves the contact law) or force (the master sends contact forces).
+pub use crate::track::Coupling;
 
 /// What `railtrack fmu` fixes when it writes the FMU (`resources/railtrack_fmu.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -367,7 +357,8 @@ pub struct Model {
     pub config: Config,
     /// The value layout.
     pub layout: Layout,
-    session: Session,
+    track: TrackSession,
+    steps_in: Vec<WheelStep>,
     irr: Irregularities,
     law: ContactLaw,
     radius_m: f64,
@@ -383,15 +374,13 @@ pub struct Model {
     steps: i64,
     start_time_s: f64,
     mode: Mode,
-    req: Box<Request>,
-    resp: Box<Response>,
 }
 
 /// An FMU state in memory (`fmi3GetFMUState`): the session's snapshot and the variables.
 #[derive(Debug, Clone)]
 pub struct FmuState {
     config: Config,
-    session: crate::cosim::session::SessionSnapshot,
+    session: TrackSessionSnapshot,
     vals: Vec<f64>,
     x_prev: Vec<f64>,
     inp_prev: Vec<f64>,
@@ -426,21 +415,19 @@ impl Model {
         if !(1..=MAX_WHEELS).contains(&n) {
             return Err(format!("n_wheels = {n}: must be in 1..={MAX_WHEELS}"));
         }
-        let session = Session::new(scenario, 0).map_err(|e| e.to_string())?;
+        let track = TrackSession::new(scenario, n).map_err(|e| e.to_string())?;
         let probes = scenario.cosim_probes_x_m().len();
         let layout = Layout::new(n, probes);
-        let flat = WheelFlatProfile::new(
-            scenario.irregularity.wheel_flat.length_m,
-            scenario.vehicle.wheel_radius_m,
-            scenario.flat_impact_x_m(),
-        );
-        let mut irr = Irregularities::leading_flat(n, flat);
-        irr.rail = RailProfile::from_scenario(scenario)?;
+        let nr = usize::from(scenario.track.rails.max(1));
+        // Wheelsets by default: wheel j on rail j mod 2 (all on rail 0 of a one-rail track).
+        let rails: Vec<u8> = (0..n).map(|j| (j % nr) as u8).collect();
+        let irr = scenario.irregularities(&rails)?;
         let coeffs =
             crate::solver::integrator_of(&scenario.solver).coefficients(scenario.solver.dt_s);
         let mut m = Self {
             layout: layout.clone(),
-            session,
+            track,
+            steps_in: vec![WheelStep::default(); n],
             irr,
             law: ContactLaw::from_params(&scenario.contact),
             radius_m: scenario.vehicle.wheel_radius_m,
@@ -456,8 +443,6 @@ impl Model {
             steps: 0,
             start_time_s: 0.0,
             mode: Mode::Instantiated,
-            req: Box::default(),
-            resp: Box::default(),
             config,
         };
         let (loads, starts) = default_wheels(scenario, n);
@@ -468,10 +453,8 @@ impl Model {
             m.vals[layout.range(Var::Input)].copy_from_slice(&loads);
         }
         m.vals[layout.range(Var::Theta)][0] = m.theta;
-        let nr = m.n_rails;
-        for (j, r) in m.vals[layout.range(Var::Rail)].iter_mut().enumerate() {
-            // Wheelsets: wheel j on rail j mod 2 (all on rail 0 of a one-rail track).
-            *r = (j % nr) as f64;
+        for (r, &rail) in m.vals[layout.range(Var::Rail)].iter_mut().zip(&rails) {
+            *r = f64::from(rail);
         }
         Ok(m)
     }
@@ -628,31 +611,33 @@ impl Model {
                 ));
             }
         }
-        let r = &mut self.req;
-        **r = Request::default();
-        r.header.kind = kind::HANDSHAKE;
-        r.dt_s = self.dt_s;
-        r.n_wheels = n as u32;
-        r.coupling = self.config.coupling.protocol();
-        for j in 0..n {
-            r.wheels[j].x_end_m = starts[j];
-            r.wheels[j].static_load_n = loads[j];
-            r.wheels[j].radius_m = self.radius_m;
-            r.wheels[j].rail = rails[j] as u32;
-        }
-        self.session.handle(&self.req, &mut self.resp);
-        if self.resp.header.status != status::OK {
+        let wheels: Vec<WheelSetup> = (0..n)
+            .map(|j| WheelSetup {
+                x_m: starts[j],
+                static_load_n: loads[j],
+                radius_m: self.radius_m,
+                rail: rails[j] as u8,
+            })
+            .collect();
+        let setup = SessionSetup {
+            wheels: &wheels,
+            coupling: self.config.coupling,
+            law: self.law,
+            next_x_m: None,
+        };
+        if let Err(e) = self.track.start(&setup) {
             return Err(format!(
-                "initialization with wheel_start_x_m and wheel_static_load_n: {} (wheels[j] is \
-                 element j + 1 of the arrays)",
-                self.resp.message_str()
+                "initialization with wheel_start_x_m and wheel_static_load_n: {e} (wheels[j] is \
+                 element j + 1 of the arrays)"
             ));
         }
+        let wheel_rails: Vec<u8> = wheels.iter().map(|w| w.rail).collect();
+        self.irr.set_wheel_rails(&wheel_rails);
         self.steps = 0;
         for j in 0..n {
-            let o = self.resp.wheels[j];
+            let o = self.track.output().wheels[j];
             self.vals[l.range(Var::ContactForce).start + j] = o.contact_force_n;
-            self.vals[l.range(Var::Penetration).start + j] = self.law.penetration(loads[j]);
+            self.vals[l.range(Var::Penetration).start + j] = o.penetration_m;
             self.vals[l.range(Var::RailDisp).start + j] = o.rail_disp_m;
             self.vals[l.range(Var::WFree).start + j] = 0.0;
             self.vals[l.range(Var::Irregularity).start + j] = self.irr.at(j, starts[j]);
@@ -722,9 +707,9 @@ impl Model {
 
     fn read_probes(&mut self) {
         let l = &self.layout;
-        let np = (self.resp.n_probes as usize).min(l.p);
-        for i in 0..np {
-            let p = self.resp.probes[i];
+        let probes = &self.track.output().probes;
+        let np = probes.len().min(l.p);
+        for (i, p) in probes[..np].iter().enumerate() {
             self.vals[l.range(Var::ProbeRailDisp).start + i] = p.rail_disp_m;
             self.vals[l.range(Var::ProbeRailVel).start + i] = p.rail_vel_m_s;
             self.vals[l.range(Var::ProbeRailAcc).start + i] = p.rail_acc_m_s2;
@@ -773,23 +758,20 @@ impl Model {
             // the collocation time of internal step i is (i + 1)/m of the way between them.
             let s_in = (i + 1) as f64 / m as f64;
             let k = self.steps;
-            let r = &mut self.req;
-            **r = Request::default();
-            r.header.kind = kind::STEP;
-            r.header.step_index = k;
-            r.header.time_s = k as f64 * dt;
-            r.n_wheels = n as u32;
             for j in 0..n {
                 let x0 = self.x_prev[j];
                 let x1 = self.vals[l.range(Var::WheelX).start + j];
                 let u0 = self.inp_prev[j];
                 let u1 = self.vals[l.range(Var::Input).start + j];
                 let xc = x0 + s_c * (x1 - x0);
-                let w = &mut r.wheels[j];
-                w.x_m = xc;
-                w.x_end_m = x0 + s_e * (x1 - x0);
                 let u = u0 + s_in * (u1 - u0);
                 let irr = self.irr.at(j, xc);
+                let w = &mut self.steps_in[j];
+                *w = WheelStep {
+                    x_m: xc,
+                    x_end_m: x0 + s_e * (x1 - x0),
+                    ..WheelStep::default()
+                };
                 if force {
                     w.force_n = u;
                 } else {
@@ -798,29 +780,25 @@ impl Model {
                 }
                 self.vals[l.range(Var::Irregularity).start + j] = irr;
             }
-            self.session.handle(&self.req, &mut self.resp);
-            if self.resp.header.status != status::OK {
-                return Err(format!(
-                    "doStep at t = {} s: the track refused step {k}: {}",
-                    k as f64 * dt + self.start_time_s,
-                    self.resp.message_str()
-                ));
+            let input = StepInput {
+                wheels: &self.steps_in,
+                tentative: false,
+                prepare_next: false,
+            };
+            let o = self.track.step(&input).map_err(|e| {
+                format!(
+                    "doStep at t = {} s: the track refused step {k}: {e}",
+                    k as f64 * dt + self.start_time_s
+                )
+            })?;
+            for (j, a) in o.wheels.iter().enumerate() {
+                self.vals[l.range(Var::ContactForce).start + j] = a.contact_force_n;
+                self.vals[l.range(Var::Penetration).start + j] = a.penetration_m;
+                self.vals[l.range(Var::RailDisp).start + j] = a.rail_disp_m;
+                self.vals[l.range(Var::WFree).start + j] = a.w_free_m;
             }
+            self.vals[l.range(Var::Compliance)].copy_from_slice(&o.compliance);
             self.steps += 1;
-            for j in 0..n {
-                let o = self.resp.wheels[j];
-                let q = o.contact_force_n;
-                self.vals[l.range(Var::ContactForce).start + j] = q;
-                self.vals[l.range(Var::Penetration).start + j] = if force {
-                    self.law.penetration(q)
-                } else {
-                    o.penetration_m
-                };
-                self.vals[l.range(Var::RailDisp).start + j] = o.rail_disp_m;
-                self.vals[l.range(Var::WFree).start + j] = o.w_free_m;
-            }
-            let c = l.range(Var::Compliance);
-            self.vals[c].copy_from_slice(&self.resp.compliance[..n * n]);
             self.read_probes();
         }
         self.x_prev
@@ -836,7 +814,7 @@ impl Model {
     pub fn state(&self) -> FmuState {
         FmuState {
             config: self.config.clone(),
-            session: self.session.snapshot(),
+            session: self.track.snapshot(),
             vals: self.vals.clone(),
             x_prev: self.x_prev.clone(),
             inp_prev: self.inp_prev.clone(),
@@ -856,7 +834,9 @@ impl Model {
         if s.config != self.config || s.vals.len() != self.vals.len() {
             return Err("FMU state of another FMU".into());
         }
-        self.session.restore_snapshot(&s.session)?;
+        self.track
+            .restore_snapshot(&s.session)
+            .map_err(|e| e.to_string())?;
         self.vals.copy_from_slice(&s.vals);
         self.x_prev.copy_from_slice(&s.x_prev);
         self.inp_prev.copy_from_slice(&s.inp_prev);
@@ -884,8 +864,8 @@ impl Model {
     /// The encoder failed.
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
         let saved = Saved {
-            session: if self.session.is_connected() {
-                self.session.checkpoint_bytes()?
+            session: if self.track.is_started() {
+                self.track.checkpoint_bytes()?
             } else {
                 Vec::new()
             },
@@ -918,10 +898,10 @@ impl Model {
         }
         let mut m = self.clone();
         if s.session.is_empty() {
-            m.session.disconnect();
+            m.track.stop();
         } else {
-            m.session.restore_bytes(&s.session)?;
-            if m.session.step_index() != s.steps {
+            m.track.restore_bytes(&s.session)?;
+            if m.track.step_index() != s.steps {
                 return Err("serialized state is inconsistent (step counters differ)".into());
             }
         }
@@ -937,23 +917,57 @@ impl Model {
     }
 }
 
-/// Default static loads and start positions of N wheels: the scenario vehicle's when it has N
-/// wheels (its static wheel loads, its wheels behind `run.start_x_m`); otherwise the mean
-/// wheel load of the vehicle on every wheel, the wheels 2.5 m apart behind `run.start_x_m`.
+/// Axle spacing of the default wheel positions when the scenario's vehicle has another wheel
+/// count than the FMU, m: 2.5 m, a typical bogie wheelbase.
+pub const DEFAULT_AXLE_SPACING_M: f64 = 2.5;
+
+/// The FMU's default wheel count: the scenario vehicle's wheels on the scenario's track (a
+/// one-rail vehicle on a two-rail track counts twice, as its copies on both rails).
+#[must_use]
+pub fn default_wheel_count(scenario: &Scenario) -> usize {
+    let v = crate::vehicle::builtin::from_params(&scenario.vehicle);
+    if scenario.track.rails == 2 && v.wheel_rails.is_empty() {
+        2 * v.n_wheels()
+    } else {
+        v.n_wheels()
+    }
+}
+
+/// Default static loads and start positions of N wheels.
+///
+/// - When the scenario's vehicle has N wheels on the scenario's track (a one-rail vehicle on a
+///   two-rail track counts as its copies on both rails, wheel `j` on rail `j mod 2`): its
+///   static wheel loads and its wheels at their offsets behind `run.start_x_m`.
+/// - Otherwise every wheel carries the vehicle's mean static wheel load, and the wheels form
+///   axles (one wheel per rail: wheel `j` on axle `j / rails`) `DEFAULT_AXLE_SPACING_M` apart
+///   behind `run.start_x_m`.
+///
+/// In both cases, when the last wheel would be behind the track's start (x < 0), all wheels
+/// move forward together until it is at x = 0, so that every default position is on the track.
 #[must_use]
 pub fn default_wheels(scenario: &Scenario, n: usize) -> (Vec<f64>, Vec<f64>) {
-    let v = crate::vehicle::builtin::from_params(&scenario.vehicle);
-    let x0 = scenario.run.start_x_m;
-    if let Ok(loads) = v.static_wheel_loads_n() {
-        if loads.len() == n && v.wheel_offsets_m.len() == n {
-            let xs = v.wheel_offsets_m.iter().map(|o| x0 + o).collect();
-            return (loads, xs);
-        }
-        let mean = loads.iter().sum::<f64>() / loads.len().max(1) as f64;
-        let xs = (0..n).map(|j| x0 - 2.5 * j as f64).collect();
-        return (vec![mean; n], xs);
+    let mut v = crate::vehicle::builtin::from_params(&scenario.vehicle);
+    let rails = usize::from(scenario.track.rails.max(1));
+    if rails == 2 && v.wheel_rails.is_empty() {
+        v = v.on_two_rails();
     }
-    (vec![scenario.vehicle.static_wheel_load_n(); n], vec![x0; n])
+    let x0 = scenario.run.start_x_m;
+    let axles: Vec<f64> = (0..n)
+        .map(|j| -DEFAULT_AXLE_SPACING_M * (j / rails) as f64)
+        .collect();
+    let (loads, offsets) = match v.static_wheel_loads_n() {
+        Ok(loads) if loads.len() == n && v.wheel_offsets_m.len() == n => {
+            (loads, v.wheel_offsets_m.clone())
+        }
+        Ok(loads) => {
+            let mean = loads.iter().sum::<f64>() / loads.len().max(1) as f64;
+            (vec![mean; n], axles)
+        }
+        Err(_) => (vec![scenario.vehicle.static_wheel_load_n(); n], axles),
+    };
+    let last = offsets.iter().copied().fold(0.0, f64::min);
+    let lead = x0.max(-last);
+    (loads, offsets.iter().map(|o| lead + o).collect())
 }
 
 /// The importer's logger.
@@ -1164,7 +1178,7 @@ pub(crate) unsafe fn get_state(instance: Raw, state: *mut Raw) -> std::ffi::c_in
                 let s = &mut *slot.cast::<FmuState>();
                 if s.config == i.model.config {
                     let m = &i.model;
-                    s.session = m.session.snapshot();
+                    s.session = m.track.snapshot();
                     s.vals.clone_from(&m.vals);
                     s.x_prev.clone_from(&m.x_prev);
                     s.inp_prev.clone_from(&m.inp_prev);

@@ -81,17 +81,77 @@ impl Irregularities {
         }
     }
 
-    /// A flat on the leading wheel only (the scenario's `[irregularity.wheel_flat]`), none on
-    /// the other `n_wheels − 1`.
+    /// The irregularities of a set of wheels, the one rule every run and adapter uses:
+    ///
+    /// - the **flat** is on the leading wheelset: wheel 0, and on a two-rail track also wheel 1
+    ///   when it runs on the other rail than wheel 0 (the leading wheelset's second wheel; the
+    ///   built-in vehicles on two rails and the FMU's default rails put wheel `j` on rail
+    ///   `j mod 2`). No other wheel carries a flat. A flat of length 0 is no flat.
+    /// - the **rail profile** under wheel `j` is that of its rail `wheel_rails[j]`: `rail_0`,
+    ///   or `rail_1` on rail 1 (`None` for rail 1: rail 0's profile on both rails).
+    ///
+    /// `wheel_rails` has one entry per wheel (all 0 on a one-rail track).
     #[must_use]
-    pub fn leading_flat(n_wheels: usize, flat: WheelFlatProfile) -> Self {
-        let mut s = Self::none(n_wheels);
+    pub fn for_wheels(
+        flat: WheelFlatProfile,
+        wheel_rails: &[u8],
+        rail_0: Option<RailProfile>,
+        rail_1: Option<RailProfile>,
+    ) -> Self {
+        let mut s = Self::none(wheel_rails.len());
         if flat.length_m > 0.0 {
-            if let Some(f) = s.wheel_flats.first_mut() {
-                *f = Some(flat);
+            s.wheel_flats.fill(Some(flat));
+        }
+        s.rail = rail_0;
+        s.rail_1 = rail_1;
+        s.set_wheel_rails(wheel_rails);
+        s
+    }
+
+    /// Puts the wheels on the rails `wheel_rails` (as many as there are wheels) and the flat
+    /// back on the leading wheelset by the rule of [`Self::for_wheels`] (for hosts that set the
+    /// rails after the irregularities were built: the FMU's `wheel_rail`).
+    pub fn set_wheel_rails(&mut self, wheel_rails: &[u8]) {
+        let flat = self.wheel_flats.iter().flatten().next().copied();
+        self.wheel_flats.fill(None);
+        if let (Some(f), Some(&first)) = (flat, wheel_rails.first()) {
+            self.wheel_flats[0] = Some(f);
+            if wheel_rails.get(1).is_some_and(|&r| r != first) {
+                self.wheel_flats[1] = Some(f);
             }
         }
-        s
+        self.wheel_rails.clear();
+        self.wheel_rails.extend_from_slice(wheel_rails);
+    }
+
+    /// The rail-fixed part of [`Self::at`] alone: the profile of wheel `wheel`'s rail at
+    /// `x_m`, m (what a co-simulation answer reports as `rail_irregularity_m`).
+    #[inline]
+    #[must_use]
+    pub fn rail_at(&self, wheel: usize, x_m: f64) -> f64 {
+        self.on_rail(self.wheel_rails.get(wheel).copied().unwrap_or(0), x_m)
+    }
+
+    /// The profile of rail `rail` (0 or 1) at `x_m`, m (0 without a profile).
+    #[inline]
+    #[must_use]
+    pub fn on_rail(&self, rail: u8, x_m: f64) -> f64 {
+        let profile = match (&self.rail_1, rail == 1) {
+            (Some(r1), true) => Some(r1),
+            _ => self.rail.as_ref(),
+        };
+        profile.map_or(0.0, |r| r.at(x_m))
+    }
+
+    /// The wheel-fixed part of [`Self::at`] alone: the depth of wheel `wheel`'s flat at
+    /// `x_m`, m (0 for a round wheel).
+    #[inline]
+    #[must_use]
+    pub fn wheel_at(&self, wheel: usize, x_m: f64) -> f64 {
+        match self.wheel_flats.get(wheel) {
+            Some(Some(f)) => f.depth_at(x_m),
+            _ => 0.0,
+        }
     }
 
     /// Irregularity under wheel `wheel` at track position `x_m`, m (wheel-fixed plus
@@ -99,19 +159,7 @@ impl Irregularities {
     #[inline]
     #[must_use]
     pub fn at(&self, wheel: usize, x_m: f64) -> f64 {
-        let flat = match self.wheel_flats.get(wheel) {
-            Some(Some(f)) => f.depth_at(x_m),
-            _ => 0.0,
-        };
-        let on_1 = self.wheel_rails.get(wheel) == Some(&1);
-        let profile = match (&self.rail_1, on_1) {
-            (Some(r1), true) => Some(r1),
-            _ => self.rail.as_ref(),
-        };
-        match profile {
-            Some(r) => flat + r.at(x_m),
-            None => flat,
-        }
+        self.wheel_at(wheel, x_m) + self.rail_at(wheel, x_m)
     }
 }
 
@@ -533,31 +581,26 @@ impl RailProfile {
         r
     }
 
-    /// The scenario's rail profile over the modelled track (`None` when it has none).
-    ///
-    /// # Errors
-    /// A measured profile that cannot be read (file, line and problem named).
-    pub fn from_scenario(s: &crate::scenario::Scenario) -> Result<Option<Self>, String> {
-        Self::from_scenario_rail(s, 0)
-    }
-
-    /// The profile of rail `rail` (0 or 1): rail 1 of a two-rail track with
-    /// `irregularity.track.rails = "independent"` has its own random phases (seed
-    /// `seed + 2⁶³`, the same spectrum) or the `rail_1_m` column of the measured profile;
+    /// The profile of rail `rail` (0 or 1) over `length_m` of line on a track of `n_rails`
+    /// rails, from the `[irregularity]` tables (`None` when there is none): rail 1 of a
+    /// two-rail track with `irregularity.track.rails = "independent"` has its own random phases
+    /// (seed `seed + 2⁶³`, the same spectrum) or the `rail_1_m` column of the measured profile;
     /// with `"cross-level"` rail 0 is `z − c/2` and rail 1 `z + c/2`, the vertical profile `z`
     /// from the seed's phases and the cross level `c` from the spectrum's cross-level density
     /// with phases of their own; otherwise both rails have rail 0's profile. Joints and
-    /// corrugation are on both rails.
+    /// corrugation are on both rails. `Scenario::rail_profile` calls this with the scenario's
+    /// track.
     ///
     /// # Errors
     /// A measured profile that cannot be read (the file, the line and the problem).
-    pub fn from_scenario_rail(
-        s: &crate::scenario::Scenario,
+    pub fn from_tables(
+        irr: &crate::model::Irregularity,
+        n_rails: u8,
+        length_m: f64,
         rail: u8,
     ) -> Result<Option<Self>, String> {
-        let irr = &s.irregularity;
         let t = &irr.track;
-        let len = s.track.modelled_length_m();
+        let len = length_m;
         let own = rail == 1 && t.rails == crate::model::RailsProfile::Independent;
         let mut p = if let Some(path) = &t.profile_csv {
             let pts = read_profile_csv_rail(std::path::Path::new(path), u8::from(own))?;
@@ -565,7 +608,7 @@ impl RailProfile {
         } else if t.psd != crate::model::Psd::None {
             let seed = if own { t.seed ^ (1 << 63) } else { t.seed };
             let mut p = Self::synthesize(t.psd, t.wavelength_min_m, t.wavelength_max_m, seed, len);
-            if t.rails == crate::model::RailsProfile::CrossLevel && s.track.rails == 2 {
+            if t.rails == crate::model::RailsProfile::CrossLevel && n_rails == 2 {
                 let psd = t.psd;
                 let density = move |o: f64| cross_level_psd_m2_per_rad_m(psd, o).unwrap_or(0.0);
                 let c = Self::synthesize_density(

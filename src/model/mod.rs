@@ -150,7 +150,7 @@ pub struct Track {
     /// Length of the moving window modelled around the wheels, m (`track.window_m`; 0: off,
     /// the whole `length_m` is modelled). With a window, `length_m` is the length of the line
     /// and the solver models `round(window_m / sleeper_spacing_m)` bays that follow the wheels
-    /// one bay at a time ([`crate::sim::LocalTrack`]).
+    /// one bay at a time ([`crate::track::LocalTrack`]).
     #[serde(default)]
     pub window_m: f64,
     /// Rails (`track.rails`): 1 (default: one rail, the sleeper mass being what that rail
@@ -775,8 +775,6 @@ pub struct Run {
     /// sleeper).
     pub probe_x_m: f64,
 }
-
-pub use crate::irregularity::WheelFlatProfile;
 
 /// Frequency grid of `railtrack receptance` (scenario table `[receptance]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

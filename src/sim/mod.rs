@@ -11,65 +11,17 @@
 //! contact law evaluated on the reported wheel and rail displacements, so the columns of a
 //! history row are mutually consistent (for Newmark it equals the collocation force exactly).
 
-mod local;
-
-pub use local::{two_rail_parts, LocalTrack, ModalTrack, Probe, WINDOW_MARGIN_M};
-
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::contact::{ContactLaw, ContactNotConverged, ContactSolver};
-use crate::irregularity::{Irregularities, RailProfile, WheelFlatProfile};
+use crate::irregularity::Irregularities;
 use crate::scenario::Scenario;
 use crate::solver::{integrator_of, StepCoefficients, TrackError};
+use crate::track::{LocalTrack, ProbeValues};
 use crate::vehicle::{builtin, LinearVehicle, VehicleError, VehicleState, VehicleStepper};
-
-/// Rail, sleeper and support values at a probe (m, m/s, m/s², N, N·m; downward positive,
-/// support forces compressive positive, moment sagging positive).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ProbeValues {
-    /// Probe position, m.
-    pub x_m: f64,
-    /// Rail displacement at the probe, m.
-    pub rail_disp_m: f64,
-    /// Rail velocity, m/s.
-    pub rail_vel_m_s: f64,
-    /// Rail acceleration, m/s².
-    pub rail_acc_m_s2: f64,
-    /// Displacement of the nearest sleeper, m.
-    pub sleeper_disp_m: f64,
-    /// Its velocity, m/s.
-    pub sleeper_vel_m_s: f64,
-    /// Its acceleration, m/s².
-    pub sleeper_acc_m_s2: f64,
-    /// Rail pad force at the nearest sleeper `k_p (w_r − z_s) + c_p (ẇ_r − ż_s)`, N.
-    pub pad_force_n: f64,
-    /// Ballast force under the nearest sleeper `k_b z_s + c_b ż_s`, N.
-    pub ballast_force_n: f64,
-    /// Rail bending moment at the probe `−EI w''`, N·m.
-    pub rail_moment_n_m: f64,
-}
-
-impl ProbeValues {
-    /// Every value NaN (a probe the track side does not report).
-    #[must_use]
-    pub fn nan() -> Self {
-        Self {
-            x_m: f64::NAN,
-            rail_disp_m: f64::NAN,
-            rail_vel_m_s: f64::NAN,
-            rail_acc_m_s2: f64::NAN,
-            sleeper_disp_m: f64::NAN,
-            sleeper_vel_m_s: f64::NAN,
-            sleeper_acc_m_s2: f64::NAN,
-            pad_force_n: f64::NAN,
-            ballast_force_n: f64::NAN,
-            rail_moment_n_m: f64::NAN,
-        }
-    }
-}
 
 /// The track as seen by the coupled step: the compliance form `w = w_free + H Q` of the next
 /// step under the wheels, and the commit of a step with known contact forces.
@@ -584,31 +536,17 @@ pub fn scenario_vehicle(
     vehicle.check()?;
     let coeffs = integrator_of(&scenario.solver).coefficients(scenario.solver.dt_s);
     let m = vehicle.n_wheels();
-    let flat = WheelFlatProfile::new(
-        scenario.irregularity.wheel_flat.length_m,
-        scenario.vehicle.wheel_radius_m,
-        scenario.flat_impact_x_m(),
-    );
-    let mut irregularities = Irregularities::leading_flat(m, flat);
-    if vehicle.wheel_rails.len() == m && m > 1 && vehicle.wheel_rails[..2] == [0, 1] {
-        // Copies on both rails: the leading wheelset's two wheels carry the flat.
-        if let Some(f) = irregularities.wheel_flats[0] {
-            irregularities.wheel_flats[1] = Some(f);
-        }
-    }
-    irregularities.rail =
-        RailProfile::from_scenario(scenario).map_err(|what| VehicleError::Shape {
+    let rails = if vehicle.wheel_rails.len() == m {
+        vehicle.wheel_rails.clone()
+    } else {
+        vec![0; m]
+    };
+    let irregularities = scenario
+        .irregularities(&rails)
+        .map_err(|what| VehicleError::Shape {
             name: "rail profile".into(),
             what,
         })?;
-    if scenario.track.rails == 2 && scenario.irregularity.track.rails.rail_1_differs() {
-        irregularities.rail_1 =
-            RailProfile::from_scenario_rail(scenario, 1).map_err(|what| VehicleError::Shape {
-                name: "rail profile of rail 1".into(),
-                what,
-            })?;
-    }
-    irregularities.wheel_rails.clone_from(&vehicle.wheel_rails);
     let wheels = WheelSet {
         kinematics: Kinematics {
             start_x_m: scenario.run.start_x_m,
@@ -910,5 +848,71 @@ pub fn summarize(
         max_contact_force_per_wheel_n: per_wheel,
         steps,
         wall_time_s,
+    }
+}
+
+impl TrackSide for LocalTrack {
+    type Error = TrackError;
+
+    fn length_m(&self) -> f64 {
+        LocalTrack::length_m(self)
+    }
+
+    fn start(
+        &mut self,
+        x_m: &[f64],
+        loads_n: &[f64],
+        _radius_m: f64,
+        _next_x_c: &[f64],
+    ) -> Result<(), TrackError> {
+        let max = self.parts()[0].stepper().max_wheels();
+        if x_m.len() > max {
+            return Err(TrackError::TooManyWheels {
+                got: x_m.len(),
+                max,
+            });
+        }
+        let loads: Vec<(f64, f64)> = x_m.iter().zip(loads_n).map(|(&x, &p)| (x, p)).collect();
+        self.set_static(&loads)?;
+        self.locate_ends(x_m)
+    }
+
+    fn begin(&mut self, x_c: &[f64]) -> Result<(), TrackError> {
+        LocalTrack::begin(self, x_c)
+    }
+
+    fn w_free(&self) -> &[f64] {
+        LocalTrack::w_free(self)
+    }
+
+    fn compliance(&self) -> &[f64] {
+        LocalTrack::compliance(self)
+    }
+
+    fn finish(
+        &mut self,
+        q_n: &[f64],
+        x_end: &[f64],
+        _next_x_c: Option<&[f64]>,
+    ) -> Result<(), TrackError> {
+        LocalTrack::finish(self, q_n);
+        self.commit();
+        self.locate_ends(x_end)
+    }
+
+    fn unilateral_laws(&self) -> &[crate::contact::ContactLaw] {
+        self.parts()[0].support_laws()
+    }
+
+    fn unilateral_forces(&self) -> &[f64] {
+        &self.parts()[0].state().support_n
+    }
+
+    fn rail_disp(&self) -> &[f64] {
+        self.end_disp()
+    }
+
+    fn probe(&self) -> ProbeValues {
+        self.probe_values(0, false)
     }
 }

@@ -2,7 +2,7 @@
 //! the tentative state, and the probes. The in-process run and the co-simulation server both
 //! step the track through this type.
 
-use super::{ProbeValues, TrackSide};
+use super::ProbeValues;
 use crate::fem::{RailFunctional, RailPoint};
 use crate::model::Track;
 use crate::solver::{Integrator, TrackError, TrackState, TrackStepper, TrackSystem};
@@ -89,7 +89,7 @@ impl Probe {
     }
 }
 
-pub use crate::model::WINDOW_MARGIN_M;
+use crate::model::WINDOW_MARGIN_M;
 
 /// The moving window of a [`ModalTrack`]: which stretch of the line is modelled.
 #[derive(Debug, Clone, PartialEq)]
@@ -1090,7 +1090,12 @@ impl LocalTrack {
         self.rail_at_on(x_m, 0, tentative)
     }
 
-    fn locate_ends(&mut self, x_end: &[f64]) -> Result<(), TrackError> {
+    /// Locates the wheels at their end-of-step positions `x_end` (m) and takes the rail
+    /// displacement under each ([`Self::end_disp`]).
+    ///
+    /// # Errors
+    /// A position off the track.
+    pub fn locate_ends(&mut self, x_end: &[f64]) -> Result<(), TrackError> {
         for m in &mut self.modes {
             m.locate_ends(x_end)?;
         }
@@ -1103,7 +1108,10 @@ impl LocalTrack {
         Ok(())
     }
 
-    fn end_disp(&self) -> &[f64] {
+    /// Rail displacement under each wheel at the positions of the last
+    /// [`Self::locate_ends`], m.
+    #[must_use]
+    pub fn end_disp(&self) -> &[f64] {
         if self.modes.len() == 1 {
             return self.modes[0].rail_disp();
         }
@@ -1132,70 +1140,4 @@ pub fn two_rail_parts(track: &Track) -> (Track, Track) {
         }
     }
     (sym, anti)
-}
-
-impl TrackSide for LocalTrack {
-    type Error = TrackError;
-
-    fn length_m(&self) -> f64 {
-        LocalTrack::length_m(self)
-    }
-
-    fn start(
-        &mut self,
-        x_m: &[f64],
-        loads_n: &[f64],
-        _radius_m: f64,
-        _next_x_c: &[f64],
-    ) -> Result<(), TrackError> {
-        let max = self.modes[0].stepper().max_wheels();
-        if x_m.len() > max {
-            return Err(TrackError::TooManyWheels {
-                got: x_m.len(),
-                max,
-            });
-        }
-        let loads: Vec<(f64, f64)> = x_m.iter().zip(loads_n).map(|(&x, &p)| (x, p)).collect();
-        self.set_static(&loads)?;
-        self.locate_ends(x_m)
-    }
-
-    fn begin(&mut self, x_c: &[f64]) -> Result<(), TrackError> {
-        LocalTrack::begin(self, x_c)
-    }
-
-    fn w_free(&self) -> &[f64] {
-        LocalTrack::w_free(self)
-    }
-
-    fn compliance(&self) -> &[f64] {
-        LocalTrack::compliance(self)
-    }
-
-    fn finish(
-        &mut self,
-        q_n: &[f64],
-        x_end: &[f64],
-        _next_x_c: Option<&[f64]>,
-    ) -> Result<(), TrackError> {
-        LocalTrack::finish(self, q_n);
-        self.commit();
-        self.locate_ends(x_end)
-    }
-
-    fn unilateral_laws(&self) -> &[crate::contact::ContactLaw] {
-        self.modes[0].support_laws()
-    }
-
-    fn unilateral_forces(&self) -> &[f64] {
-        &self.modes[0].state().support_n
-    }
-
-    fn rail_disp(&self) -> &[f64] {
-        self.end_disp()
-    }
-
-    fn probe(&self) -> ProbeValues {
-        self.probe_values(0, false)
-    }
 }

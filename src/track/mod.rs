@@ -1,0 +1,61 @@
+//! The track side of a step: the track of this process (one rail, or two rails as their
+//! symmetric and antisymmetric parts, each with its moving window) and [`TrackSession`], the
+//! one place where the track side of a co-simulation step is computed (contact set-up, the
+//! compliance `w = w_free + H Q`, penetration, rail irregularities, probes). The server, the C
+//! ABI, the FMU and the Python package are conversions to and from its typed step.
+
+use serde::{Deserialize, Serialize};
+
+mod local;
+mod session;
+
+pub use local::{two_rail_parts, LocalTrack, ModalTrack, Probe};
+pub use session::{
+    Coupling, ProbeAnswer, SessionSetup, StepError, StepErrorKind, StepInput, StepOutput,
+    TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
+};
+
+/// Rail, sleeper and support values at a probe (m, m/s, m/s², N, N·m; downward positive,
+/// support forces compressive positive, moment sagging positive).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProbeValues {
+    /// Probe position, m.
+    pub x_m: f64,
+    /// Rail displacement at the probe, m.
+    pub rail_disp_m: f64,
+    /// Rail velocity, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Displacement of the nearest sleeper, m.
+    pub sleeper_disp_m: f64,
+    /// Its velocity, m/s.
+    pub sleeper_vel_m_s: f64,
+    /// Its acceleration, m/s².
+    pub sleeper_acc_m_s2: f64,
+    /// Rail pad force at the nearest sleeper `k_p (w_r − z_s) + c_p (ẇ_r − ż_s)`, N.
+    pub pad_force_n: f64,
+    /// Ballast force under the nearest sleeper `k_b z_s + c_b ż_s`, N.
+    pub ballast_force_n: f64,
+    /// Rail bending moment at the probe `−EI w''`, N·m.
+    pub rail_moment_n_m: f64,
+}
+
+impl ProbeValues {
+    /// Every value NaN (a probe the track side does not report).
+    #[must_use]
+    pub fn nan() -> Self {
+        Self {
+            x_m: f64::NAN,
+            rail_disp_m: f64::NAN,
+            rail_vel_m_s: f64::NAN,
+            rail_acc_m_s2: f64::NAN,
+            sleeper_disp_m: f64::NAN,
+            sleeper_vel_m_s: f64::NAN,
+            sleeper_acc_m_s2: f64::NAN,
+            pad_force_n: f64::NAN,
+            ballast_force_n: f64::NAN,
+            rail_moment_n_m: f64::NAN,
+        }
+    }
+}

@@ -1,0 +1,959 @@
+//! [`TrackSession`]: the typed track side of a co-simulation step, the one place where it is
+//! computed. A session is opened with the wheels ([`TrackSession::start`]: their positions,
+//! static loads, rails, the coupling and the contact law) and then stepped
+//! ([`TrackSession::step`]): per wheel its collocation and end positions and either its
+//! displacement (the session solves the contact law, the wheel prescribed) or its contact
+//! force (the client solved it); out come the contact forces, penetrations, the rail under each
+//! wheel, the compliance `w = w_free + H Q` of the step (and of the next one, prepared), the
+//! rail irregularities and the probes.
+//!
+//! Every input is validated before anything changes: a refused call leaves the session exactly
+//! as it was, and its [`StepError`] names the field, the value and the allowed range.
+
+use serde::{Deserialize, Serialize};
+
+use super::LocalTrack;
+use crate::contact::{ContactLaw, ContactSolver};
+use crate::integrate::StepCoefficients;
+use crate::irregularity::Irregularities;
+use crate::model::IntegratorKind;
+use crate::scenario::Scenario;
+use crate::solver::{integrator_of, TrackError, TrackState};
+
+/// How a session couples the contact: fixed when it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Coupling {
+    /// The client prescribes each wheel's displacement at the collocation time; the session
+    /// solves the contact law (with the rail compliance alone) and returns the contact force.
+    #[default]
+    Displacement,
+    /// The client sends the contact forces (it solved the contact itself, e.g. with the
+    /// compliance of the answer); the session returns the rail's response.
+    Force,
+}
+
+/// One wheel of a session as it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelSetup {
+    /// Position along the track for the static equilibrium, m.
+    pub x_m: f64,
+    /// Static wheel load, N (≥ 0).
+    pub static_load_n: f64,
+    /// Wheel radius, m (> 0).
+    pub radius_m: f64,
+    /// The rail the wheel runs on: 0 (left), 1 (right; two-rail tracks only).
+    pub rail: u8,
+}
+
+/// Everything a session starts from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SessionSetup<'a> {
+    /// The wheels (1 ..= the session's capacity).
+    pub wheels: &'a [WheelSetup],
+    /// The coupling of every step.
+    pub coupling: Coupling,
+    /// The contact law of every wheel.
+    pub law: ContactLaw,
+    /// Collocation positions of step 0 (one per wheel, m): the answer then carries the
+    /// compliance of step 0 (`next_*`), which a force-coupled client needs before it steps.
+    pub next_x_m: Option<&'a [f64]>,
+}
+
+/// One wheel's input to a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelStep {
+    /// Position at the collocation time `t + θΔt`, m.
+    pub x_m: f64,
+    /// Position at the end of the step `t + Δt`, m (where the rail state is reported).
+    pub x_end_m: f64,
+    /// Wheel displacement at the collocation time, m (displacement coupling).
+    pub disp_m: f64,
+    /// Wheel velocity at the collocation time, m/s (displacement coupling; the contact laws
+    /// are elastic, so it is checked but not used).
+    pub vel_m_s: f64,
+    /// The whole irregularity under the wheel at `x_m` (its flat plus the rail's profile), m
+    /// (displacement coupling).
+    pub irregularity_m: f64,
+    /// Contact force at the collocation time, N (force coupling).
+    pub force_n: f64,
+    /// Collocation position of the next step, m (with [`StepInput::prepare_next`]).
+    pub next_x_m: f64,
+}
+
+/// The input of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInput<'a> {
+    /// The wheels, as many as the session started with.
+    pub wheels: &'a [WheelStep],
+    /// Solve the step from the committed state without committing it (the same step may be
+    /// solved again, e.g. in an iteration; a committing step ends it).
+    pub tentative: bool,
+    /// After the step, prepare the next one at the wheels' `next_x_m`: its `w_free` and
+    /// compliance come in the answer (`next_*`). Only with a committing step.
+    pub prepare_next: bool,
+}
+
+/// One wheel's answer.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelAnswer {
+    /// Contact force at the collocation time, N.
+    pub contact_force_n: f64,
+    /// Penetration `δ = disp − w − r` at the collocation time, m (displacement coupling; in
+    /// force coupling, and at the start, the contact law's penetration for the force).
+    pub penetration_m: f64,
+    /// Rail displacement under the wheel at the collocation time, `w_free + H Q`, m.
+    pub rail_disp_colloc_m: f64,
+    /// Rail displacement under the wheel at the end of the step (at `x_end_m`), m.
+    pub rail_disp_m: f64,
+    /// Rail velocity there, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration there, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Rail displacement under the wheel at the collocation time without contact forces, m.
+    pub w_free_m: f64,
+    /// `w_free_m` of the prepared next step, m.
+    pub next_w_free_m: f64,
+    /// The rail's irregularity (profile, joints, corrugation) on the wheel's rail at its
+    /// collocation position (at the start: at `x_m`), m.
+    pub rail_irregularity_m: f64,
+    /// The same at the prepared next collocation position, m.
+    pub next_rail_irregularity_m: f64,
+}
+
+/// The states at one probe at the end of the step (rail at `x_m`, the sleeper nearest to it).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ProbeAnswer {
+    /// Probe position, m.
+    pub x_m: f64,
+    /// Rail displacement, m.
+    pub rail_disp_m: f64,
+    /// Rail velocity, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Sleeper displacement (at the probe's rail seat), m.
+    pub sleeper_disp_m: f64,
+    /// Sleeper velocity, m/s.
+    pub sleeper_vel_m_s: f64,
+    /// Sleeper acceleration, m/s².
+    pub sleeper_acc_m_s2: f64,
+    /// The probe's rail (0 or 1).
+    pub rail: u8,
+}
+
+/// The answer of a start or a step, owned by the session and overwritten by the next call.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepOutput {
+    /// Index of the state the answer describes (a committed step counts; a tentative one does
+    /// not: its answer describes the state it would commit).
+    pub step_index: i64,
+    /// One per wheel.
+    pub wheels: Vec<WheelAnswer>,
+    /// The compliance of the step at the wheels' collocation positions, row-major
+    /// `n × n`, m/N (zero at the start).
+    pub compliance: Vec<f64>,
+    /// The compliance of the prepared next step, row-major `n × n`, m/N.
+    pub next_compliance: Vec<f64>,
+    /// Whether `next_*` hold a prepared next step.
+    pub prepared: bool,
+    /// Every probe on rail 0, then (two rails) on rail 1.
+    pub probes: Vec<ProbeAnswer>,
+}
+
+/// What kind of input a session refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepErrorKind {
+    /// A step before a successful start.
+    NotStarted,
+    /// A value NaN, infinite or out of its range.
+    InvalidValue,
+    /// A wheel count out of range, or other than the start's.
+    WheelCount,
+    /// A wheel position outside the track.
+    OffTrack,
+    /// The contact solve did not converge.
+    ContactFailed,
+    /// A state or checkpoint of another session.
+    State,
+}
+
+/// A refused call: what kind, and a text naming the field, the value and the allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct StepError {
+    /// The kind (the co-simulation status derives from it).
+    pub kind: StepErrorKind,
+    /// The explanation.
+    pub message: String,
+}
+
+fn refuse<T>(kind: StepErrorKind, message: String) -> Result<T, StepError> {
+    Err(StepError { kind, message })
+}
+
+/// The dynamic state of a [`TrackSession`] in memory ([`TrackSession::snapshot`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackSessionSnapshot {
+    started: bool,
+    n_wheels: usize,
+    coupling: Coupling,
+    laws: Vec<ContactLaw>,
+    warm_start_n: Vec<f64>,
+    step_index: i64,
+    state: TrackState,
+    initial: TrackState,
+}
+
+/// Everything a restore needs, as written by [`TrackSession::checkpoint_bytes`]: the track it
+/// belongs to (compared whole on restore), the integrator, the wheels, coupling, contact laws,
+/// warm start and probes, and both states.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Checkpoint {
+    format: u32,
+    dt_s: f64,
+    theta: f64,
+    /// The track data as JSON (self-describing: the track is compared whole on restore).
+    track_json: String,
+    track_length_m: f64,
+    n_dof: usize,
+    n_wheels: usize,
+    coupling: Coupling,
+    rails: Vec<u8>,
+    laws: Vec<ContactLaw>,
+    warm_start_n: Vec<f64>,
+    probes_x_m: Vec<f64>,
+    step_index: i64,
+    state: TrackState,
+    initial: TrackState,
+}
+
+/// Version of the checkpoint format.
+const CHECKPOINT_FORMAT: u32 = 3;
+
+fn track_json(t: &crate::model::Track) -> String {
+    serde_json::to_string(t).unwrap_or_default()
+}
+
+/// The track side of a co-simulation: a [`LocalTrack`], the contact solver of displacement
+/// coupling, the scenario's rail irregularities, and the wheels of the session.
+#[derive(Debug, Clone)]
+pub struct TrackSession {
+    track: LocalTrack,
+    contact: ContactSolver,
+    dt_s: f64,
+    integrator: IntegratorKind,
+    coefficients: StepCoefficients,
+    max_wheels: usize,
+    rail_irr: Irregularities,
+    started: bool,
+    n_wheels: usize,
+    coupling: Coupling,
+    laws: Vec<ContactLaw>,
+    step_index: i64,
+    /// Whether `track` holds the compliance of a `begin` at `prepared_x` (wheel positions).
+    prepared: bool,
+    prepared_x: Vec<f64>,
+    x: Vec<f64>,
+    // per point: the wheels, then the hanging sleepers' supports
+    q: Vec<f64>,
+    irr: Vec<f64>,
+    disp: Vec<f64>,
+    point_laws: Vec<ContactLaw>,
+    out: StepOutput,
+}
+
+fn finite(what: &str, j: usize, v: f64) -> Result<(), StepError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        refuse(
+            StepErrorKind::InvalidValue,
+            format!("wheels[{j}].{what} = {v}: must be finite"),
+        )
+    }
+}
+
+impl TrackSession {
+    /// A session on the track of `scenario` with room for `max_wheels` wheels, at rest until
+    /// [`Self::start`].
+    ///
+    /// # Errors
+    /// A probe off the track, a rail profile that cannot be read, or a singular effective
+    /// stiffness.
+    pub fn new(scenario: &Scenario, max_wheels: usize) -> Result<Self, TrackError> {
+        let integ = integrator_of(&scenario.solver);
+        let track = LocalTrack::new(
+            &scenario.track,
+            integ.as_ref(),
+            scenario.solver.dt_s,
+            max_wheels,
+            &scenario.cosim_probes_x_m(),
+        )?;
+        let rail_irr = scenario.irregularities(&[]).map_err(TrackError::Profile)?;
+        let hanging = track.system().hanging.len();
+        let points = max_wheels + hanging;
+        let coefficients = *track.coefficients();
+        Ok(Self {
+            track,
+            contact: ContactSolver::new(points),
+            dt_s: scenario.solver.dt_s,
+            integrator: scenario.solver.integrator,
+            coefficients,
+            max_wheels,
+            rail_irr,
+            started: false,
+            n_wheels: 0,
+            coupling: Coupling::Displacement,
+            laws: Vec::with_capacity(max_wheels),
+            step_index: 0,
+            prepared: false,
+            prepared_x: vec![0.0; max_wheels],
+            x: vec![0.0; max_wheels],
+            q: vec![0.0; points],
+            irr: vec![0.0; points],
+            disp: vec![0.0; points],
+            point_laws: Vec::with_capacity(points),
+            out: StepOutput::default(),
+        })
+    }
+
+    /// Time step, s.
+    #[must_use]
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// The track's integrator.
+    #[must_use]
+    pub fn integrator(&self) -> IntegratorKind {
+        self.integrator
+    }
+
+    /// The coefficients of the track's integrator (collocation θ, Newmark β and γ, HHT α, and
+    /// the step's mass and damping factors).
+    #[must_use]
+    pub fn coefficients(&self) -> &StepCoefficients {
+        &self.coefficients
+    }
+
+    /// The collocation fraction θ of the track's step (1 for Newmark and HHT-α).
+    #[must_use]
+    pub fn theta(&self) -> f64 {
+        self.coefficients.collocation
+    }
+
+    /// The most wheels a session can start with.
+    #[must_use]
+    pub fn max_wheels(&self) -> usize {
+        self.max_wheels
+    }
+
+    /// Whether a start has been accepted.
+    #[must_use]
+    pub fn is_started(&self) -> bool {
+        self.started
+    }
+
+    /// Wheels of the session (0 before a start).
+    #[must_use]
+    pub fn n_wheels(&self) -> usize {
+        self.n_wheels
+    }
+
+    /// The coupling of the session.
+    #[must_use]
+    pub fn coupling(&self) -> Coupling {
+        self.coupling
+    }
+
+    /// Index of the committed state.
+    #[must_use]
+    pub fn step_index(&self) -> i64 {
+        self.step_index
+    }
+
+    /// The track.
+    #[must_use]
+    pub fn track(&self) -> &LocalTrack {
+        &self.track
+    }
+
+    /// The committed track state (two rails: the symmetric part, then the antisymmetric one).
+    #[must_use]
+    pub fn track_state(&self) -> TrackState {
+        self.track.state()
+    }
+
+    /// The last answer.
+    #[must_use]
+    pub fn output(&self) -> &StepOutput {
+        &self.out
+    }
+
+    /// Ends the session (a new start begins a new one; the track keeps its state until then).
+    pub fn stop(&mut self) {
+        self.started = false;
+        self.prepared = false;
+    }
+
+    /// Whether the track has hanging sleepers (their unilateral supports make the rail's
+    /// response under the wheels non-affine in the wheel forces: force coupling is refused).
+    #[must_use]
+    pub fn has_hanging_sleepers(&self) -> bool {
+        !self.track.support_laws().is_empty()
+    }
+
+    fn on_track(&self, what: &str, j: usize, x: f64) -> Result<(), StepError> {
+        let len = self.track.length_m();
+        finite(what, j, x)?;
+        if !(0.0..=len).contains(&x) {
+            return refuse(
+                StepErrorKind::OffTrack,
+                format!("wheels[{j}].{what} = {x} m: outside the track [0, {len}] m"),
+            );
+        }
+        Ok(())
+    }
+
+    fn check_setup(&self, setup: &SessionSetup<'_>) -> Result<(), StepError> {
+        let n = setup.wheels.len();
+        if !(1..=self.max_wheels).contains(&n) {
+            return refuse(
+                StepErrorKind::WheelCount,
+                format!("n_wheels = {n}: must be in 1..={}", self.max_wheels),
+            );
+        }
+        if setup.coupling == Coupling::Force && self.has_hanging_sleepers() {
+            return refuse(
+                StepErrorKind::InvalidValue,
+                format!(
+                    "coupling = force: this track has {} hanging sleeper(s), whose unilateral \
+                     supports make the rail's response under the wheels non-affine in the wheel \
+                     forces; use displacement coupling, which the track side solves exactly",
+                    self.track.support_laws().len()
+                ),
+            );
+        }
+        let rails = self.track.n_rails();
+        for (j, w) in setup.wheels.iter().enumerate() {
+            self.on_track("x_m", j, w.x_m)?;
+            if !(w.static_load_n.is_finite() && w.static_load_n >= 0.0) {
+                return refuse(
+                    StepErrorKind::InvalidValue,
+                    format!(
+                        "wheels[{j}].static_load_n = {}: must be finite and ≥ 0",
+                        w.static_load_n
+                    ),
+                );
+            }
+            if !(w.radius_m.is_finite() && w.radius_m > 0.0) {
+                return refuse(
+                    StepErrorKind::InvalidValue,
+                    format!(
+                        "wheels[{j}].radius_m = {}: must be finite and > 0",
+                        w.radius_m
+                    ),
+                );
+            }
+            if usize::from(w.rail) >= rails {
+                let allowed = if rails == 2 {
+                    "0 (left) or 1 (right)"
+                } else {
+                    "0"
+                };
+                return refuse(
+                    StepErrorKind::InvalidValue,
+                    format!(
+                        "wheels[{j}].rail = {}: this track has {rails} rail(s); must be {allowed}",
+                        w.rail
+                    ),
+                );
+            }
+        }
+        if let Some(next) = setup.next_x_m {
+            if next.len() != n {
+                return refuse(
+                    StepErrorKind::WheelCount,
+                    format!("next_x_m: {} positions for {n} wheels", next.len()),
+                );
+            }
+            for (j, &x) in next.iter().enumerate() {
+                self.on_track("next_x_m", j, x)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts a session: the track in static equilibrium under the wheels' static loads, at
+    /// step 0. Replaces any previous session.
+    ///
+    /// # Errors
+    /// A wheel count out of range, a value out of range, a wheel off the track, a rail the
+    /// track does not have, or force coupling on a track with hanging sleepers; nothing
+    /// changes then.
+    pub fn start(&mut self, setup: &SessionSetup<'_>) -> Result<&StepOutput, StepError> {
+        self.check_setup(setup)?;
+        let n = setup.wheels.len();
+        let rails: Vec<u8> = setup.wheels.iter().map(|w| w.rail).collect();
+        let loads: Vec<(f64, f64)> = setup
+            .wheels
+            .iter()
+            .map(|w| (w.x_m, w.static_load_n))
+            .collect();
+        let previous: Vec<u8> = (0..self.max_wheels)
+            .map(|j| self.track.rail_of(j))
+            .collect();
+        let invalid = |e: TrackError| StepError {
+            kind: StepErrorKind::InvalidValue,
+            message: e.to_string(),
+        };
+        self.track.set_rails(&rails).map_err(invalid)?;
+        // set_static changes nothing when it fails.
+        if let Err(e) = self.track.set_static(&loads) {
+            let _ = self.track.set_rails(&previous);
+            return Err(invalid(e));
+        }
+        self.step_index = 0;
+        self.n_wheels = n;
+        self.coupling = setup.coupling;
+        self.laws.clear();
+        self.laws.resize(n, setup.law);
+        self.started = true;
+        self.prepared = false;
+        self.q.fill(0.0);
+        self.size_output(n);
+        for (j, w) in setup.wheels.iter().enumerate() {
+            let mut o = WheelAnswer {
+                contact_force_n: w.static_load_n,
+                penetration_m: setup.law.penetration(w.static_load_n),
+                rail_irregularity_m: self.rail_irregularity(j, w.x_m),
+                ..WheelAnswer::default()
+            };
+            if let Ok((u, v, a)) = self.track.rail_at_on(w.x_m, w.rail, false) {
+                o.rail_disp_m = u;
+                o.rail_vel_m_s = v;
+                o.rail_acc_m_s2 = a;
+                o.rail_disp_colloc_m = u;
+            }
+            self.out.wheels[j] = o;
+        }
+        self.report_probes(false);
+        if let Some(next) = setup.next_x_m {
+            // Checked above: positions on the track.
+            self.x[..n].copy_from_slice(next);
+            self.prepare()?;
+        }
+        Ok(&self.out)
+    }
+
+    fn size_output(&mut self, n: usize) {
+        let o = &mut self.out;
+        o.step_index = 0;
+        o.prepared = false;
+        o.wheels.clear();
+        o.wheels.resize(n, WheelAnswer::default());
+        o.compliance.clear();
+        o.compliance.resize(n * n, 0.0);
+        o.next_compliance.clear();
+        o.next_compliance.resize(n * n, 0.0);
+        let np = self.track.probe_x_m().len() * self.track.n_rails();
+        o.probes.clear();
+        o.probes.resize(np, ProbeAnswer::default());
+    }
+
+    fn require_started(&self) -> Result<(), StepError> {
+        if self.started {
+            Ok(())
+        } else {
+            refuse(
+                StepErrorKind::NotStarted,
+                "no session: start one (a handshake) first".to_string(),
+            )
+        }
+    }
+
+    fn check_step(&self, input: &StepInput<'_>) -> Result<(), StepError> {
+        self.require_started()?;
+        let n = self.n_wheels;
+        if input.wheels.len() != n {
+            return refuse(
+                StepErrorKind::WheelCount,
+                format!(
+                    "n_wheels = {}: the session started with {n}",
+                    input.wheels.len()
+                ),
+            );
+        }
+        if input.tentative && input.prepare_next {
+            return refuse(
+                StepErrorKind::InvalidValue,
+                "flags: PREPARE_NEXT needs a committing step (not TENTATIVE)".to_string(),
+            );
+        }
+        for (j, w) in input.wheels.iter().enumerate() {
+            self.on_track("x_m", j, w.x_m)?;
+            self.on_track("x_end_m", j, w.x_end_m)?;
+            if input.prepare_next {
+                self.on_track("next_x_m", j, w.next_x_m)?;
+            }
+            match self.coupling {
+                Coupling::Displacement => {
+                    finite("disp_m", j, w.disp_m)?;
+                    finite("vel_m_s", j, w.vel_m_s)?;
+                    finite("irregularity_m", j, w.irregularity_m)?;
+                }
+                Coupling::Force => finite("force_n", j, w.force_n)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// One step from the committed state: validate, solve, write the answer.
+    ///
+    /// # Errors
+    /// A step before a start, another wheel count, a value out of range, a wheel off the track,
+    /// or a contact solve that did not converge; nothing changes then.
+    pub fn step(&mut self, input: &StepInput<'_>) -> Result<&StepOutput, StepError> {
+        self.check_step(input)?;
+        self.solve(input)?;
+        self.write(input)?;
+        Ok(&self.out)
+    }
+
+    /// The contact forces of the step (into `q`) and the track's collocation state.
+    fn solve(&mut self, input: &StepInput<'_>) -> Result<(), StepError> {
+        let n = self.n_wheels;
+        for (x, w) in self.x.iter_mut().zip(input.wheels) {
+            *x = w.x_m;
+        }
+        // The compliance of this step is reused when the last answer prepared these positions.
+        let reuse = self.prepared && self.prepared_x[..n] == self.x[..n];
+        if !reuse {
+            self.track.begin(&self.x[..n]).map_err(|e| StepError {
+                kind: StepErrorKind::OffTrack,
+                message: e.to_string(),
+            })?;
+            self.prepared_x[..n].copy_from_slice(&self.x[..n]);
+            self.prepared = true;
+        }
+        match self.coupling {
+            Coupling::Displacement => self.solve_contact(input)?,
+            Coupling::Force => {
+                for (q, w) in self.q.iter_mut().zip(input.wheels) {
+                    *q = w.force_n;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Displacement coupling: the wheels' displacements are prescribed (V = 0), the compliance
+    /// method with the rail's compliance alone; the points are the wheels, then the hanging
+    /// sleepers' supports.
+    fn solve_contact(&mut self, input: &StepInput<'_>) -> Result<(), StepError> {
+        let n = self.n_wheels;
+        let p = n + self.track.support_laws().len();
+        for (j, w) in input.wheels.iter().enumerate() {
+            self.disp[j] = w.disp_m;
+            self.irr[j] = w.irregularity_m;
+            self.q[j] = self.q[j].max(0.0);
+        }
+        self.point_laws.clear();
+        self.point_laws.extend_from_slice(&self.laws);
+        self.point_laws.extend_from_slice(self.track.support_laws());
+        for k in n..p {
+            self.disp[k] = 0.0;
+            self.irr[k] = 0.0;
+            self.q[k] = self.q[k].max(0.0);
+        }
+        self.contact
+            .solve_compliance(
+                &self.point_laws,
+                &self.disp[..p],
+                self.track.w_free(),
+                &self.irr[..p],
+                self.track.compliance(),
+                None,
+                &mut self.q[..p],
+            )
+            .map(|_| ())
+            .map_err(|e| StepError {
+                kind: StepErrorKind::ContactFailed,
+                message: e.to_string(),
+            })
+    }
+
+    /// Finishes the step with the forces `q`, commits it unless tentative, and writes the answer.
+    fn write(&mut self, input: &StepInput<'_>) -> Result<(), StepError> {
+        let n = self.n_wheels;
+        let p = n + self.track.support_laws().len();
+        let displacement = self.coupling == Coupling::Displacement;
+        {
+            let w_free = self.track.w_free();
+            let hm = self.track.compliance();
+            for j in 0..n {
+                let mut hq = 0.0;
+                for k in 0..p {
+                    hq += hm[j * p + k] * self.q[k];
+                }
+                let o = &mut self.out.wheels[j];
+                o.contact_force_n = self.q[j];
+                o.penetration_m = if displacement {
+                    self.disp[j] - w_free[j] - self.irr[j] - hq
+                } else {
+                    self.laws[j].penetration(self.q[j])
+                };
+                o.rail_disp_colloc_m = w_free[j] + hq;
+                o.w_free_m = w_free[j];
+                o.next_w_free_m = 0.0;
+                o.next_rail_irregularity_m = 0.0;
+                o.rail_irregularity_m = self.rail_irr.on_rail(self.track.rail_of(j), self.x[j]);
+            }
+            for i in 0..n {
+                self.out.compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
+            }
+        }
+        self.track.finish(&self.q[..p]);
+        if !input.tentative {
+            self.track.commit();
+            self.step_index += 1;
+            self.prepared = false;
+        }
+        for (j, w) in input.wheels.iter().enumerate() {
+            let (u, v, a) = self
+                .track
+                .rail_at_on(w.x_end_m, self.track.rail_of(j), input.tentative)
+                .map_err(|e| StepError {
+                    kind: StepErrorKind::OffTrack,
+                    message: e.to_string(),
+                })?;
+            let o = &mut self.out.wheels[j];
+            o.rail_disp_m = u;
+            o.rail_vel_m_s = v;
+            o.rail_acc_m_s2 = a;
+        }
+        self.report_probes(input.tentative);
+        self.out.step_index = self.step_index + i64::from(input.tentative);
+        self.out.prepared = false;
+        if input.prepare_next {
+            // Only with a committing step: the state is the last finish's.
+            for (x, w) in self.x.iter_mut().zip(input.wheels) {
+                *x = w.next_x_m;
+            }
+            self.prepare()?;
+        }
+        Ok(())
+    }
+
+    /// `begin` at the next collocation positions (in `x`) from the committed state, into
+    /// `next_*`.
+    fn prepare(&mut self) -> Result<(), StepError> {
+        let n = self.n_wheels;
+        self.track.begin(&self.x[..n]).map_err(|e| StepError {
+            kind: StepErrorKind::OffTrack,
+            message: e.to_string(),
+        })?;
+        self.prepared_x[..n].copy_from_slice(&self.x[..n]);
+        self.prepared = true;
+        for (j, &x) in self.x[..n].iter().enumerate() {
+            let o = &mut self.out.wheels[j];
+            o.next_w_free_m = self.track.w_free()[j];
+            o.next_rail_irregularity_m = self.rail_irr.on_rail(self.track.rail_of(j), x);
+        }
+        let p = n + self.track.support_laws().len();
+        let hm = self.track.compliance();
+        for i in 0..n {
+            self.out.next_compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
+        }
+        self.out.prepared = true;
+        Ok(())
+    }
+
+    /// The scenario's rail irregularity under wheel `j` at `x`, m.
+    fn rail_irregularity(&self, j: usize, x: f64) -> f64 {
+        self.rail_irr.on_rail(self.track.rail_of(j), x)
+    }
+
+    /// The probes into the answer: every probe on rail 0, then (two rails) on rail 1.
+    fn report_probes(&mut self, tentative: bool) {
+        let np = self.track.probe_x_m().len();
+        let total = np * self.track.n_rails();
+        if self.out.probes.len() != total {
+            self.out.probes.resize(total, ProbeAnswer::default());
+        }
+        for (k, o) in self.out.probes.iter_mut().enumerate() {
+            let (i, rail) = (k % np, (k / np) as u8);
+            let p = self.track.probe_values_on(i, rail, tentative);
+            *o = ProbeAnswer {
+                x_m: p.x_m,
+                rail_disp_m: p.rail_disp_m,
+                rail_vel_m_s: p.rail_vel_m_s,
+                rail_acc_m_s2: p.rail_acc_m_s2,
+                sleeper_disp_m: p.sleeper_disp_m,
+                sleeper_vel_m_s: p.sleeper_vel_m_s,
+                sleeper_acc_m_s2: p.sleeper_acc_m_s2,
+                rail,
+            };
+        }
+    }
+
+    /// Back to the static equilibrium of the start, step 0 (the answer holds the probes).
+    ///
+    /// # Errors
+    /// No session.
+    pub fn reset(&mut self) -> Result<&StepOutput, StepError> {
+        self.require_started()?;
+        self.track.reset();
+        self.step_index = 0;
+        self.prepared = false;
+        self.out.step_index = 0;
+        self.out.prepared = false;
+        self.report_probes(false);
+        Ok(&self.out)
+    }
+
+    /// The session's dynamic state in memory (what [`Self::checkpoint_bytes`] holds, without
+    /// the track data): cheap to take and to restore, for hosts that roll steps back.
+    #[must_use]
+    pub fn snapshot(&self) -> TrackSessionSnapshot {
+        TrackSessionSnapshot {
+            started: self.started,
+            n_wheels: self.n_wheels,
+            coupling: self.coupling,
+            laws: self.laws.clone(),
+            warm_start_n: self.q.clone(),
+            step_index: self.step_index,
+            state: self.track.state(),
+            initial: self.track.initial_state(),
+        }
+    }
+
+    /// Copies a snapshot of this session back in (into this session's buffers: no allocation
+    /// when the sizes agree).
+    ///
+    /// # Errors
+    /// A snapshot of another session (other sizes); nothing changes then.
+    pub fn restore_snapshot(&mut self, s: &TrackSessionSnapshot) -> Result<(), StepError> {
+        if s.warm_start_n.len() != self.q.len() || s.n_wheels != self.n_wheels {
+            return refuse(
+                StepErrorKind::State,
+                "snapshot of another session (other sizes)".into(),
+            );
+        }
+        self.track
+            .copy_states_from(&s.state, &s.initial)
+            .map_err(|e| StepError {
+                kind: StepErrorKind::State,
+                message: e.to_string(),
+            })?;
+        self.started = s.started;
+        self.coupling = s.coupling;
+        self.laws.clone_from(&s.laws);
+        self.q.copy_from_slice(&s.warm_start_n);
+        self.step_index = s.step_index;
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// The session's complete state as bytes (a checkpoint; the in-memory form for embedding
+    /// hosts: C ABI, FMU state serialization).
+    ///
+    /// # Errors
+    /// The encoder failed.
+    pub fn checkpoint_bytes(&self) -> Result<Vec<u8>, String> {
+        let n = self.n_wheels;
+        let cp = Checkpoint {
+            format: CHECKPOINT_FORMAT,
+            dt_s: self.dt_s,
+            theta: self.theta(),
+            track_json: track_json(self.track.line()),
+            track_length_m: self.track.length_m(),
+            n_dof: self.track.n_dof(),
+            n_wheels: n,
+            coupling: self.coupling,
+            rails: (0..n).map(|j| self.track.rail_of(j)).collect(),
+            laws: self.laws.clone(),
+            warm_start_n: self.q[..n + self.track.support_laws().len()].to_vec(),
+            probes_x_m: self.track.probe_x_m().to_vec(),
+            step_index: self.step_index,
+            state: self.track.state(),
+            initial: self.track.initial_state(),
+        };
+        crate::codec::encode(&cp)
+    }
+
+    /// Restores a state written by [`Self::checkpoint_bytes`]. The checkpoint must belong to
+    /// this track (the same track data, Δt and integrator); it brings its own wheels and their
+    /// rails, coupling, contact laws, warm start and probes, and starts the session. Nothing
+    /// changes when it is refused.
+    ///
+    /// # Errors
+    /// Bytes that do not decode, or a checkpoint of another track, step or integrator.
+    pub fn restore_bytes(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let cp: Checkpoint = crate::codec::decode(bytes)?;
+        let n = self.track.n_dof();
+        let here = self.track.line();
+        if cp.format != CHECKPOINT_FORMAT {
+            return Err(format!(
+                "checkpoint of format {}, this build reads format {CHECKPOINT_FORMAT}",
+                cp.format
+            ));
+        }
+        if cp.dt_s != self.dt_s || cp.theta != self.theta() {
+            return Err(format!(
+                "checkpoint with Δt = {} s, θ = {}; this track integrates with Δt = {} s, θ = {}",
+                cp.dt_s,
+                cp.theta,
+                self.dt_s,
+                self.theta()
+            ));
+        }
+        if cp.track_json != track_json(here) || cp.n_dof != n {
+            return Err(format!(
+                "checkpoint of another track ({} m, {} DOF) than this one ({} m, {n} DOF), or \
+                 of the same size with other track data",
+                cp.track_length_m,
+                cp.n_dof,
+                here.modelled_length_m()
+            ));
+        }
+        let h = self.track.support_laws().len();
+        let sizes_ok = [&cp.state, &cp.initial]
+            .iter()
+            .all(|s| s.u.len() == n && s.v.len() == n && s.a.len() == n);
+        if !sizes_ok
+            || cp.n_wheels == 0
+            || cp.n_wheels > self.max_wheels
+            || cp.laws.len() != cp.n_wheels
+            || cp.rails.len() != cp.n_wheels
+            || cp
+                .rails
+                .iter()
+                .any(|&r| usize::from(r) >= self.track.n_rails())
+            || cp.warm_start_n.len() != cp.n_wheels + h
+        {
+            return Err("checkpoint is inconsistent (sizes, wheel count or rails)".into());
+        }
+        // Probes first: the only step that can still fail.
+        if cp.probes_x_m != self.track.probe_x_m() {
+            self.track
+                .set_probes(&cp.probes_x_m)
+                .map_err(|e| format!("checkpoint probes: {e}"))?;
+        }
+        self.track
+            .set_states(cp.state, cp.initial)
+            .map_err(|e| e.to_string())?;
+        self.track.set_rails(&cp.rails).map_err(|e| e.to_string())?;
+        self.n_wheels = cp.n_wheels;
+        self.coupling = cp.coupling;
+        self.laws = cp.laws;
+        self.q[..cp.warm_start_n.len()].copy_from_slice(&cp.warm_start_n);
+        self.step_index = cp.step_index;
+        self.prepared = false;
+        self.started = true;
+        self.size_output(cp.n_wheels);
+        self.report_probes(false);
+        Ok(())
+    }
+}
