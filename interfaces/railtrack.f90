@@ -30,6 +30,16 @@ module railtrack
     type(c_ptr) :: compliance = c_null_ptr
     type(c_ptr) :: next_w_free_m = c_null_ptr
     type(c_ptr) :: next_compliance = c_null_ptr
+    ! ABI 2
+    type(c_ptr) :: penetration_m = c_null_ptr
+    type(c_ptr) :: rail_disp_colloc_m = c_null_ptr
+    type(c_ptr) :: rail_vel_m_s = c_null_ptr
+    type(c_ptr) :: rail_acc_m_s2 = c_null_ptr
+    type(c_ptr) :: rail_irregularity_m = c_null_ptr
+    type(c_ptr) :: next_rail_irregularity_m = c_null_ptr
+    type(c_ptr) :: probes = c_null_ptr
+    integer(c_int32_t) :: probe_capacity = 0
+    type(c_ptr) :: n_probes = c_null_ptr
   end type railtrack_step_outputs
 
   interface

@@ -11,7 +11,8 @@
  * Conventions: SI units, vertical quantities downward positive, contact forces compressive
  * positive. Wheel arrays have the n_wheels of the handshake; matrices are n × n row-major.
  * Time points: a step from t = kΔt evaluates the contact at the collocation time t + θΔt
- * (θ from railtrack_info; 1 for Newmark and HHT-α); positions x_m are at the collocation time,
+ * (θ from railtrack_info; 1 for Newmark and HHT-α; the scheme from railtrack_integrator);
+ * positions x_m are at the collocation time,
  * x_end_m at t + Δt, where the rail state is reported.
  *
  * Errors: every function returns RAILTRACK_OK (0) or a negative code; the text of the last
@@ -31,14 +32,15 @@
 extern "C" {
 #endif
 
-#define RAILTRACK_ABI_VERSION 1
+#define RAILTRACK_ABI_VERSION 2
 
 #define RAILTRACK_OK 0
 #define RAILTRACK_ERR_ARGUMENT (-1)
 #define RAILTRACK_ERR_SCENARIO (-2)
 #define RAILTRACK_ERR_REFUSED (-3)
 #define RAILTRACK_ERR_TRANSPORT (-4)
-#define RAILTRACK_ERR_INTERNAL (-5)
+#define RAILTRACK_ERR_INTERNAL (-5) /* caught at the boundary: the handle is poisoned, only
+                                       railtrack_close is left */
 #define RAILTRACK_ERR_BUFFER (-6)
 #define RAILTRACK_ERR_UNSUPPORTED (-7)
 
@@ -50,9 +52,32 @@ extern "C" {
 #define RAILTRACK_TENTATIVE 1u    /* compute the step, do not commit it */
 #define RAILTRACK_PREPARE_NEXT 2u /* also return w_free and the compliance of the next step */
 
+/* columns of one probe row of railtrack_step_outputs.probes */
+#define RAILTRACK_PROBE_COLUMNS 8
+
+/* schemes of railtrack_integrator_info.kind */
+#define RAILTRACK_WILSON_THETA 1u
+#define RAILTRACK_NEWMARK 2u
+#define RAILTRACK_HHT 3u
+
 typedef struct railtrack_t railtrack_t;
 
-/* Outputs of a step; every pointer may be NULL. */
+/* The track's integrator: the scheme a client steps its own bodies with for an exact coupling.
+ * Newmark: u₁ = u₀ + Δt v₀ + Δt² ((½ − β) a₀ + β a₁), v₁ = v₀ + Δt ((1 − γ) a₀ + γ a₁).
+ * HHT-α enforces M a₁ + (1 + α)(C v₁ + K u₁) − α (C v₀ + K u₀) = (1 + α) F₁ − α F₀.
+ * Wilson-θ: linear acceleration (β = 1/6, γ = 1/2) over θΔt, equilibrium at t + θΔt. */
+typedef struct railtrack_integrator_info {
+    uint32_t kind;     /* RAILTRACK_WILSON_THETA, RAILTRACK_NEWMARK or RAILTRACK_HHT */
+    uint32_t reserved; /* 0 */
+    double theta;      /* collocation fraction θ (1 but for Wilson-θ) */
+    double beta;       /* Newmark β */
+    double gamma;      /* Newmark γ */
+    double alpha;      /* HHT α in [-1/3, 0] (0 for the other schemes) */
+} railtrack_integrator_info;
+
+/* Outputs of a start or a step; every pointer may be NULL (not written). Wheel arrays [n] are
+ * at the collocation time unless stated; the rail state under each wheel is at t + Δt, at
+ * x_end_m. */
 typedef struct railtrack_step_outputs {
     double *contact_force_n;  /* [n] at the collocation time, N */
     double *rail_disp_m;      /* [n] rail under each wheel at t + Δt (x_end_m), m */
@@ -60,6 +85,19 @@ typedef struct railtrack_step_outputs {
     double *compliance;       /* [n*n] rail compliance of this step: w = w_free + H Q, m/N */
     double *next_w_free_m;    /* [n] with RAILTRACK_PREPARE_NEXT: next step's w_free, m */
     double *next_compliance;  /* [n*n] with RAILTRACK_PREPARE_NEXT: next step's H, m/N */
+    /* ABI 2 */
+    double *penetration_m;            /* [n] penetration δ (force coupling: the law's for Q), m */
+    double *rail_disp_colloc_m;       /* [n] rail under each wheel, w_free + H Q, m */
+    double *rail_vel_m_s;             /* [n] rail velocity under each wheel at t + Δt, m/s */
+    double *rail_acc_m_s2;            /* [n] rail acceleration there, m/s² */
+    double *rail_irregularity_m;      /* [n] the rail's irregularity on the wheel's rail, m */
+    double *next_rail_irregularity_m; /* [n] with RAILTRACK_PREPARE_NEXT: the same at next_x_m */
+    double *probes;           /* [probe_capacity * RAILTRACK_PROBE_COLUMNS], one row per probe:
+                                 x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2,
+                                 sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail
+                                 (every probe on rail 0, then on rail 1), at t + Δt */
+    uint32_t probe_capacity;  /* rows `probes` has room for */
+    uint32_t *n_probes;       /* receives the number of probe rows of the answer */
 } railtrack_step_outputs;
 
 uint32_t railtrack_abi_version(void);
@@ -81,18 +119,37 @@ int railtrack_open_client(const char *instance, double timeout_s, railtrack_t **
 int railtrack_open_client_transport(const char *instance, const char *transport,
                                     const char *zenoh_config, double timeout_s,
                                     railtrack_t **out_handle);
-/* Closes the handle (NULL is ignored); a client does not stop the server. */
+/* As railtrack_open_client_transport, waiting for answers as `wait` says: 0 busy polling
+ * (lowest latency, one core busy), 1 spin then block, 2 block. */
+int railtrack_open_client_wait(const char *instance, const char *transport,
+                               const char *zenoh_config, uint32_t wait, double timeout_s,
+                               railtrack_t **out_handle);
+
+/* Closes the handle (NULL is ignored); a client ends its session, it does not stop the
+ * server. */
 void railtrack_close(railtrack_t *h);
 
 /* Δt (s), θ and the modelled track length (m); NaN for a client before its handshake. */
 int railtrack_info(railtrack_t *h, double *dt_s, double *theta, double *track_length_m);
+
+/* The track's integrator (embedded handles; RAILTRACK_ERR_UNSUPPORTED for client handles:
+ * the protocol's handshake does not carry it yet). */
+int railtrack_integrator(railtrack_t *h, railtrack_integrator_info *info);
 
 /* Rails of the first n wheels for the next handshake (rails[j]: 0 left, 1 right; the others
  * and every wheel of a one-rail track: 0). */
 int railtrack_set_rails(railtrack_t *h, uint32_t n, const uint8_t *rails);
 
 /* Starts a session: n_wheels (1..64) at x_m[n] in static equilibrium under static_load_n[n];
- * dt_s must equal the track's. rail_disp_m[n] (may be NULL): the rail under each wheel. */
+ * dt_s must equal the track's. next_x_m[n] (may be NULL) prepares step 0 at those collocation
+ * positions. outputs (may be NULL): the static loads as contact forces, the rail under each
+ * wheel, the rail irregularities, the probes, and with next_x_m the next_* of step 0. */
+int railtrack_start(railtrack_t *h, uint32_t n_wheels, uint32_t coupling, double dt_s,
+                    const double *x_m, const double *static_load_n, double wheel_radius_m,
+                    const double *next_x_m, const railtrack_step_outputs *outputs);
+
+/* railtrack_start without preparing step 0; rail_disp_m[n] (may be NULL): the rail under each
+ * wheel. */
 int railtrack_handshake(railtrack_t *h, uint32_t n_wheels, uint32_t coupling, double dt_s,
                         const double *x_m, const double *static_load_n, double wheel_radius_m,
                         double *rail_disp_m);
@@ -101,7 +158,8 @@ int railtrack_handshake(railtrack_t *h, uint32_t n_wheels, uint32_t coupling, do
  * x_m[n]: collocation positions; x_end_m[n]: positions at t + Δt;
  * input[n]: wheel displacements at the collocation time (displacement coupling, m) or contact
  *           forces (force coupling, N);
- * irregularity_m[n]: displacement coupling only, may be NULL (0);
+ * irregularity_m[n]: displacement coupling only, may be NULL (0); must be NULL in force
+ *                   coupling;
  * next_x_m[n]: with RAILTRACK_PREPARE_NEXT, the next step's collocation positions, else NULL. */
 int railtrack_step(railtrack_t *h, uint32_t flags, const double *x_m, const double *x_end_m,
                    const double *input, const double *irregularity_m, const double *next_x_m,
@@ -115,6 +173,7 @@ int railtrack_restore(railtrack_t *h, const uint8_t *buf, size_t len);
 
 int railtrack_reset(railtrack_t *h);    /* back to the state of the handshake */
 int railtrack_ping(railtrack_t *h);     /* a round trip without effect */
+int railtrack_release(railtrack_t *h);  /* end the session: a client's server serves others */
 int railtrack_shutdown(railtrack_t *h); /* client: ask the server to stop; embedded: no effect */
 
 #ifdef __cplusplus

@@ -42,12 +42,11 @@
 
 pub mod analysis;
 pub mod bench;
-pub mod capi;
 pub mod codec;
 pub mod contact;
 pub mod cosim;
 pub mod fem;
-pub mod fmi;
+pub mod ffi;
 pub mod integrate;
 pub mod irregularity;
 pub mod linalg;

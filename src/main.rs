@@ -333,7 +333,7 @@ fn cmd_fmu(
     library: Option<&Path>,
     sets: &[String],
 ) -> Result<(), String> {
-    use railtrack::fmi::{package, Coupling};
+    use railtrack::ffi::fmi::{package, Coupling};
     let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
     let coupling = match coupling {
         "displacement" => Coupling::Displacement,
@@ -342,7 +342,7 @@ fn cmd_fmu(
     };
     let n_wheels = match wheels {
         Some(n) => n,
-        None => railtrack::fmi::default_wheel_count(&scenario),
+        None => railtrack::ffi::fmi::default_wheel_count(&scenario),
     };
     let library = match library {
         Some(p) => p.to_path_buf(),

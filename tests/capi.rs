@@ -92,9 +92,8 @@ int main(void) {
     if (railtrack_handshake(h, 65, 2, 1e-4, &x, &p, 0.46, &w) != RAILTRACK_ERR_ARGUMENT) return 15;
     const uint8_t bad_rail = 2, rail_1 = 1;
     if (railtrack_set_rails(h, 1, &bad_rail) != RAILTRACK_ERR_ARGUMENT) return 24;
-    /* A one-rail track refuses a wheel on rail 1 at the handshake, and accepts rail 0. */
-    if (railtrack_set_rails(h, 1, &rail_1) != RAILTRACK_OK) return 25;
-    if (railtrack_handshake(h, 1, 2, 1e-4, &x, &p, 0.46, &w) != RAILTRACK_ERR_REFUSED) return 26;
+    /* A one-rail track refuses a wheel on rail 1 when it is set, and accepts rail 0. */
+    if (railtrack_set_rails(h, 1, &rail_1) != RAILTRACK_ERR_REFUSED) return 25;
     if (railtrack_set_rails(h, 0, NULL) != RAILTRACK_OK) return 27;
     rc = railtrack_handshake(h, 1, 2, 2e-4, &x, &p, 0.46, &w);
     railtrack_last_error(msg, sizeof msg);
@@ -119,7 +118,12 @@ int main(void) {
         if (railtrack_step(h, 0, &x, &x, &f, NULL, NULL, &o) != RAILTRACK_OK) return 21;
     }
     if (memcmp(r1, r2, sizeof r1) != 0) return 22;
-    if (railtrack_restore(h, cp, 10) != RAILTRACK_ERR_ARGUMENT) return 23;
+    if (railtrack_restore(h, cp, 10) != RAILTRACK_ERR_REFUSED) return 23;
+    /* the scheme: the default scenario's Wilson-θ */
+    railtrack_integrator_info info;
+    if (railtrack_integrator(h, &info) != RAILTRACK_OK) return 28;
+    printf("integrator %u %.3f %.6f %.3f %.3f\n", info.kind, info.theta, info.beta, info.gamma,
+           info.alpha);
     railtrack_close(h);
     return 0;
 }
@@ -132,7 +136,7 @@ int main(void) {
     let text = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(o.status.success(), "exit {:?}: {text}", o.status.code());
     let mut lines = text.lines();
-    use railtrack::capi::*;
+    use railtrack::ffi::capi::*;
     let expected = format!(
         "{ABI_VERSION} {RAILTRACK_OK} {RAILTRACK_ERR_ARGUMENT} {RAILTRACK_ERR_SCENARIO} \
          {RAILTRACK_ERR_REFUSED} {RAILTRACK_ERR_TRANSPORT} {RAILTRACK_ERR_BUFFER} \
@@ -151,10 +155,17 @@ int main(void) {
     );
     let dt = lines.next().unwrap();
     assert!(
-        dt.starts_with(&format!("{RAILTRACK_ERR_REFUSED} status 7: dt_s = 0.0002")),
+        dt.starts_with(&format!(
+            "{RAILTRACK_ERR_REFUSED} dt_s = 0.0002: this track integrates"
+        )),
         "{dt}"
     );
     assert!(lines.next().unwrap().starts_with("checkpoint "));
+    let s = railtrack::scenario::Scenario::paper2016();
+    assert_eq!(
+        lines.next().unwrap(),
+        format!("integrator 1 {:.3} 0.166667 0.500 0.000", s.solver.theta)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -264,3 +275,162 @@ fn the_fortran_vehicle_matches_the_in_process_run() {
     assert!(dq <= 1e-9 * peak, "Fortran: max |ΔQ| {dq} N of {peak} N");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A force-coupled client through the C ABI on a rough two-rail track (independent random
+/// profiles, a flat on the leading wheelset), solving its contact exactly with the answers of
+/// ABI 2 alone: the prepared `next_w_free_m`, `next_compliance` and `next_rail_irregularity_m`
+/// of every step (and of step 0, from `railtrack_start`). Newmark, so the collocation force is
+/// the reported force of `history.csv`. It must equal the in-process run to 1e-9 of the peak
+/// (the same arithmetic in another order: round-off). Without the rail irregularity it was
+/// 0.44 of the peak off; with its own interpolation of the profile, 6.7e-7.
+#[test]
+fn a_force_coupled_c_client_on_a_rough_rail_reproduces_the_in_process_run() {
+    use railtrack::contact::{ContactLaw, ContactSolver};
+    use railtrack::ffi::capi::*;
+    use railtrack::scenario::Scenario;
+    use railtrack::sim::{run_speed, scenario_vehicle};
+    use railtrack::vehicle::{VehicleState, VehicleStepper};
+    use std::ffi::CString;
+
+    let sets = [
+        "track.rails=2",
+        "solver.integrator=\"newmark\"",
+        "solver.duration_s=0.03",
+        "run.start_x_m=88",
+        "irregularity.track.psd=\"german-low\"",
+        "irregularity.track.rails=\"independent\"",
+    ];
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let s = Scenario::from_toml_layers(None, "test", &sets).unwrap();
+    let speed = 300.0;
+    let reference = run_speed(&s, speed, &mut |_, _| {}).unwrap();
+    let (vehicle, wheels, coeffs) = scenario_vehicle(&s, speed).unwrap();
+    let m = vehicle.n_wheels();
+    assert_eq!(m, 2);
+    let dt = s.solver.dt_s;
+    let x_at = |j: usize, t: f64| {
+        wheels.kinematics.start_x_m
+            + wheels.kinematics.offsets_m[j]
+            + wheels.kinematics.speed_m_s * t
+    };
+    let toml = CString::new(s.to_toml()).unwrap();
+    let mut h = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(railtrack_open_embedded(toml.as_ptr(), &mut h), RAILTRACK_OK);
+        let rails = [0u8, 1];
+        assert_eq!(railtrack_set_rails(h, 2, rails.as_ptr()), RAILTRACK_OK);
+    }
+    let mut v = vec![0.0; m];
+    let (mut wf, mut hm, mut rr) = (vec![0.0; m], vec![0.0; m * m], vec![0.0; m]);
+    let (mut q, mut rail, mut pen) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let mut probes = vec![0.0; 4 * PROBE_COLUMNS];
+    let mut n_probes = 0u32;
+    // Raw pointers into buffers that are never resized: read between the calls.
+    let o = StepOutputs {
+        contact_force_n: q.as_mut_ptr(),
+        rail_disp_m: rail.as_mut_ptr(),
+        w_free_m: std::ptr::null_mut(),
+        compliance: std::ptr::null_mut(),
+        next_w_free_m: wf.as_mut_ptr(),
+        next_compliance: hm.as_mut_ptr(),
+        penetration_m: pen.as_mut_ptr(),
+        rail_disp_colloc_m: std::ptr::null_mut(),
+        rail_vel_m_s: v.as_mut_ptr(),
+        rail_acc_m_s2: std::ptr::null_mut(),
+        rail_irregularity_m: std::ptr::null_mut(),
+        next_rail_irregularity_m: rr.as_mut_ptr(),
+        probes: probes.as_mut_ptr(),
+        probe_capacity: 4,
+        n_probes: &mut n_probes,
+    };
+    let x0: Vec<f64> = (0..m).map(|j| x_at(j, 0.0)).collect();
+    let x1: Vec<f64> = (0..m).map(|j| x_at(j, dt)).collect();
+    let loads = vehicle.static_wheel_loads_n().unwrap();
+    let rc = unsafe {
+        railtrack_start(
+            h,
+            m as u32,
+            2,
+            dt,
+            x0.as_ptr(),
+            loads.as_ptr(),
+            s.vehicle.wheel_radius_m,
+            x1.as_ptr(),
+            &o,
+        )
+    };
+    assert_eq!(rc, RAILTRACK_OK);
+    // The start's answers: the static loads, the law's penetration, one probe per rail, and
+    // each wheel's own rail's profile at the prepared positions.
+    let law = ContactLaw::from_params(&s.contact);
+    assert_eq!(q, loads);
+    assert_eq!(n_probes, 2, "the default probe on both rails");
+    for j in 0..m {
+        assert_eq!(pen[j].to_bits(), law.penetration(loads[j]).to_bits());
+        let p = s.rail_profile(j as u8).unwrap().unwrap();
+        assert_eq!(rr[j].to_bits(), p.at(x1[j]).to_bits(), "wheel {j}");
+    }
+    assert!((rr[0] - rr[1]).abs() > 1e-5, "the rails differ: {rr:?}");
+    // The vehicle in equilibrium on the static rail.
+    let u_w: Vec<f64> = (0..m)
+        .map(|j| rail[j] + wheels.irregularities.at(j, x0[j]) + law.penetration(loads[j]))
+        .collect();
+    let mut state = vehicle.static_state(&u_w).unwrap();
+    let mut next = VehicleState::zeros(vehicle.n_dof());
+    let mut stepper = VehicleStepper::new(&vehicle, coeffs).unwrap();
+    let mut solver = ContactSolver::new(m);
+    let laws = vec![law; m];
+    let steps = (s.solver.duration_s / dt).round() as usize;
+    let mut max_err: f64 = 0.0;
+    let mut peak: f64 = 0.0;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let xc: Vec<f64> = (0..m).map(|j| x_at(j, t + dt)).collect();
+        let xn: Vec<f64> = (0..m).map(|j| x_at(j, t + 2.0 * dt)).collect();
+        stepper.begin(&state);
+        // Irregularity: the wheel's own flat plus the rail's, as the track reported it.
+        let r: Vec<f64> = (0..m)
+            .map(|j| wheels.irregularities.wheel_at(j, xc[j]) + rr[j])
+            .collect();
+        let mut qc = vec![0.0; m];
+        solver
+            .solve_compliance(
+                &laws,
+                stepper.z_free(),
+                &wf,
+                &r,
+                &hm,
+                Some(stepper.compliance()),
+                &mut qc,
+            )
+            .unwrap();
+        let rc = unsafe {
+            railtrack_step(
+                h,
+                RAILTRACK_PREPARE_NEXT_FLAG,
+                xc.as_ptr(),
+                xc.as_ptr(),
+                qc.as_ptr(),
+                std::ptr::null(),
+                xn.as_ptr(),
+                &o,
+            )
+        };
+        assert_eq!(rc, RAILTRACK_OK, "step {k}");
+        stepper.finish(&state, &qc, &mut next);
+        std::mem::swap(&mut state, &mut next);
+        let want = reference.history[k + 1].contact_force_n;
+        max_err = max_err.max((qc[0] - want).abs());
+        peak = peak.max(want.abs());
+    }
+    unsafe { railtrack_close(h) };
+    eprintln!(
+        "force-coupled C client on a rough two-rail track: max |ΔQ| = {max_err:.3e} N = {:.2e} of the peak {:.1} kN",
+        max_err / peak,
+        peak / 1e3
+    );
+    assert!(peak > 2.0 * loads[0], "the run must go over the flat");
+    assert!(max_err <= 1e-9 * peak, "{max_err} N vs peak {peak} N");
+}
+
+const RAILTRACK_PREPARE_NEXT_FLAG: u32 = 2;

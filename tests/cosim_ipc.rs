@@ -311,7 +311,7 @@ fn without_the_zenoh_feature_the_zenoh_transport_is_refused_with_what_to_do() {
     let mut h = std::ptr::null_mut();
     // SAFETY: NUL-terminated strings, a null configuration and a valid out pointer.
     let code = unsafe {
-        railtrack::capi::railtrack_open_client_transport(
+        railtrack::ffi::capi::railtrack_open_client_transport(
             inst.as_ptr(),
             zenoh.as_ptr(),
             std::ptr::null(),
@@ -319,7 +319,7 @@ fn without_the_zenoh_feature_the_zenoh_transport_is_refused_with_what_to_do() {
             &mut h,
         )
     };
-    assert_eq!(code, railtrack::capi::RAILTRACK_ERR_ARGUMENT);
+    assert_eq!(code, railtrack::ffi::capi::RAILTRACK_ERR_ARGUMENT);
     assert!(h.is_null());
 }
 

@@ -16,8 +16,8 @@ use std::process::Command;
 use std::sync::Mutex;
 
 use railtrack::contact::ContactLaw;
-use railtrack::fmi::package::{fmu_files, Options};
-use railtrack::fmi::{fmi2, fmi3, Coupling, Var};
+use railtrack::ffi::fmi::package::{fmu_files, Options};
+use railtrack::ffi::fmi::{fmi2, fmi3, Coupling, Var};
 use railtrack::scenario::Scenario;
 use railtrack::sim::scenario_vehicle;
 use railtrack::simulation::run_speed;
@@ -637,7 +637,7 @@ fn fmi2_indexed_scalars_agree_with_fmi3_arrays() {
             fmi_version: version,
         };
         let (res, token) = unpack(&s, &o, &dir);
-        let layout = railtrack::fmi::Layout::new(2, s.cosim_probes_x_m().len());
+        let layout = railtrack::ffi::fmi::Layout::new(2, s.cosim_probes_x_m().len());
         if version == 3 {
             let f = Fmu3::new(&res, &token);
             f.init();

@@ -561,14 +561,15 @@ fn zenoh_across_two_network_namespaces() {
 fn c_error() -> String {
     let mut buf = vec![0u8; 512];
     // SAFETY: a buffer of the given length.
-    let n = unsafe { railtrack::capi::railtrack_last_error(buf.as_mut_ptr().cast(), buf.len()) };
+    let n =
+        unsafe { railtrack::ffi::capi::railtrack_last_error(buf.as_mut_ptr().cast(), buf.len()) };
     buf.truncate(n.min(511));
     String::from_utf8_lossy(&buf).to_string()
 }
 
 #[test]
 fn the_c_library_client_runs_over_zenoh() {
-    use railtrack::capi::{
+    use railtrack::ffi::capi::{
         railtrack_close, railtrack_handshake, railtrack_open_client_transport, railtrack_ping,
         railtrack_shutdown, RAILTRACK_ERR_ARGUMENT, RAILTRACK_OK,
     };

@@ -2,17 +2,17 @@
 //! Python layer turns the column bytes into numpy arrays and gives the classes their final
 //! shape; everything numerical happens here, with the GIL released for the long calls.
 
-#![allow(clippy::too_many_arguments)] // the C ABI's signatures, mirrored
+#![allow(clippy::too_many_arguments)] // the calls' signatures, mirrored
 #![allow(clippy::type_complexity)] // tuples handed to Python as they are
-
-use std::ffi::{c_int, CString};
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict};
 
-use railtrack::capi;
+use railtrack::cosim::{TransportConfig, WaitMode};
+use railtrack::ffi::{HandleError, HandleErrorKind, TrackHandle};
 use railtrack::scenario::Scenario;
+use railtrack::track::{Coupling, StepInput, StepOutput, WheelAnswer, WheelStep};
 
 fn scenario(text: Option<&str>, name: &str, sets: &[String]) -> PyResult<Scenario> {
     Scenario::from_toml_layers(text, name, sets).map_err(|e| PyValueError::new_err(e.to_string()))
@@ -208,36 +208,19 @@ fn receptance<'py>(
     Ok((ReceptanceRow::COLUMNS.to_vec(), data))
 }
 
-/// A C ABI handle (embedded track or client of `railtrack serve`), used by one thread.
+/// A track handle (embedded track or client of `railtrack serve`), used by one thread: the
+/// safe [`TrackHandle`] of the crate, the same one the C ABI wraps. The GIL is held during a
+/// step: a step takes microseconds, about what releasing and re-taking the GIL would cost.
 #[pyclass(unsendable)]
 struct Handle {
-    h: *mut capi::Handle,
-    n: usize,
+    h: Option<TrackHandle>,
+    steps: Vec<WheelStep>,
 }
 
-/// The handle pointer, carried into a call that releases the GIL (the handle is not shared:
-/// the object is `unsendable` and the GIL is re-taken before it is touched again).
-struct Raw(*mut capi::Handle);
-// SAFETY: see the type's documentation.
-unsafe impl Send for Raw {}
-
-fn last_error() -> String {
-    let mut buf = vec![0u8; 1024];
-    let n = unsafe { capi::railtrack_last_error(buf.as_mut_ptr().cast(), buf.len()) };
-    buf.truncate(n.min(buf.len() - 1));
-    String::from_utf8_lossy(&buf).into_owned()
-}
-
-fn check(code: c_int) -> PyResult<()> {
-    match code {
-        capi::RAILTRACK_OK => Ok(()),
-        capi::RAILTRACK_ERR_ARGUMENT | capi::RAILTRACK_ERR_SCENARIO => {
-            Err(PyValueError::new_err(last_error()))
-        }
-        _ => Err(PyRuntimeError::new_err(format!(
-            "{} (code {code})",
-            last_error()
-        ))),
+fn py_err(e: HandleError) -> PyErr {
+    match e.kind {
+        HandleErrorKind::Argument | HandleErrorKind::Scenario => PyValueError::new_err(e.message),
+        _ => PyRuntimeError::new_err(e.message),
     }
 }
 
@@ -246,9 +229,70 @@ fn need(v: &[f64], n: usize, what: &str) -> PyResult<()> {
         Ok(())
     } else {
         Err(PyValueError::new_err(format!(
-            "{what}: {} values; the handshake fixed {n} wheel(s)",
+            "{what}: {} values; the session has {n} wheel(s)",
             v.len()
         )))
+    }
+}
+
+fn coupling(code: u32) -> PyResult<Coupling> {
+    match code {
+        1 => Ok(Coupling::Displacement),
+        2 => Ok(Coupling::Force),
+        c => Err(PyValueError::new_err(format!(
+            "coupling = {c}: expected 1 (displacement) or 2 (force)"
+        ))),
+    }
+}
+
+/// Every answer of a start or a step, by name: per-wheel lists, the compliances (n × n,
+/// row-major), the probe rows (`PROBE_COLUMNS`) and whether `next_*` were prepared.
+fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let per = |f: fn(&WheelAnswer) -> f64| o.wheels.iter().map(f).collect::<Vec<f64>>();
+    d.set_item("contact_force_n", per(|w| w.contact_force_n))?;
+    d.set_item("penetration_m", per(|w| w.penetration_m))?;
+    d.set_item("rail_disp_colloc_m", per(|w| w.rail_disp_colloc_m))?;
+    d.set_item("rail_disp_m", per(|w| w.rail_disp_m))?;
+    d.set_item("rail_vel_m_s", per(|w| w.rail_vel_m_s))?;
+    d.set_item("rail_acc_m_s2", per(|w| w.rail_acc_m_s2))?;
+    d.set_item("w_free_m", per(|w| w.w_free_m))?;
+    d.set_item("rail_irregularity_m", per(|w| w.rail_irregularity_m))?;
+    d.set_item("compliance", o.compliance.clone())?;
+    d.set_item("prepared", o.prepared)?;
+    if o.prepared {
+        d.set_item("next_w_free_m", per(|w| w.next_w_free_m))?;
+        d.set_item(
+            "next_rail_irregularity_m",
+            per(|w| w.next_rail_irregularity_m),
+        )?;
+        d.set_item("next_compliance", o.next_compliance.clone())?;
+    }
+    let probes: Vec<[f64; 8]> = o
+        .probes
+        .iter()
+        .map(|p| {
+            [
+                p.x_m,
+                p.rail_disp_m,
+                p.rail_vel_m_s,
+                p.rail_acc_m_s2,
+                p.sleeper_disp_m,
+                p.sleeper_vel_m_s,
+                p.sleeper_acc_m_s2,
+                f64::from(p.rail),
+            ]
+        })
+        .collect();
+    d.set_item("probes", probes)?;
+    Ok(d)
+}
+
+impl Handle {
+    fn get(&mut self) -> PyResult<&mut TrackHandle> {
+        self.h
+            .as_mut()
+            .ok_or_else(|| PyRuntimeError::new_err("the handle is closed"))
     }
 }
 
@@ -258,209 +302,179 @@ impl Handle {
     #[staticmethod]
     #[pyo3(signature = (text=None))]
     fn embedded(text: Option<&str>) -> PyResult<Self> {
-        let c = text
-            .map(CString::new)
-            .transpose()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let mut h = std::ptr::null_mut();
-        check(unsafe {
-            capi::railtrack_open_embedded(
-                c.as_ref().map_or(std::ptr::null(), |c| c.as_ptr()),
-                &mut h,
-            )
-        })?;
-        Ok(Self { h, n: 0 })
+        let sc = scenario(text, "scenario", &[])?;
+        let h = TrackHandle::embedded(&sc).map_err(py_err)?;
+        Ok(Self {
+            h: Some(h),
+            steps: Vec::new(),
+        })
     }
 
-    /// A client of `railtrack serve --instance <instance>`.
+    /// A client of `railtrack serve --instance <instance>`; `wait` 0 busy, 1 spin then block,
+    /// 2 block.
     #[staticmethod]
-    #[pyo3(signature = (instance, timeout_s=5.0))]
-    fn client(py: Python<'_>, instance: &str, timeout_s: f64) -> PyResult<Self> {
-        let c = CString::new(instance).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (code, h) = py.detach(move || {
-            let mut h = std::ptr::null_mut();
-            let code = unsafe { capi::railtrack_open_client(c.as_ptr(), timeout_s, &mut h) };
-            (code, Raw(h))
-        });
-        check(code)?;
-        Ok(Self { h: h.0, n: 0 })
+    #[pyo3(signature = (instance, timeout_s=5.0, wait=0))]
+    fn client(instance: &str, timeout_s: f64, wait: u32) -> PyResult<Self> {
+        let mode = match wait {
+            0 => WaitMode::Busy,
+            1 => WaitMode::Spin,
+            2 => WaitMode::Block,
+            w => {
+                return Err(PyValueError::new_err(format!(
+                    "wait = {w}: expected 0 (busy), 1 (spin) or 2 (block)"
+                )))
+            }
+        };
+        let h = TrackHandle::client(instance, &TransportConfig::iceoryx2(), mode, timeout_s)
+            .map_err(py_err)?;
+        Ok(Self {
+            h: Some(h),
+            steps: Vec::new(),
+        })
     }
 
     /// `(dt_s, theta, track_length_m)`.
-    fn info(&self) -> PyResult<(f64, f64, f64)> {
-        let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
-        check(unsafe { capi::railtrack_info(self.h, &mut a, &mut b, &mut c) })?;
-        Ok((a, b, c))
+    fn info(&mut self) -> PyResult<(f64, f64, f64)> {
+        Ok(self.get()?.info())
     }
 
-    /// Rails of the wheels for the next handshake (0 left, 1 right).
+    /// The track's integrator: `{"kind", "code", "theta", "beta", "gamma", "alpha"}`.
+    fn integrator<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let i = self.get()?.integrator().map_err(py_err)?;
+        let d = PyDict::new(py);
+        let kind = match i.kind {
+            railtrack::model::IntegratorKind::WilsonTheta => "wilson-theta",
+            railtrack::model::IntegratorKind::Newmark => "newmark",
+            railtrack::model::IntegratorKind::Hht => "hht",
+        };
+        d.set_item("kind", kind)?;
+        d.set_item("code", i.code())?;
+        d.set_item("theta", i.theta)?;
+        d.set_item("beta", i.beta)?;
+        d.set_item("gamma", i.gamma)?;
+        d.set_item("alpha", i.alpha)?;
+        Ok(d)
+    }
+
+    /// Rails of the wheels for the next start (0 left, 1 right).
     fn set_rails(&mut self, rails: Vec<u8>) -> PyResult<()> {
-        check(unsafe { capi::railtrack_set_rails(self.h, rails.len() as u32, rails.as_ptr()) })
+        self.get()?.set_rails(&rails).map_err(py_err)
     }
 
-    /// Starts a session; returns the rail displacement under each wheel, m.
-    fn handshake(
+    /// Starts a session; returns every answer (see `answer`), with `next_x_m` for step 0.
+    #[pyo3(signature = (coupling_code, dt_s, x_m, static_load_n, wheel_radius_m, next_x_m=None))]
+    fn start<'py>(
         &mut self,
-        py: Python<'_>,
-        coupling: u32,
+        py: Python<'py>,
+        coupling_code: u32,
         dt_s: f64,
         x_m: Vec<f64>,
         static_load_n: Vec<f64>,
         wheel_radius_m: f64,
-    ) -> PyResult<Vec<f64>> {
-        let n = x_m.len();
-        need(&static_load_n, n, "static_load_n")?;
-        let mut out = vec![0.0; n];
-        let h = Raw(self.h);
-        let code = py.detach(|| {
-            let h = h;
-            unsafe {
-                capi::railtrack_handshake(
-                    h.0,
-                    n as u32,
-                    coupling,
-                    dt_s,
-                    x_m.as_ptr(),
-                    static_load_n.as_ptr(),
-                    wheel_radius_m,
-                    out.as_mut_ptr(),
-                )
-            }
-        });
-        check(code)?;
-        self.n = n;
-        Ok(out)
+        next_x_m: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let c = coupling(coupling_code)?;
+        let o = self
+            .get()?
+            .start(
+                c,
+                dt_s,
+                &x_m,
+                &static_load_n,
+                wheel_radius_m,
+                next_x_m.as_deref(),
+            )
+            .map_err(py_err)?;
+        answer(py, o)
     }
 
-    /// One step; returns `(contact_force_n, rail_disp_m, w_free_m, compliance, next_w_free_m,
-    /// next_compliance)` (the last two empty without `next_x_m`).
+    /// One step; returns every answer (see `answer`).
     #[pyo3(signature = (x_m, x_end_m, input, irregularity_m=None, next_x_m=None, tentative=false))]
-    fn step(
+    fn step<'py>(
         &mut self,
-        py: Python<'_>,
+        py: Python<'py>,
         x_m: Vec<f64>,
         x_end_m: Vec<f64>,
         input: Vec<f64>,
         irregularity_m: Option<Vec<f64>>,
         next_x_m: Option<Vec<f64>>,
         tentative: bool,
-    ) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
-        let n = self.n;
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut steps = std::mem::take(&mut self.steps);
+        let h = self.get()?;
+        let n = h.n_wheels();
         if n == 0 {
             return Err(PyRuntimeError::new_err("no session: call handshake first"));
         }
         need(&x_m, n, "x_m")?;
         need(&x_end_m, n, "x_end_m")?;
         need(&input, n, "input")?;
-        if let Some(v) = &irregularity_m {
-            need(v, n, "irregularity_m")?;
-        }
-        if let Some(v) = &next_x_m {
-            need(v, n, "next_x_m")?;
-        }
-        let mut flags = 0;
-        if tentative {
-            flags |= railtrack::cosim::protocol::flags::TENTATIVE;
-        }
-        if next_x_m.is_some() {
-            flags |= railtrack::cosim::protocol::flags::PREPARE_NEXT;
-        }
-        let (mut q, mut w, mut wf, mut c) =
-            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n * n]);
-        let (mut nwf, mut nc) = if next_x_m.is_some() {
-            (vec![0.0; n], vec![0.0; n * n])
-        } else {
-            (Vec::new(), Vec::new())
-        };
-        let h = Raw(self.h);
-        let code = py.detach(|| {
-            let h = h;
-            let outs = capi::StepOutputs {
-                contact_force_n: q.as_mut_ptr(),
-                rail_disp_m: w.as_mut_ptr(),
-                w_free_m: wf.as_mut_ptr(),
-                compliance: c.as_mut_ptr(),
-                next_w_free_m: if nwf.is_empty() {
-                    std::ptr::null_mut()
-                } else {
-                    nwf.as_mut_ptr()
-                },
-                next_compliance: if nc.is_empty() {
-                    std::ptr::null_mut()
-                } else {
-                    nc.as_mut_ptr()
-                },
-            };
-            unsafe {
-                capi::railtrack_step(
-                    h.0,
-                    flags,
-                    x_m.as_ptr(),
-                    x_end_m.as_ptr(),
-                    input.as_ptr(),
-                    irregularity_m
-                        .as_ref()
-                        .map_or(std::ptr::null(), |v| v.as_ptr()),
-                    next_x_m.as_ref().map_or(std::ptr::null(), |v| v.as_ptr()),
-                    &outs,
-                )
+        for (v, what) in [(&irregularity_m, "irregularity_m"), (&next_x_m, "next_x_m")] {
+            if let Some(v) = v {
+                need(v, n, what)?;
             }
-        });
-        check(code)?;
-        Ok((q, w, wf, c, nwf, nc))
+        }
+        let force = h.coupling() == Coupling::Force;
+        if force && irregularity_m.is_some() {
+            return Err(PyValueError::new_err(
+                "irregularity_m: force coupling takes no irregularity (the client solves its \
+                 contact with it)",
+            ));
+        }
+        steps.clear();
+        steps.extend((0..n).map(|j| WheelStep {
+            x_m: x_m[j],
+            x_end_m: x_end_m[j],
+            disp_m: if force { 0.0 } else { input[j] },
+            force_n: if force { input[j] } else { 0.0 },
+            irregularity_m: irregularity_m.as_ref().map_or(0.0, |v| v[j]),
+            next_x_m: next_x_m.as_ref().map_or(0.0, |v| v[j]),
+            ..WheelStep::default()
+        }));
+        let input = StepInput {
+            wheels: &steps,
+            tentative,
+            prepare_next: next_x_m.is_some(),
+        };
+        let r = h.step(&input).map_err(py_err).and_then(|o| answer(py, o));
+        self.steps = steps;
+        r
     }
 
     /// The complete state (embedded handles).
-    fn checkpoint<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let mut len = 0usize;
-        let code = unsafe { capi::railtrack_checkpoint(self.h, std::ptr::null_mut(), 0, &mut len) };
-        if code != capi::RAILTRACK_ERR_BUFFER {
-            check(code)?;
-        }
-        let mut buf = vec![0u8; len];
-        check(unsafe { capi::railtrack_checkpoint(self.h, buf.as_mut_ptr(), len, &mut len) })?;
-        Ok(PyBytes::new(py, &buf[..len]))
+    fn checkpoint<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let b = self.get()?.checkpoint().map_err(py_err)?;
+        Ok(PyBytes::new(py, &b))
     }
 
     /// Restores a state of [`Self::checkpoint`].
     fn restore(&mut self, state: &[u8]) -> PyResult<()> {
-        check(unsafe { capi::railtrack_restore(self.h, state.as_ptr(), state.len()) })?;
-        // The wheel count travels with the state (the last 24 bytes: step, n, coupling).
-        if state.len() >= 16 {
-            let mut w = [0u8; 8];
-            w.copy_from_slice(&state[state.len() - 16..state.len() - 8]);
-            self.n = u64::from_le_bytes(w) as usize;
-        }
-        Ok(())
+        self.get()?.restore(state).map_err(py_err)
     }
 
-    /// Back to the handshake's state.
+    /// Back to the start's state.
     fn reset(&mut self) -> PyResult<()> {
-        check(unsafe { capi::railtrack_reset(self.h) })
+        self.get()?.reset().map_err(py_err)
     }
 
     /// A round trip without effect.
-    fn ping(&self) -> PyResult<()> {
-        check(unsafe { capi::railtrack_ping(self.h) })
+    fn ping(&mut self) -> PyResult<()> {
+        self.get()?.ping().map_err(py_err)
+    }
+
+    /// Ends the session (a server keeps serving for another client).
+    fn release(&mut self) -> PyResult<()> {
+        self.get()?.release().map_err(py_err)
     }
 
     /// Asks the server to stop (client handles).
-    fn shutdown(&self) -> PyResult<()> {
-        check(unsafe { capi::railtrack_shutdown(self.h) })
+    fn shutdown(&mut self) -> PyResult<()> {
+        self.get()?.shutdown().map_err(py_err)
     }
 
-    /// Closes the handle (also when the object is collected).
+    /// Closes the handle (also when the object is collected); a client ends its session.
     fn close(&mut self) {
-        if !self.h.is_null() {
-            unsafe { capi::railtrack_close(self.h) };
-            self.h = std::ptr::null_mut();
-        }
-    }
-}
-
-impl Drop for Handle {
-    fn drop(&mut self) {
-        self.close();
+        self.h = None;
     }
 }
 

@@ -205,3 +205,30 @@ def test_two_rails_from_python():
     assert "rail_1_disp_m" in rail and "sleeper_roll_rad" in sleepers
     # A load on rail 0 of a rigid sleeper leaves rail 1 where it was (independent seats).
     assert abs(rail["rail_1_disp_m"]).max() == 0.0 and rail["rail_0_disp_m"].max() > 5e-4
+
+
+def test_every_answer_of_a_step_on_two_rough_rails():
+    """The step answers carry the rail irregularity of each wheel's own rail (now and at the
+    prepared next position), the penetration, the rail velocity and the probes of both rails,
+    and the start can prepare step 0; the integrator is named with its coefficients."""
+    sc = railtrack.Scenario.default().override({
+        "track.rails": 2, "solver.integrator": "newmark",
+        "irregularity.track.psd": "german-low", "irregularity.track.rails": "independent"})
+    t = railtrack.Track(sc)
+    i = t.integrator()
+    assert i["kind"] == "newmark" and i["beta"] == 0.25 and i["gamma"] == 0.5 and i["theta"] == 1.0
+    x = [88.0, 88.0]
+    s = t.start(x, [84e3, 84e3], coupling=railtrack.COUPLING_FORCE, rails=[0, 1],
+                next_x_m=[88.05, 88.05])
+    # The two wheels meet different profiles (independent rails), at the start and prepared.
+    assert abs(s.rail_irregularity_m[0] - s.rail_irregularity_m[1]) > 1e-6
+    assert s.next_compliance.shape == (2, 2) and s.next_w_free_m is not None
+    assert abs(s.next_rail_irregularity_m[0] - s.next_rail_irregularity_m[1]) > 1e-6
+    assert s.probes.shape == (2, len(railtrack.PROBE_COLUMNS))
+    assert list(s.probes[:, railtrack.PROBE_COLUMNS.index("rail")]) == [0.0, 1.0]
+    r = t.step([88.05, 88.05], [88.05, 88.05], [84e3, 84e3], next_x_m=[88.1, 88.1])
+    assert r.rail_vel_m_s.shape == (2,) and r.penetration_m.shape == (2,)
+    # The step's own rail irregularity is the one the start prepared for these positions.
+    assert list(r.rail_irregularity_m) == list(s.next_rail_irregularity_m)
+    with pytest.raises(ValueError, match="irregularity_m"):
+        t.step([88.1, 88.1], [88.1, 88.1], [84e3, 84e3], irregularity_m=[0.0, 0.0])

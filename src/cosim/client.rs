@@ -25,6 +25,8 @@ use thiserror::Error;
 
 use super::protocol::{kind, status, Request, Response, WheelInput, MAX_WHEELS};
 use super::transport::{Link, TransportConfig, TransportError, WaitMode};
+use super::wire::{handshake_request, read_answer, step_request};
+use crate::track::{SessionSetup, StepInput, StepOutput};
 
 /// Errors of client calls.
 #[derive(Debug, Error)]
@@ -108,7 +110,16 @@ impl ClientBuilder {
     pub fn connect(self) -> Result<Client, ClientError> {
         let link = Link::open(&self.transport, &self.instance, self.wait, self.timeout)?;
         link.wait_for_server(self.connect_timeout)?;
-        Ok(Client { link })
+        Ok(Client {
+            link,
+            wait: self.wait.code(),
+            req: Box::default(),
+            out: StepOutput::default(),
+            dt_s: f64::NAN,
+            theta: f64::NAN,
+            track_length_m: f64::NAN,
+            step_index: 0,
+        })
     }
 }
 
@@ -116,6 +127,13 @@ impl ClientBuilder {
 #[derive(Debug)]
 pub struct Client {
     link: Link,
+    wait: u32,
+    req: Box<Request>,
+    out: StepOutput,
+    dt_s: f64,
+    theta: f64,
+    track_length_m: f64,
+    step_index: i64,
 }
 
 fn checked(r: &Response) -> Result<&Response, ClientError> {
@@ -193,6 +211,7 @@ impl Client {
     /// # Errors
     /// Transport failures or a refusal (no session).
     pub fn reset(&mut self) -> Result<&Response, ClientError> {
+        self.step_index = 0;
         self.simple(kind::RESET, None)
     }
 
@@ -204,12 +223,15 @@ impl Client {
         self.simple(kind::CHECKPOINT, Some(path))
     }
 
-    /// Restores a checkpoint of this session.
+    /// Restores a checkpoint of this session; returns the restored step index (the next
+    /// [`Self::step`] continues from it).
     ///
     /// # Errors
     /// Transport failures or a refusal (I/O, another session's checkpoint).
-    pub fn restore(&mut self, path: &str) -> Result<&Response, ClientError> {
-        self.simple(kind::RESTORE, Some(path))
+    pub fn restore(&mut self, path: &str) -> Result<i64, ClientError> {
+        let k = self.simple(kind::RESTORE, Some(path))?.header.step_index;
+        self.step_index = k;
+        Ok(k)
     }
 
     /// A round trip without solver work (liveness, transport latency).
@@ -226,6 +248,62 @@ impl Client {
     /// Transport failures.
     pub fn shutdown(&mut self) -> Result<(), ClientError> {
         self.simple(kind::SHUTDOWN, None).map(|_| ())
+    }
+
+    /// Starts a session (the typed handshake): the wheels of `setup` in static equilibrium at
+    /// time step `dt_s` (must be the server's), the scenario's contact law; with
+    /// `setup.next_x_m` the answer also holds the compliance of step 0 (`next_*`).
+    ///
+    /// # Errors
+    /// Transport failures or the server's refusal (Δt, counts, values).
+    pub fn start(
+        &mut self,
+        dt_s: f64,
+        setup: &SessionSetup<'_>,
+    ) -> Result<&StepOutput, ClientError> {
+        handshake_request(&mut self.req, dt_s, self.wait, setup)
+            .map_err(ClientError::InvalidArgument)?;
+        let r = checked(self.link.round_trip(&self.req)?)?;
+        (self.dt_s, self.theta, self.track_length_m) = (r.dt_s, r.theta, r.track_length_m);
+        self.step_index = 0;
+        read_answer(r, setup.next_x_m.is_some(), &mut self.out);
+        Ok(&self.out)
+    }
+
+    /// One step from the committed step (the typed step: the request is filled from `input`
+    /// here, and the answer read back).
+    ///
+    /// # Errors
+    /// Transport failures or the server's refusal (the step is not taken then).
+    pub fn step(&mut self, input: &StepInput<'_>) -> Result<&StepOutput, ClientError> {
+        step_request(&mut self.req, self.step_index, self.dt_s, input)
+            .map_err(ClientError::InvalidArgument)?;
+        let r = checked(self.link.round_trip(&self.req)?)?;
+        if !input.tentative {
+            self.step_index += 1;
+        }
+        read_answer(r, input.prepare_next, &mut self.out);
+        Ok(&self.out)
+    }
+
+    /// `(dt_s, theta, track_length_m)` of the server's answer to the last start (NaN before).
+    #[must_use]
+    pub fn info(&self) -> (f64, f64, f64) {
+        (self.dt_s, self.theta, self.track_length_m)
+    }
+
+    /// Committed steps since the start.
+    #[must_use]
+    pub fn step_index(&self) -> i64 {
+        self.step_index
+    }
+
+    /// Ends the session and keeps the server serving (another client may start one).
+    ///
+    /// # Errors
+    /// Transport failures.
+    pub fn release(&mut self) -> Result<(), ClientError> {
+        self.simple(kind::RELEASE, None).map(|_| ())
     }
 
     /// The underlying link (for [`super::vehicle_client::run_vehicle_2dof`]).

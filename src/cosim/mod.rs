@@ -3,7 +3,8 @@
 //! zenoh from another host). This is the only module that uses iceoryx2 and zenoh.
 //!
 //! - [`protocol`]: the wire types (mirrored by `interfaces/railtrack_cosim.h`);
-//! - [`session`]: the server's transport-independent state machine;
+//! - [`session`]: the server's transport-independent state machine over the typed track step
+//!   ([`crate::track::TrackSession`]); [`wire`]: the conversions between the two;
 //! - [`transport`]: the iceoryx2 ports, the wait modes, and the client [`Link`] over either
 //!   transport;
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
@@ -15,6 +16,7 @@ pub mod server;
 pub mod session;
 pub mod transport;
 pub mod vehicle_client;
+pub mod wire;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_link;
 

@@ -6,15 +6,16 @@
 //! as it was.
 
 use super::protocol::{
-    contact_model, coupling, flags, kind, status, wait, ProbeOutput, Request, Response,
-    WheelOutput, MAX_WHEELS, PROTOCOL_VERSION,
+    contact_model, coupling, flags, kind, status, wait, Request, Response, MAX_WHEELS,
+    PROTOCOL_VERSION,
 };
+use super::wire::{wheel_step, write_answer, write_probes};
 use crate::contact::ContactLaw;
 use crate::scenario::Scenario;
 use crate::solver::{TrackError, TrackState};
 use crate::track::{
-    Coupling, ProbeAnswer, SessionSetup, StepError, StepErrorKind, StepInput, StepOutput,
-    TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
+    Coupling, SessionSetup, StepError, StepErrorKind, StepInput, TrackSession,
+    TrackSessionSnapshot, WheelSetup, WheelStep,
 };
 
 /// What the server loop does after a request.
@@ -74,65 +75,6 @@ pub struct Session {
     setup: Vec<WheelSetup>,
     next_x: Vec<f64>,
     steps: Vec<WheelStep>,
-}
-
-/// The typed answer into a wire answer.
-fn write_answer(o: &StepOutput, out: &mut Response) {
-    let n = o.wheels.len();
-    out.n_wheels = n as u32;
-    for (w, a) in out.wheels.iter_mut().zip(&o.wheels) {
-        *w = wheel_output(a);
-    }
-    out.compliance[..n * n].copy_from_slice(&o.compliance);
-    if o.prepared {
-        out.next_compliance[..n * n].copy_from_slice(&o.next_compliance);
-    }
-    write_probes(o, out);
-}
-
-fn wheel_output(a: &WheelAnswer) -> WheelOutput {
-    WheelOutput {
-        contact_force_n: a.contact_force_n,
-        penetration_m: a.penetration_m,
-        rail_disp_colloc_m: a.rail_disp_colloc_m,
-        rail_disp_m: a.rail_disp_m,
-        rail_vel_m_s: a.rail_vel_m_s,
-        rail_acc_m_s2: a.rail_acc_m_s2,
-        w_free_m: a.w_free_m,
-        next_w_free_m: a.next_w_free_m,
-        rail_irregularity_m: a.rail_irregularity_m,
-        next_rail_irregularity_m: a.next_rail_irregularity_m,
-    }
-}
-
-fn probe_output(p: &ProbeAnswer) -> ProbeOutput {
-    ProbeOutput {
-        x_m: p.x_m,
-        rail_disp_m: p.rail_disp_m,
-        rail_vel_m_s: p.rail_vel_m_s,
-        rail_acc_m_s2: p.rail_acc_m_s2,
-        sleeper_disp_m: p.sleeper_disp_m,
-        sleeper_vel_m_s: p.sleeper_vel_m_s,
-        sleeper_acc_m_s2: p.sleeper_acc_m_s2,
-        rail: u32::from(p.rail),
-        reserved: 0,
-    }
-}
-
-/// The probes that fit the message: every probe on rail 0, then (two rails, while there is
-/// room) on rail 1.
-fn write_probes(o: &StepOutput, out: &mut Response) {
-    let total = o.probes.len();
-    let np = if total <= super::protocol::MAX_PROBES {
-        total
-    } else {
-        // Two rails with more probes than fit: rail 0's only.
-        total / 2
-    };
-    out.n_probes = np as u32;
-    for (w, p) in out.probes.iter_mut().zip(&o.probes[..np]) {
-        *w = probe_output(p);
-    }
 }
 
 impl Session {
@@ -430,7 +372,7 @@ impl Session {
         let setup = SessionSetup {
             wheels: &self.setup,
             coupling,
-            law,
+            law: Some(law),
             next_x_m: prepare.then_some(&self.next_x[..]),
         };
         let o = self.track.start(&setup).map_err(|e| {
@@ -496,15 +438,7 @@ impl Session {
             );
         }
         self.steps.clear();
-        self.steps.extend(req.wheels[..n].iter().map(|w| WheelStep {
-            x_m: w.x_m,
-            x_end_m: w.x_end_m,
-            disp_m: w.disp_m,
-            vel_m_s: w.vel_m_s,
-            irregularity_m: w.irregularity_m,
-            force_n: w.force_n,
-            next_x_m: w.next_x_m,
-        }));
+        self.steps.extend(req.wheels[..n].iter().map(wheel_step));
         let input = StepInput {
             wheels: &self.steps,
             tentative: h.flags & flags::TENTATIVE != 0,

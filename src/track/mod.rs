@@ -11,8 +11,8 @@ mod session;
 
 pub use local::{two_rail_parts, LocalTrack, ModalTrack, Probe};
 pub use session::{
-    Coupling, ProbeAnswer, SessionSetup, StepError, StepErrorKind, StepInput, StepOutput,
-    TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
+    Coupling, IntegratorInfo, ProbeAnswer, SessionSetup, StepError, StepErrorKind, StepInput,
+    StepOutput, TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
 };
 
 /// Rail, sleeper and support values at a probe (m, m/s, m/s², N, N·m; downward positive,

@@ -33,6 +33,68 @@ pub enum Coupling {
     Force,
 }
 
+/// The track's integrator as a client needs it to step its own bodies with the same scheme
+/// (an exact coupling through the compliance needs the same scheme on both sides).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IntegratorInfo {
+    /// The scheme (`solver.integrator`).
+    pub kind: IntegratorKind,
+    /// Collocation fraction θ: loads and contact at `t + θΔt` (Wilson-θ's θ; 1 otherwise).
+    pub theta: f64,
+    /// Newmark β of the step (Wilson-θ: 1/6, linear acceleration over θΔt; Newmark: 1/4;
+    /// HHT-α: (1 − α)²/4).
+    pub beta: f64,
+    /// Newmark γ (1/2; HHT-α: (1 − 2α)/2).
+    pub gamma: f64,
+    /// HHT α (`solver.hht_alpha`, in [−1/3, 0]; 0 for the other schemes): the equation of
+    /// motion is enforced as `M a_{n+1} + (1 + α)(C v_{n+1} + K u_{n+1}) − α (C v_n + K u_n) =
+    /// (1 + α) F_{n+1} − α F_n`.
+    pub alpha: f64,
+}
+
+impl IntegratorInfo {
+    /// The scheme of `solver` settings.
+    #[must_use]
+    pub fn of(solver: &crate::model::Solver) -> Self {
+        match solver.integrator {
+            IntegratorKind::WilsonTheta => Self {
+                kind: solver.integrator,
+                theta: solver.theta,
+                beta: 1.0 / 6.0,
+                gamma: 0.5,
+                alpha: 0.0,
+            },
+            IntegratorKind::Newmark => Self {
+                kind: solver.integrator,
+                theta: 1.0,
+                beta: 0.25,
+                gamma: 0.5,
+                alpha: 0.0,
+            },
+            IntegratorKind::Hht => {
+                let a = solver.hht_alpha;
+                Self {
+                    kind: solver.integrator,
+                    theta: 1.0,
+                    beta: (1.0 - a) * (1.0 - a) / 4.0,
+                    gamma: (1.0 - 2.0 * a) / 2.0,
+                    alpha: a,
+                }
+            }
+        }
+    }
+
+    /// The scheme's code in the C ABI and the protocol: 1 Wilson-θ, 2 Newmark, 3 HHT-α.
+    #[must_use]
+    pub fn code(&self) -> u32 {
+        match self.kind {
+            IntegratorKind::WilsonTheta => 1,
+            IntegratorKind::Newmark => 2,
+            IntegratorKind::Hht => 3,
+        }
+    }
+}
+
 /// One wheel of a session as it starts.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelSetup {
@@ -53,8 +115,8 @@ pub struct SessionSetup<'a> {
     pub wheels: &'a [WheelSetup],
     /// The coupling of every step.
     pub coupling: Coupling,
-    /// The contact law of every wheel.
-    pub law: ContactLaw,
+    /// The contact law of every wheel (`None`: the scenario's, `contact.model`).
+    pub law: Option<ContactLaw>,
     /// Collocation positions of step 0 (one per wheel, m): the answer then carries the
     /// compliance of step 0 (`next_*`), which a force-coupled client needs before it steps.
     pub next_x_m: Option<&'a [f64]>,
@@ -242,9 +304,10 @@ pub struct TrackSession {
     track: LocalTrack,
     contact: ContactSolver,
     dt_s: f64,
-    integrator: IntegratorKind,
+    integrator: IntegratorInfo,
     coefficients: StepCoefficients,
     max_wheels: usize,
+    scenario_law: ContactLaw,
     rail_irr: Irregularities,
     started: bool,
     n_wheels: usize,
@@ -298,9 +361,10 @@ impl TrackSession {
             track,
             contact: ContactSolver::new(points),
             dt_s: scenario.solver.dt_s,
-            integrator: scenario.solver.integrator,
+            integrator: IntegratorInfo::of(&scenario.solver),
             coefficients,
             max_wheels,
+            scenario_law: ContactLaw::from_params(&scenario.contact),
             rail_irr,
             started: false,
             n_wheels: 0,
@@ -324,9 +388,9 @@ impl TrackSession {
         self.dt_s
     }
 
-    /// The track's integrator.
+    /// The track's integrator: its scheme and coefficients.
     #[must_use]
-    pub fn integrator(&self) -> IntegratorKind {
+    pub fn integrator(&self) -> IntegratorInfo {
         self.integrator
     }
 
@@ -435,6 +499,15 @@ impl TrackSession {
                 ),
             );
         }
+        match setup.law {
+            None | Some(ContactLaw::Linear { .. } | ContactLaw::Hertz { .. }) => {}
+            Some(other) => {
+                return refuse(
+                    StepErrorKind::InvalidValue,
+                    format!("law = {other:?}: a wheel's contact law is linear or Hertz"),
+                )
+            }
+        }
         let rails = self.track.n_rails();
         for (j, w) in setup.wheels.iter().enumerate() {
             self.on_track("x_m", j, w.x_m)?;
@@ -495,6 +568,7 @@ impl TrackSession {
     pub fn start(&mut self, setup: &SessionSetup<'_>) -> Result<&StepOutput, StepError> {
         self.check_setup(setup)?;
         let n = setup.wheels.len();
+        let law = setup.law.unwrap_or(self.scenario_law);
         let rails: Vec<u8> = setup.wheels.iter().map(|w| w.rail).collect();
         let loads: Vec<(f64, f64)> = setup
             .wheels
@@ -518,7 +592,7 @@ impl TrackSession {
         self.n_wheels = n;
         self.coupling = setup.coupling;
         self.laws.clear();
-        self.laws.resize(n, setup.law);
+        self.laws.resize(n, law);
         self.started = true;
         self.prepared = false;
         self.q.fill(0.0);
@@ -526,7 +600,7 @@ impl TrackSession {
         for (j, w) in setup.wheels.iter().enumerate() {
             let mut o = WheelAnswer {
                 contact_force_n: w.static_load_n,
-                penetration_m: setup.law.penetration(w.static_load_n),
+                penetration_m: law.penetration(w.static_load_n),
                 rail_irregularity_m: self.rail_irregularity(j, w.x_m),
                 ..WheelAnswer::default()
             };

@@ -40,6 +40,7 @@ __all__ = [
     "Track",
     "Client",
     "StepResult",
+    "PROBE_COLUMNS",
     "RailtrackError",
     "COUPLING_DISPLACEMENT",
     "COUPLING_FORCE",
@@ -198,9 +199,18 @@ def receptance(scenario=None, overrides: Optional[Mapping[str, object]] = None) 
     return _columns(cols, data)
 
 
+#: Columns of `StepResult.probes` (one row per probe: every probe on rail 0, then on rail 1).
+PROBE_COLUMNS = ("x_m", "rail_disp_m", "rail_vel_m_s", "rail_acc_m_s2", "sleeper_disp_m",
+                 "sleeper_vel_m_s", "sleeper_acc_m_s2", "rail")
+
+
 @dataclass
 class StepResult:
-    """Outputs of one step (arrays of the wheel count; compliances N × N, m/N)."""
+    """Every answer of a start or a step (arrays of the wheel count; compliances N × N, m/N;
+    `probes` one row per probe with the columns `PROBE_COLUMNS`). The contact quantities are at
+    the collocation time t + θΔt, the rail state under each wheel (`rail_disp_m`,
+    `rail_vel_m_s`, `rail_acc_m_s2`) and the probes at t + Δt. The `next_*` are there when
+    the call prepared the next step (`next_x_m`), else None."""
 
     contact_force_n: np.ndarray
     rail_disp_m: np.ndarray
@@ -208,6 +218,29 @@ class StepResult:
     compliance: np.ndarray
     next_w_free_m: Optional[np.ndarray] = None
     next_compliance: Optional[np.ndarray] = None
+    penetration_m: Optional[np.ndarray] = None
+    rail_disp_colloc_m: Optional[np.ndarray] = None
+    rail_vel_m_s: Optional[np.ndarray] = None
+    rail_acc_m_s2: Optional[np.ndarray] = None
+    rail_irregularity_m: Optional[np.ndarray] = None
+    next_rail_irregularity_m: Optional[np.ndarray] = None
+    probes: Optional[np.ndarray] = None
+
+
+def _result(d: dict) -> StepResult:
+    n = len(d["contact_force_n"])
+    a = lambda k: np.asarray(d[k]) if k in d else None  # noqa: E731
+    nc = d.get("next_compliance")
+    return StepResult(
+        contact_force_n=a("contact_force_n"), rail_disp_m=a("rail_disp_m"),
+        w_free_m=a("w_free_m"), compliance=np.asarray(d["compliance"]).reshape(n, n),
+        next_w_free_m=a("next_w_free_m"),
+        next_compliance=None if nc is None else np.asarray(nc).reshape(n, n),
+        penetration_m=a("penetration_m"), rail_disp_colloc_m=a("rail_disp_colloc_m"),
+        rail_vel_m_s=a("rail_vel_m_s"), rail_acc_m_s2=a("rail_acc_m_s2"),
+        rail_irregularity_m=a("rail_irregularity_m"),
+        next_rail_irregularity_m=a("next_rail_irregularity_m"),
+        probes=np.asarray(d["probes"], dtype=float).reshape(-1, len(PROBE_COLUMNS)))
 
 
 def _wrap(f, *args, **kw):
@@ -242,35 +275,52 @@ class _Handle:
         """Collocation fraction: the step's inputs refer to t + θΔt."""
         return self.info()[1]
 
-    def handshake(self, x_m: Sequence[float], static_load_n: Sequence[float], *,
-                  coupling: int = COUPLING_DISPLACEMENT, dt_s: Optional[float] = None,
-                  wheel_radius_m: float = 0.46,
-                  rails: Optional[Sequence[int]] = None) -> np.ndarray:
+    def start(self, x_m: Sequence[float], static_load_n: Sequence[float], *,
+              coupling: int = COUPLING_DISPLACEMENT, dt_s: Optional[float] = None,
+              wheel_radius_m: float = 0.46, rails: Optional[Sequence[int]] = None,
+              next_x_m: Optional[Sequence[float]] = None) -> StepResult:
         """Starts a session: wheels at `x_m` carrying `static_load_n` in static equilibrium,
-        wheel j on rail `rails[j]` (0 left, 1 right; default all on rail 0). Returns the rail
-        displacement under each wheel, m."""
+        wheel j on rail `rails[j]` (0 left, 1 right; default all on rail 0). With `next_x_m`
+        (the collocation positions of step 0) the answer also holds the compliance of step 0
+        (`next_*`). Returns every answer: the static loads as contact forces, the rail under
+        each wheel, the rail irregularities, the probes."""
         _wrap(self._h.set_rails, [int(r) for r in (rails or [])])
         if dt_s is None:
             dt_s = self.dt_s
             if math.isnan(dt_s):
                 raise ValueError("dt_s: a client must give the server's Δt (railtrack scenario show)")
-        w = _wrap(self._h.handshake, int(coupling), float(dt_s), [float(x) for x in x_m],
-                  [float(p) for p in static_load_n], float(wheel_radius_m))
-        return np.asarray(w)
+        f = lambda v: None if v is None else [float(x) for x in np.atleast_1d(v)]  # noqa: E731
+        return _result(_wrap(self._h.start, int(coupling), float(dt_s), f(x_m), f(static_load_n),
+                             float(wheel_radius_m), f(next_x_m)))
+
+    def handshake(self, x_m: Sequence[float], static_load_n: Sequence[float], *,
+                  coupling: int = COUPLING_DISPLACEMENT, dt_s: Optional[float] = None,
+                  wheel_radius_m: float = 0.46,
+                  rails: Optional[Sequence[int]] = None) -> np.ndarray:
+        """`start` without preparing step 0; returns the rail displacement under each wheel,
+        m."""
+        return self.start(x_m, static_load_n, coupling=coupling, dt_s=dt_s,
+                          wheel_radius_m=wheel_radius_m, rails=rails).rail_disp_m
+
+    def integrator(self) -> dict:
+        """The track's integrator: `{"kind": "wilson-theta" | "newmark" | "hht", "code",
+        "theta", "beta", "gamma", "alpha"}` (embedded tracks)."""
+        return _wrap(self._h.integrator)
 
     def step(self, x_m, x_end_m, input, irregularity_m=None, next_x_m=None,
              tentative: bool = False) -> StepResult:
         """One step from t = kΔt: wheels at the collocation positions `x_m` and at `x_end_m` at
         t + Δt; `input` is the wheel displacement (m, displacement coupling) or the contact force
-        (N, force coupling) at the collocation time; `next_x_m` asks for the next step's
-        `w_free` and compliance; `tentative` computes without committing."""
+        (N, force coupling) at the collocation time; `irregularity_m` the whole irregularity
+        under each wheel (displacement coupling only); `next_x_m` asks for the next step's
+        `w_free`, compliance and rail irregularity; `tentative` computes without committing."""
         f = lambda v: None if v is None else [float(x) for x in np.atleast_1d(v)]  # noqa: E731
-        q, w, wf, c, nwf, nc = _wrap(self._h.step, f(x_m), f(x_end_m), f(input), f(irregularity_m),
-                                     f(next_x_m), bool(tentative))
-        n = len(q)
-        return StepResult(np.asarray(q), np.asarray(w), np.asarray(wf), np.asarray(c).reshape(n, n),
-                          np.asarray(nwf) if nwf else None,
-                          np.asarray(nc).reshape(n, n) if nc else None)
+        return _result(_wrap(self._h.step, f(x_m), f(x_end_m), f(input), f(irregularity_m),
+                             f(next_x_m), bool(tentative)))
+
+    def release(self) -> None:
+        """Ends the session (a server keeps serving for another client)."""
+        _wrap(self._h.release)
 
     def reset(self) -> None:
         """Back to the state of the handshake."""
@@ -305,9 +355,14 @@ class Track(_Handle):
 class Client(_Handle):
     """A client of `railtrack serve --instance <instance>` over iceoryx2."""
 
-    def __init__(self, instance: str = "railtrack", timeout_s: float = 5.0):
+    def __init__(self, instance: str = "railtrack", timeout_s: float = 5.0, wait: str = "busy"):
+        """`wait`: "busy" (lowest latency, one core busy), "spin" (spin, then block) or
+        "block"."""
+        codes = {"busy": 0, "spin": 1, "block": 2}
+        if wait not in codes:
+            raise ValueError(f"wait = {wait!r}: expected 'busy', 'spin' or 'block'")
         try:
-            h = _native.Handle.client(instance, float(timeout_s))
+            h = _native.Handle.client(instance, float(timeout_s), codes[wait])
         except RuntimeError as e:
             raise RailtrackError(str(e)) from None
         super().__init__(h)

@@ -622,7 +622,7 @@ impl Model {
         let setup = SessionSetup {
             wheels: &wheels,
             coupling: self.config.coupling,
-            law: self.law,
+            law: Some(self.law),
             next_x_m: None,
         };
         if let Err(e) = self.track.start(&setup) {
@@ -998,6 +998,8 @@ pub(crate) struct Instance {
     pub needs_init: bool,
     /// Start time of `fmi2SetupExperiment`, s.
     pub start_time_s: f64,
+    /// Set by the first panic of a call: every later call fails with its message.
+    pub poison: crate::ffi::Poison,
 }
 
 impl Instance {
@@ -1042,6 +1044,7 @@ impl Instance {
             model,
             needs_init: true,
             start_time_s: 0.0,
+            poison: crate::ffi::Poison::default(),
         })
     }
 
@@ -1107,15 +1110,18 @@ pub(crate) unsafe fn with_instance(
     }
     // SAFETY: a non-null instance comes from this library's instantiate and is not yet freed.
     let inst = unsafe { &mut *instance.cast::<Instance>() };
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(inst))) {
+    let mut poison = std::mem::take(&mut inst.poison);
+    let r = poison.guard(|| f(inst));
+    inst.poison = poison;
+    match r {
         Ok(Ok(s)) => s,
         Ok(Err(msg)) => {
             inst.log(st::ERROR, &msg);
             st::ERROR
         }
-        Err(_) => {
-            inst.log(st::FATAL, "internal error (caught at the FMI boundary)");
-            st::ERROR
+        Err(msg) => {
+            inst.log(st::FATAL, &msg);
+            st::FATAL
         }
     }
 }

@@ -11,8 +11,11 @@ pub const MODEL_IDENTIFIER: &str = "railtrack";
 
 /// The licence texts packed under `documentation/licenses/`.
 const LICENSES: [(&str, &str); 2] = [
-    ("LICENSE-MIT.txt", include_str!("../../LICENSE-MIT")),
-    ("LICENSE-APACHE.txt", include_str!("../../LICENSE-APACHE")),
+    ("LICENSE-MIT.txt", include_str!("../../../LICENSE-MIT")),
+    (
+        "LICENSE-APACHE.txt",
+        include_str!("../../../LICENSE-APACHE"),
+    ),
 ];
 
 /// What `railtrack fmu` was asked for.

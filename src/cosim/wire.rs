@@ -1,0 +1,221 @@
+//! Conversions between the wire messages ([`Request`], [`Response`]) and the typed track step
+//! ([`crate::track`]): the one place where a request is filled from a typed call and an answer
+//! read into a typed output, for the server, the Rust client, the C ABI and the bench.
+
+use super::protocol::{
+    contact_model, coupling, flags, kind, ProbeOutput, Request, Response, WheelOutput, MAX_PROBES,
+    MAX_WHEELS,
+};
+use crate::contact::ContactLaw;
+use crate::track::{
+    Coupling, ProbeAnswer, SessionSetup, StepInput, StepOutput, WheelAnswer, WheelStep,
+};
+
+/// The wire code of a coupling ([`coupling`]).
+#[must_use]
+pub fn coupling_code(c: Coupling) -> u32 {
+    match c {
+        Coupling::Displacement => coupling::DISPLACEMENT,
+        Coupling::Force => coupling::FORCE,
+    }
+}
+
+/// Fills `req` as the handshake of `setup` with time step `dt_s` and the client's wait mode
+/// `wait` ([`super::protocol::wait`]); the scenario's contact law (`contact_model` 0).
+///
+/// # Errors
+/// More wheels than a message holds.
+pub fn handshake_request(
+    req: &mut Request,
+    dt_s: f64,
+    wait: u32,
+    setup: &SessionSetup<'_>,
+) -> Result<(), String> {
+    let n = setup.wheels.len();
+    if !(1..=MAX_WHEELS).contains(&n) {
+        return Err(format!("n_wheels = {n}: must be in 1..={MAX_WHEELS}"));
+    }
+    let sequence = req.header.sequence;
+    *req = Request::default();
+    req.header.kind = kind::HANDSHAKE;
+    req.header.sequence = sequence.wrapping_add(1);
+    req.dt_s = dt_s;
+    req.n_wheels = n as u32;
+    req.coupling = coupling_code(setup.coupling);
+    req.wait = wait;
+    if setup.next_x_m.is_some() {
+        req.header.flags = flags::PREPARE_NEXT;
+    }
+    (req.contact_model, req.contact_parameter) = match setup.law {
+        None => (contact_model::SCENARIO, 0.0),
+        Some(ContactLaw::Linear { stiffness_n_m }) => (contact_model::LINEAR, stiffness_n_m),
+        Some(ContactLaw::Hertz { g }) => (contact_model::HERTZ, g),
+        Some(other) => {
+            return Err(format!(
+                "law = {other:?}: the protocol carries linear or Hertz laws"
+            ))
+        }
+    };
+    for (j, (w, s)) in req.wheels.iter_mut().zip(setup.wheels).enumerate() {
+        w.x_end_m = s.x_m;
+        w.static_load_n = s.static_load_n;
+        w.radius_m = s.radius_m;
+        w.rail = u32::from(s.rail);
+        w.next_x_m = setup.next_x_m.map_or(0.0, |x| x[j]);
+    }
+    Ok(())
+}
+
+/// Fills `req` as step `step_index` (at `step_index · dt_s`) with `input`.
+///
+/// # Errors
+/// More wheels than a message holds.
+pub fn step_request(
+    req: &mut Request,
+    step_index: i64,
+    dt_s: f64,
+    input: &StepInput<'_>,
+) -> Result<(), String> {
+    let n = input.wheels.len();
+    if n > MAX_WHEELS {
+        return Err(format!("n_wheels = {n}: must be in 1..={MAX_WHEELS}"));
+    }
+    req.header.kind = kind::STEP;
+    req.header.sequence = req.header.sequence.wrapping_add(1);
+    req.header.step_index = step_index;
+    req.header.time_s = step_index as f64 * dt_s;
+    req.header.flags = (if input.tentative { flags::TENTATIVE } else { 0 })
+        | (if input.prepare_next {
+            flags::PREPARE_NEXT
+        } else {
+            0
+        });
+    req.n_wheels = n as u32;
+    for (w, s) in req.wheels.iter_mut().zip(input.wheels) {
+        w.x_m = s.x_m;
+        w.x_end_m = s.x_end_m;
+        w.disp_m = s.disp_m;
+        w.vel_m_s = s.vel_m_s;
+        w.force_n = s.force_n;
+        w.irregularity_m = s.irregularity_m;
+        w.next_x_m = s.next_x_m;
+    }
+    Ok(())
+}
+
+/// The typed step of a wire wheel input.
+#[must_use]
+pub fn wheel_step(w: &super::protocol::WheelInput) -> WheelStep {
+    WheelStep {
+        x_m: w.x_m,
+        x_end_m: w.x_end_m,
+        disp_m: w.disp_m,
+        vel_m_s: w.vel_m_s,
+        irregularity_m: w.irregularity_m,
+        force_n: w.force_n,
+        next_x_m: w.next_x_m,
+    }
+}
+
+/// Reads a (successful) answer into the typed `out` (sized to its wheel and probe counts;
+/// `prepared` when the request asked for the next step).
+pub fn read_answer(resp: &Response, prepared: bool, out: &mut StepOutput) {
+    let n = (resp.n_wheels as usize).min(MAX_WHEELS);
+    out.step_index = resp.header.step_index;
+    out.prepared = prepared;
+    out.wheels.clear();
+    out.wheels
+        .extend(resp.wheels[..n].iter().map(|w| WheelAnswer {
+            contact_force_n: w.contact_force_n,
+            penetration_m: w.penetration_m,
+            rail_disp_colloc_m: w.rail_disp_colloc_m,
+            rail_disp_m: w.rail_disp_m,
+            rail_vel_m_s: w.rail_vel_m_s,
+            rail_acc_m_s2: w.rail_acc_m_s2,
+            w_free_m: w.w_free_m,
+            next_w_free_m: w.next_w_free_m,
+            rail_irregularity_m: w.rail_irregularity_m,
+            next_rail_irregularity_m: w.next_rail_irregularity_m,
+        }));
+    out.compliance.clear();
+    out.compliance.extend_from_slice(&resp.compliance[..n * n]);
+    out.next_compliance.clear();
+    if prepared {
+        out.next_compliance
+            .extend_from_slice(&resp.next_compliance[..n * n]);
+    } else {
+        out.next_compliance.resize(n * n, 0.0);
+    }
+    let np = (resp.n_probes as usize).min(MAX_PROBES);
+    out.probes.clear();
+    out.probes
+        .extend(resp.probes[..np].iter().map(|p| ProbeAnswer {
+            x_m: p.x_m,
+            rail_disp_m: p.rail_disp_m,
+            rail_vel_m_s: p.rail_vel_m_s,
+            rail_acc_m_s2: p.rail_acc_m_s2,
+            sleeper_disp_m: p.sleeper_disp_m,
+            sleeper_vel_m_s: p.sleeper_vel_m_s,
+            sleeper_acc_m_s2: p.sleeper_acc_m_s2,
+            rail: p.rail as u8,
+        }));
+}
+
+/// The typed answer into a wire answer.
+pub fn write_answer(o: &StepOutput, out: &mut Response) {
+    let n = o.wheels.len();
+    out.n_wheels = n as u32;
+    for (w, a) in out.wheels.iter_mut().zip(&o.wheels) {
+        *w = wheel_output(a);
+    }
+    out.compliance[..n * n].copy_from_slice(&o.compliance);
+    if o.prepared {
+        out.next_compliance[..n * n].copy_from_slice(&o.next_compliance);
+    }
+    write_probes(o, out);
+}
+
+pub fn wheel_output(a: &WheelAnswer) -> WheelOutput {
+    WheelOutput {
+        contact_force_n: a.contact_force_n,
+        penetration_m: a.penetration_m,
+        rail_disp_colloc_m: a.rail_disp_colloc_m,
+        rail_disp_m: a.rail_disp_m,
+        rail_vel_m_s: a.rail_vel_m_s,
+        rail_acc_m_s2: a.rail_acc_m_s2,
+        w_free_m: a.w_free_m,
+        next_w_free_m: a.next_w_free_m,
+        rail_irregularity_m: a.rail_irregularity_m,
+        next_rail_irregularity_m: a.next_rail_irregularity_m,
+    }
+}
+
+pub fn probe_output(p: &ProbeAnswer) -> ProbeOutput {
+    ProbeOutput {
+        x_m: p.x_m,
+        rail_disp_m: p.rail_disp_m,
+        rail_vel_m_s: p.rail_vel_m_s,
+        rail_acc_m_s2: p.rail_acc_m_s2,
+        sleeper_disp_m: p.sleeper_disp_m,
+        sleeper_vel_m_s: p.sleeper_vel_m_s,
+        sleeper_acc_m_s2: p.sleeper_acc_m_s2,
+        rail: u32::from(p.rail),
+        reserved: 0,
+    }
+}
+
+/// The probes that fit the message: every probe on rail 0, then (two rails, while there is
+/// room) on rail 1.
+pub fn write_probes(o: &StepOutput, out: &mut Response) {
+    let total = o.probes.len();
+    let np = if total <= MAX_PROBES {
+        total
+    } else {
+        // Two rails with more probes than fit: rail 0's only.
+        total / 2
+    };
+    out.n_probes = np as u32;
+    for (w, p) in out.probes.iter_mut().zip(&o.probes[..np]) {
+        *w = probe_output(p);
+    }
+}
