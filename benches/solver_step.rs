@@ -4,7 +4,7 @@
 
 use divan::Bencher;
 use railtrack::scenario::Scenario;
-use railtrack::simulation::InProcess;
+use railtrack::sim::InProcess;
 
 fn main() {
     divan::main();
@@ -40,7 +40,7 @@ fn step_1km(bencher: Bencher, epb: usize) {
 mod faer_solve;
 
 /// `K̂` of the seed integrator for a track of `length_m` at `epb` elements per bay.
-fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::BandMatrix {
+fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::linalg::matrix::BandMatrix {
     use railtrack::solver::{integrator_for, TrackSystem};
     let s = Scenario::paper2016_with(|s| {
         s.track.length_m = length_m;
@@ -58,7 +58,7 @@ fn effective_stiffness(length_m: f64, epb: usize) -> railtrack::solver::banded::
 #[divan::bench(args = [100.2, 1000.2])]
 fn solve_banded(bencher: Bencher, length_m: f64) {
     let k = effective_stiffness(length_m, 1);
-    let f = railtrack::solver::banded::BandCholesky::factor(&k).unwrap();
+    let f = railtrack::linalg::banded::BandCholesky::factor(&k).unwrap();
     let mut x: Vec<f64> = (0..k.dim()).map(|i| (i % 7) as f64).collect();
     bencher.bench_local(|| f.solve(divan::black_box(&mut x)));
 }

@@ -4,7 +4,7 @@
 //! `cargo run --release --example paper2016`
 
 use railtrack::scenario::Scenario;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let paper = Scenario::paper2016();

@@ -19,8 +19,9 @@ use std::time::Duration;
 
 use clap::Parser;
 use railtrack::cosim::protocol::{kind, Request};
-use railtrack::cosim::transport::{Link, TransportConfig, TransportKind, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle_2dof, TimedLink, VehicleCoupling};
+use railtrack::cosim::transport::{TransportConfig, TransportKind, WaitMode};
+use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
+use railtrack::cosim::Link;
 use railtrack::scenario::Scenario;
 
 /// External 2-DOF vehicle for `railtrack serve`.
@@ -84,7 +85,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     link.wait_for_server(Duration::from_secs(10))?;
     let mut timed = TimedLink::new(link);
-    let run = run_vehicle_2dof(&mut timed, &scenario, speed, mode)?;
+    let run = run_vehicle(&mut timed, &scenario, speed, mode)?;
     if args.shutdown {
         let mut req = Request::default();
         req.header.kind = kind::SHUTDOWN;

@@ -54,7 +54,6 @@ pub mod model;
 pub mod output;
 pub mod scenario;
 pub mod sim;
-pub mod simulation;
 pub mod solver;
 pub mod stats;
 pub mod track;

@@ -15,11 +15,12 @@ macro_rules! out {
 use indicatif::{ProgressBar, ProgressStyle};
 
 use railtrack::cosim::server::{serve, ServeOptions};
-use railtrack::cosim::transport::{Link, TransportConfig, TransportKind, WaitMode};
+use railtrack::cosim::transport::{TransportConfig, TransportKind, WaitMode};
 use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
+use railtrack::cosim::Link;
 use railtrack::output::{self, plot};
 use railtrack::scenario::Scenario;
-use railtrack::simulation::{run_speed, SpeedRun};
+use railtrack::sim::{run_speed, SpeedRun};
 
 /// Railway track dynamics: rail on discrete sleepers, wheel–rail contact, wheel flats.
 #[derive(Debug, Parser)]

@@ -98,7 +98,7 @@ fn assembled_mass_and_stiffness_have_the_right_rigid_body_sums() {
         for &z in &d.sleeper {
             one[z] = 1.0;
         }
-        let quad = |a: &railtrack::solver::banded::BandMatrix| {
+        let quad = |a: &railtrack::linalg::matrix::BandMatrix| {
             let mut y = vec![0.0; d.n_dof];
             a.mul_vec(&one, &mut y);
             y.iter().zip(&one).map(|(a, b)| a * b).sum::<f64>()

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::scenario;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 use common::library_dir as target_dir;
 

@@ -5,7 +5,7 @@
 mod common;
 
 use common::{rel, scenario};
-use railtrack::simulation::{run_speed, InProcess};
+use railtrack::sim::{run_speed, InProcess};
 
 #[test]
 fn static_hertz_indentation_is_g_p_two_thirds() {

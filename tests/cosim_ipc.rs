@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use common::scenario;
 use railtrack::cosim::protocol::{kind, status, Request};
 use railtrack::cosim::transport::{ClientLink, TransportError, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
-use railtrack::simulation::{run_speed, HistoryRow};
+use railtrack::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
+use railtrack::sim::{run_speed, HistoryRow};
 
 fn instance(name: &str) -> String {
     format!("test-{}-{name}", std::process::id())
@@ -73,7 +73,7 @@ fn two_processes_reproduce_the_in_process_run_bit_identically() {
         VehicleCoupling::Exact,
         VehicleCoupling::Iterations,
     ] {
-        let run = run_vehicle_2dof(&mut link, &s, 300.0, mode).unwrap();
+        let run = run_vehicle(&mut link, &s, 300.0, mode).unwrap();
         assert_eq!(run.history.len(), reference.history.len());
         let qmax = reference.summary.max_contact_force_n;
         let dq = run
@@ -100,10 +100,10 @@ fn a_killed_server_gives_a_timeout_error_never_a_hang() {
     // 1.5 s per answer: generous when many busy-polling test processes share two cores.
     let mut link = client(&name, Duration::from_millis(1500));
     let s = short(&[]);
-    run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
+    run_vehicle(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
     server.kill9();
     let started = Instant::now();
-    let err = run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap_err();
+    let err = run_vehicle(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap_err();
     let waited = started.elapsed();
     assert!(
         err.to_string().contains("no answer from the server"),
@@ -113,7 +113,7 @@ fn a_killed_server_gives_a_timeout_error_never_a_hang() {
     // A server started after the crash cleans the stale resources and serves.
     let mut server = start_server(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
-    let run = run_vehicle_2dof(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
+    let run = run_vehicle(&mut link, &s, 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
     shutdown(&mut link);
     server.kill9();
@@ -152,7 +152,7 @@ fn a_killed_client_is_noticed_and_a_new_client_is_accepted() {
         "the server did not notice the dead client"
     );
     let mut link = client(&name, Duration::from_secs(10));
-    let run = run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    let run = run_vehicle(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
     shutdown(&mut link);
     let _ = std::fs::remove_file(&out);
@@ -166,13 +166,13 @@ fn two_instances_run_side_by_side_without_interference() {
     let (s_lin, s_hz) = (short(&[]), short(&["contact.model=hertz"]));
     let ta = std::thread::spawn(move || {
         let mut l = client(&na, Duration::from_secs(10));
-        let r = run_vehicle_2dof(&mut l, &s_lin, 300.0, VehicleCoupling::Exact).unwrap();
+        let r = run_vehicle(&mut l, &s_lin, 300.0, VehicleCoupling::Exact).unwrap();
         shutdown(&mut l);
         r
     });
     let tb = std::thread::spawn(move || {
         let mut l = client(&nb, Duration::from_secs(10));
-        let r = run_vehicle_2dof(&mut l, &s_hz, 300.0, VehicleCoupling::Exact).unwrap();
+        let r = run_vehicle(&mut l, &s_hz, 300.0, VehicleCoupling::Exact).unwrap();
         shutdown(&mut l);
         r
     });
@@ -197,7 +197,7 @@ fn refused_requests_over_the_wire_keep_the_server_serving() {
     let r = link.round_trip(&req).unwrap();
     assert_eq!(r.header.status, status::VERSION_MISMATCH);
     assert!(r.message_str().contains("header.version = 7"));
-    let run = run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    let run = run_vehicle(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
     shutdown(&mut link);
 }
@@ -208,7 +208,7 @@ fn shared_memory_is_not_accessible_to_other_users() {
     let name = instance("perm");
     let _server = start_server(&name, &[]);
     let mut link = client(&name, Duration::from_secs(10));
-    run_vehicle_2dof(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
+    run_vehicle(&mut link, &short(&[]), 300.0, VehicleCoupling::Exact).unwrap();
     // While the services are up, no iceoryx2 segment is readable or writable by "other". The
     // one exception is iceoryx2's own global management segment (`*.global_mgmt`), which it
     // creates world-accessible on purpose so that nodes of any user get unique ids; it holds a

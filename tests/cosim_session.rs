@@ -6,15 +6,15 @@ mod common;
 
 use common::scenario;
 use railtrack::cosim::protocol::{coupling, flags, kind, status, Request, Response};
-use railtrack::cosim::vehicle_client::{run_vehicle_2dof, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 fn max_force_diff(s: &Scenario, mode: VehicleCoupling) -> (f64, f64, usize) {
     let reference = run_speed(s, 300.0, &mut |_, _| {}).unwrap();
     let mut link = DirectLink::new(Session::new(s, 0).unwrap());
-    let run = run_vehicle_2dof(&mut link, s, 300.0, mode).unwrap();
+    let run = run_vehicle(&mut link, s, 300.0, mode).unwrap();
     assert_eq!(run.history.len(), reference.history.len());
     let mut worst = 0.0_f64;
     for (a, b) in run.history.iter().zip(&reference.history) {

@@ -7,7 +7,7 @@ mod common;
 mod faer_solve;
 
 use common::scenario;
-use railtrack::solver::banded::BandCholesky;
+use railtrack::linalg::banded::BandCholesky;
 use railtrack::solver::{integrator_for, TrackSystem};
 
 #[test]

@@ -19,8 +19,8 @@ use railtrack::contact::ContactLaw;
 use railtrack::ffi::fmi::package::{fmu_files, Options};
 use railtrack::ffi::fmi::{fmi2, fmi3, Coupling, Var};
 use railtrack::scenario::Scenario;
+use railtrack::sim::run_speed;
 use railtrack::sim::scenario_vehicle;
-use railtrack::simulation::run_speed;
 use railtrack::vehicle::{VehicleState, VehicleStepper};
 
 const OK: c_int = 0;

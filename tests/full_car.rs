@@ -7,7 +7,7 @@ mod common;
 
 use common::scenario;
 use railtrack::model::FullCar;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 use railtrack::vehicle::builtin::full_car_train;
 
 #[test]

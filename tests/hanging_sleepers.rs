@@ -14,7 +14,7 @@ mod common;
 mod transfer_matrix;
 
 use common::{rel, scenario};
-use railtrack::simulation::{run_speed, InProcess};
+use railtrack::sim::{run_speed, InProcess};
 use railtrack::solver::TrackSystem;
 
 #[test]
@@ -146,7 +146,7 @@ fn a_run_over_hanging_sleepers_converges_and_deflects_more() {
         run_speed(&scenario(&s), 200.0, &mut |_, _| {}).unwrap()
     };
     let reference = run(2.5e-6, &[]);
-    let at = |r: &railtrack::simulation::SpeedRun, t: f64| {
+    let at = |r: &railtrack::sim::SpeedRun, t: f64| {
         let dt = r.history[1].t_s;
         r.history[(t / dt).round() as usize]
     };

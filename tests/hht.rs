@@ -8,7 +8,7 @@ mod common;
 use common::{rel, scenario};
 use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
-use railtrack::simulation::{run_speed, InProcess};
+use railtrack::sim::{run_speed, InProcess};
 
 #[test]
 fn a_standing_vehicle_stays_in_equilibrium() {

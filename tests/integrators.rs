@@ -31,7 +31,7 @@ fn undamped_track() -> (TrackSystem, Vec<f64>, f64) {
     let sys = TrackSystem::new(&s.track);
     let n = sys.n_dof();
     let dense =
-        |a: &railtrack::solver::banded::BandMatrix| DMatrix::from_fn(n, n, |i, j| a.get(i, j));
+        |a: &railtrack::linalg::matrix::BandMatrix| DMatrix::from_fn(n, n, |i, j| a.get(i, j));
     let (k, m) = (dense(&sys.matrices.stiffness), dense(&sys.matrices.mass));
     let l = m.clone().cholesky().unwrap().unpack();
     let linv = l.clone().try_inverse().unwrap();
@@ -121,7 +121,7 @@ fn newmark_conserves_energy_and_wilson_dissipates_it() {
         // Consistent initial acceleration: M a = −K u.
         let mut ku = vec![0.0; n];
         sys.matrices.stiffness.mul_vec(&u0, &mut ku);
-        let f = railtrack::solver::banded::BandCholesky::factor(&sys.matrices.mass).unwrap();
+        let f = railtrack::linalg::banded::BandCholesky::factor(&sys.matrices.mass).unwrap();
         f.solve(&mut ku);
         st.a = ku.iter().map(|v| -v).collect();
         let e0 = energy(&sys, &st);

@@ -8,7 +8,7 @@
 mod common;
 
 use common::scenario;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 use railtrack::solver::TrackSystem;
 
 /// Max relative deviation of the rail under the wheel from the static deflection, and the

@@ -9,7 +9,7 @@ use common::scenario;
 use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
-use railtrack::simulation::{run_speed, SpeedRun};
+use railtrack::sim::{run_speed, SpeedRun};
 
 fn peak(r: &SpeedRun, f: impl Fn(&railtrack::sim::HistoryRow) -> f64) -> f64 {
     r.history.iter().map(|h| f(h).abs()).fold(0.0, f64::max)

@@ -7,7 +7,7 @@ mod common;
 
 use common::scenario;
 use nalgebra::{DMatrix, DVector};
-use railtrack::solver::banded::BandMatrix;
+use railtrack::linalg::matrix::BandMatrix;
 use railtrack::solver::{integrator_for, TrackState, TrackStepper, TrackSystem};
 
 #[test]

@@ -37,7 +37,7 @@ fn advancing_the_in_process_run_does_not_allocate() {
         .map(|s| (*s).to_string())
         .collect();
     let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
-    let mut sim = railtrack::simulation::InProcess::from_scenario(&s, 300.0).unwrap();
+    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
     sim.advance().unwrap();
     let before = ALLOCATIONS.with(Cell::get);
     let mut lost_contact = false;
@@ -63,7 +63,7 @@ fn the_half_car_over_soft_and_hanging_sleepers_on_a_timoshenko_rail_does_not_all
     .map(|s| (*s).to_string())
     .collect();
     let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
-    let mut sim = railtrack::simulation::InProcess::from_scenario(&s, 300.0).unwrap();
+    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
     sim.advance().unwrap();
     let before = ALLOCATIONS.with(Cell::get);
     for _ in 0..2000 {
@@ -72,4 +72,87 @@ fn the_half_car_over_soft_and_hanging_sleepers_on_a_timoshenko_rail_does_not_all
     }
     let after = ALLOCATIONS.with(Cell::get);
     assert_eq!(after - before, 0, "allocations during 2000 half-car steps");
+}
+
+/// The moving window on a long uniform line: 2 000 steps at 300 km/h move the wheel 16.7 m,
+/// about 28 shifts of one bay, none of which may allocate.
+#[test]
+fn the_moving_window_does_not_allocate() {
+    let sets: Vec<String> = [
+        "track.length_m=2000",
+        "track.window_m=60",
+        "run.start_x_m=1000",
+        "run.probe_x_m=1010",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
+    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
+    sim.advance().unwrap();
+    let before = ALLOCATIONS.with(Cell::get);
+    for _ in 0..2000 {
+        sim.advance().unwrap();
+        let _ = sim.row();
+    }
+    let after = ALLOCATIONS.with(Cell::get);
+    assert_eq!(after - before, 0, "allocations during 2000 windowed steps");
+}
+
+/// A co-simulation session step, typed and through the server's wire conversion, in both
+/// couplings with PREPARE_NEXT (what a client does every step), on two rails.
+#[test]
+fn a_session_step_does_not_allocate() {
+    use railtrack::cosim::protocol::{coupling, flags, kind, Request, Response};
+    use railtrack::cosim::Session;
+    let sets: Vec<String> = ["track.rails=2", "irregularity.track.psd=\"german-low\""]
+        .iter()
+        .map(|s| (*s).to_string())
+        .collect();
+    let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
+    for mode in [coupling::DISPLACEMENT, coupling::FORCE] {
+        let mut session = Session::new(&s, 0).unwrap();
+        let mut req = Box::<Request>::default();
+        let mut resp = Box::<Response>::default();
+        req.header.kind = kind::HANDSHAKE;
+        req.header.flags = flags::PREPARE_NEXT;
+        req.dt_s = s.solver.dt_s;
+        req.n_wheels = 2;
+        req.coupling = mode;
+        for (j, w) in req.wheels[..2].iter_mut().enumerate() {
+            (w.x_end_m, w.static_load_n, w.radius_m, w.rail) = (50.0, 8e4, 0.46, j as u32);
+            w.next_x_m = 50.0;
+        }
+        session.handle(&req, &mut resp);
+        assert_eq!(resp.header.status, 0, "{}", resp.message_str());
+        let disp = resp.wheels[0].rail_disp_m + 1e-4;
+        let step = |k: i64, req: &mut Request| {
+            req.header.kind = kind::STEP;
+            req.header.flags = flags::PREPARE_NEXT;
+            req.header.step_index = k;
+            req.header.time_s = k as f64 * s.solver.dt_s;
+            for w in &mut req.wheels[..2] {
+                w.x_m = 50.0 + 0.01 * k as f64;
+                w.x_end_m = w.x_m;
+                w.next_x_m = w.x_m + 0.01;
+                w.disp_m = disp;
+                w.force_n = 8e4;
+            }
+        };
+        step(0, &mut req);
+        session.handle(&req, &mut resp);
+        assert_eq!(resp.header.status, 0, "{}", resp.message_str());
+        let before = ALLOCATIONS.with(Cell::get);
+        for k in 1..500 {
+            step(k, &mut req);
+            session.handle(&req, &mut resp);
+            assert_eq!(resp.header.status, 0, "{}", resp.message_str());
+        }
+        let after = ALLOCATIONS.with(Cell::get);
+        assert_eq!(
+            after - before,
+            0,
+            "allocations during 500 session steps (coupling {mode})"
+        );
+    }
 }

@@ -9,7 +9,7 @@ use railtrack::cosim::protocol::{coupling, flags, kind, status, Request, Respons
 use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 fn cosim_matches_in_process(s: &Scenario, speed: f64) -> (usize, f64) {
     let reference = run_speed(s, speed, &mut |_, _| {}).unwrap();

@@ -11,7 +11,7 @@ use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling}
 use railtrack::cosim::Session;
 use railtrack::irregularity::{psd_m2_per_rad_m, RailProfile};
 use railtrack::model::{Corrugation, Joint, Psd};
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 const TAU: f64 = 2.0 * std::f64::consts::PI;
 

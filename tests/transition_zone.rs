@@ -6,7 +6,7 @@ mod common;
 
 use common::{rel, scenario};
 use railtrack::analysis::static_analysis;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 fn sets(dt: f64) -> Vec<String> {
     [
@@ -30,7 +30,7 @@ fn transition_run_converges_and_follows_the_static_deflection() {
     let sets_ref: Vec<String> = sets(2.5e-6);
     let refs: Vec<&str> = sets_ref.iter().map(String::as_str).collect();
     let reference = run_speed(&scenario(&refs), 300.0, &mut |_, _| {}).unwrap();
-    let at = |run: &railtrack::simulation::SpeedRun, t: f64| {
+    let at = |run: &railtrack::sim::SpeedRun, t: f64| {
         let dt = run.history[1].t_s;
         let k = (t / dt).round() as usize;
         run.history[k]

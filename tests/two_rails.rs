@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector};
 use railtrack::analysis::static_analysis_rails;
 use railtrack::fem::hermite_stiffness;
 use railtrack::integrate::Newmark;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 use railtrack::track::LocalTrack;
 
 #[test]

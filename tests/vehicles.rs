@@ -8,7 +8,7 @@ use common::{rel, scenario};
 use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
 use railtrack::cosim::Session;
 use railtrack::model::{HalfCar, GRAVITY_M_S2};
-use railtrack::simulation::{run_speed, InProcess};
+use railtrack::sim::{run_speed, InProcess};
 use railtrack::vehicle::builtin::{half_car_train, two_dof};
 
 const TAU: f64 = 2.0 * std::f64::consts::PI;

@@ -5,7 +5,7 @@ mod common;
 
 use common::scenario;
 use railtrack::irregularity::WheelFlatProfile;
-use railtrack::simulation::run_speed;
+use railtrack::sim::run_speed;
 
 #[test]
 fn flat_depth_is_l_squared_over_16_r_at_its_centre() {

@@ -14,11 +14,12 @@ use std::time::{Duration, Instant};
 
 use common::scenario;
 use railtrack::cosim::protocol::{coupling, kind, status, Request, Response, WheelInput};
-use railtrack::cosim::transport::{ClientLink, Link, TransportConfig, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
+use railtrack::cosim::transport::{ClientLink, TransportConfig, WaitMode};
+use railtrack::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
 use railtrack::cosim::zenoh_link::{loopback_config_json5, pack, unpack};
 use railtrack::cosim::Client;
-use railtrack::simulation::HistoryRow;
+use railtrack::cosim::Link;
+use railtrack::sim::HistoryRow;
 
 fn instance(name: &str) -> String {
     format!("ztest-{}-{name}", std::process::id())
@@ -121,19 +122,19 @@ fn zenoh_between_two_processes_is_bit_identical_to_iceoryx2() {
     });
     let mut ice = ClientLink::open(&ice_name, WaitMode::Busy, Duration::from_secs(10)).unwrap();
     ice.wait_for_server(Duration::from_secs(20)).unwrap();
-    let reference = run_vehicle_2dof(&mut ice, &s, 300.0, VehicleCoupling::Exact).unwrap();
+    let reference = run_vehicle(&mut ice, &s, 300.0, VehicleCoupling::Exact).unwrap();
     ice_server.kill9();
     // The same over zenoh, for each coupling.
     let server = serve_zenoh(&name, &sc, &[]);
     let mut client = zenoh_client(&name, &cc, Duration::from_secs(10));
-    let run = run_vehicle_2dof(client.link(), &s, 300.0, VehicleCoupling::Exact).unwrap();
+    let run = run_vehicle(client.link(), &s, 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
     assert_eq!(
         forces(&run.history),
         forces(&reference.history),
         "the zenoh run differs from the iceoryx2 run"
     );
-    let it = run_vehicle_2dof(client.link(), &s, 300.0, VehicleCoupling::Iterations).unwrap();
+    let it = run_vehicle(client.link(), &s, 300.0, VehicleCoupling::Iterations).unwrap();
     let qmax = reference
         .history
         .iter()
@@ -219,7 +220,7 @@ fn a_killed_zenoh_client_is_noticed_and_a_new_client_is_accepted() {
         "the server did not notice the dead client"
     );
     let mut client = zenoh_client(&name, &cc, Duration::from_secs(10));
-    let run = run_vehicle_2dof(client.link(), &short(), 300.0, VehicleCoupling::Exact).unwrap();
+    let run = run_vehicle(client.link(), &short(), 300.0, VehicleCoupling::Exact).unwrap();
     assert_eq!(run.history.len(), 301);
     client.shutdown().unwrap();
     for p in [sc, cc] {

@@ -78,7 +78,7 @@ fn run<'py>(
             speeds
                 .iter()
                 .map(|&v| {
-                    railtrack::simulation::run_speed(&sc, v, &mut |_, _| {})
+                    railtrack::sim::run_speed(&sc, v, &mut |_, _| {})
                         .map_err(|e| format!("{v} km/h: {e}"))
                 })
                 .collect::<Result<Vec<_>, String>>()

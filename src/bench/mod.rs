@@ -14,9 +14,9 @@ use serde::Serialize;
 
 use crate::contact::{ContactLaw, ContactSolver};
 use crate::cosim::transport::{ClientLink, WaitMode};
-use crate::cosim::vehicle_client::{run_vehicle_2dof, VehicleCoupling};
+use crate::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
 use crate::scenario::Scenario;
-use crate::simulation::run_speed;
+use crate::sim::run_speed;
 use crate::solver::{integrator_of, TrackState, TrackStepper, TrackSystem};
 
 pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};
@@ -285,8 +285,8 @@ pub fn end_to_end(launcher: &dyn report::Launcher) -> Result<(f64, f64, usize), 
     link.wait_for_server(Duration::from_secs(20))
         .map_err(|e| e.to_string())?;
     let t = Instant::now();
-    let run = run_vehicle_2dof(&mut link, &s, speed, VehicleCoupling::Exact)
-        .map_err(|e| e.to_string())?;
+    let run =
+        run_vehicle(&mut link, &s, speed, VehicleCoupling::Exact).map_err(|e| e.to_string())?;
     let cosim = t.elapsed().as_secs_f64();
     let mut bye = crate::cosim::protocol::Request::default();
     bye.header.kind = crate::cosim::protocol::kind::SHUTDOWN;

@@ -10,8 +10,9 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use crate::cosim::link::Link;
 use crate::cosim::protocol::{self, kind, Request, Response, MAX_WHEELS};
-use crate::cosim::transport::{Link, ServerPorts, ServerTransport, WaitMode};
+use crate::cosim::transport::{ServerPorts, ServerTransport, WaitMode};
 
 /// The transports compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

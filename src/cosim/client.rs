@@ -23,8 +23,9 @@ use std::time::Duration;
 
 use thiserror::Error;
 
+use super::link::Link;
 use super::protocol::{kind, status, Request, Response, WheelInput, MAX_WHEELS};
-use super::transport::{Link, TransportConfig, TransportError, WaitMode};
+use super::transport::{TransportConfig, TransportError, WaitMode};
 use super::wire::{handshake_request, read_answer, step_request};
 use crate::track::{SessionSetup, StepInput, StepOutput};
 
@@ -306,7 +307,7 @@ impl Client {
         self.simple(kind::RELEASE, None).map(|_| ())
     }
 
-    /// The underlying link (for [`super::vehicle_client::run_vehicle_2dof`]).
+    /// The underlying link (for [`super::vehicle_client::run_vehicle`]).
     pub fn link(&mut self) -> &mut Link {
         &mut self.link
     }

@@ -5,12 +5,13 @@
 //! - [`protocol`]: the wire types (mirrored by `interfaces/railtrack_cosim.h`);
 //! - [`session`]: the server's transport-independent state machine over the typed track step
 //!   ([`crate::track::TrackSession`]); [`wire`]: the conversions between the two;
-//! - [`transport`]: the iceoryx2 ports, the wait modes, and the client [`Link`] over either
-//!   transport;
+//! - [`transport`]: the iceoryx2 ports and the wait modes; [`link`]: the choice of transport,
+//!   a server's ports and the client [`Link`] over either;
 //! - see `interfaces/PROTOCOL.md` for the message sequence and coupling modes.
 
 pub mod client;
 pub mod demo;
+pub mod link;
 pub mod protocol;
 pub mod server;
 pub mod session;
@@ -21,8 +22,9 @@ pub mod wire;
 pub mod zenoh_link;
 
 pub use client::{Client, ClientBuilder, ClientError};
+pub use link::Link;
 pub use session::{Outcome, Session};
-pub use transport::{Link, TransportConfig, TransportKind, WaitMode};
+pub use transport::{TransportConfig, TransportKind, WaitMode};
 
 /// Lowers iceoryx2's log level to errors (unless `IOX2_LOG_LEVEL` says otherwise), so that its
 /// notes about default configuration do not clutter the command line.

@@ -2,9 +2,10 @@
 
 use std::time::{Duration, Instant};
 
+use super::link::open_server;
 use super::protocol::{self, Request, Response};
 use super::session::{Outcome, Session};
-use super::transport::{open_server, TransportConfig, TransportError, WaitMode};
+use super::transport::{TransportConfig, TransportError, WaitMode};
 use crate::scenario::Scenario;
 
 /// Server settings.

@@ -445,19 +445,6 @@ pub fn run_vehicle<E: Exchange>(
     })
 }
 
-/// [`run_vehicle`] under its former name.
-///
-/// # Errors
-/// As [`run_vehicle`].
-pub fn run_vehicle_2dof<E: Exchange>(
-    link: &mut E,
-    scenario: &Scenario,
-    speed_kmh: f64,
-    mode: VehicleCoupling,
-) -> Result<VehicleRun, VehicleError> {
-    run_vehicle(link, scenario, speed_kmh, mode)
-}
-
 /// An [`Exchange`] that calls a [`super::Session`] directly (no transport): for tests and as a
 /// reference for what the transport adds.
 #[derive(Debug)]

@@ -6,7 +6,7 @@
 //! the half-bandwidth is 4 for any number of elements per bay, so factorization and solves cost
 //! `O(n)`.
 
-use crate::linalg::banded::BandMatrix;
+use crate::linalg::matrix::BandMatrix;
 use crate::model::{RailElement, Track};
 
 /// Half-bandwidth of the assembled track matrices (see the module docs).

@@ -186,7 +186,7 @@ pub const COMPILED_BANDWIDTHS: [usize; 9] = [4, 5, 6, 7, 8, 9, 10, 11, 12];
 /// Copies a row-band matrix (`n` rows of width `2b + 1`) into `2b + 1` contiguous diagonals:
 /// `diag[d·n + i] = A[i][i + d − b]` (zero outside the matrix).
 #[must_use]
-pub fn to_diagonals(a: &super::banded::BandMatrix) -> Vec<f64> {
+pub fn to_diagonals(a: &super::matrix::BandMatrix) -> Vec<f64> {
     let (n, b) = (a.dim(), a.half_bandwidth());
     let mut out = vec![0.0; (2 * b + 1) * n];
     for d in 0..=2 * b {
@@ -232,8 +232,8 @@ impl PairedBands {
     /// If the shapes differ.
     #[must_use]
     pub fn new(
-        a: &super::banded::BandMatrix,
-        b: &super::banded::BandMatrix,
+        a: &super::matrix::BandMatrix,
+        b: &super::matrix::BandMatrix,
         period: usize,
     ) -> Self {
         assert!(a.dim() == b.dim() && a.half_bandwidth() == b.half_bandwidth());
@@ -726,7 +726,7 @@ impl Drop for FlushDenormals {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::linalg::banded::BandMatrix;
+    use crate::linalg::matrix::BandMatrix;
 
     fn band(n: usize, seed: usize) -> BandMatrix {
         let mut a = BandMatrix::zeros(n, 4);

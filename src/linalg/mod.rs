@@ -5,3 +5,4 @@
 pub mod banded;
 pub mod complex_band;
 pub mod kernels;
+pub mod matrix;

@@ -252,6 +252,13 @@ impl Track {
     /// zone that contains it.
     #[must_use]
     pub fn support(&self, i: usize) -> Support {
+        self.support_of_sleeper(i + self.origin_sleepers)
+    }
+
+    /// The support of sleeper `k` of the line (counted from the line's start, whatever
+    /// `origin_sleepers` is).
+    #[must_use]
+    pub fn support_of_sleeper(&self, k: usize) -> Support {
         let mut s = Support {
             pad_stiffness_n_m: self.pad.stiffness_n_m,
             pad_damping_ns_m: self.pad.damping_ns_m,
@@ -260,7 +267,7 @@ impl Track {
             ballast_damping_ns_m: self.ballast.damping_ns_m,
             ballast_gap_m: 0.0,
         };
-        let x = (i + self.origin_sleepers) as f64 * self.sleeper_spacing_m;
+        let x = k as f64 * self.sleeper_spacing_m;
         if let Some(z) = self.zones.iter().find(|z| z.from_m <= x && x < z.to_m) {
             let pick = |o: Option<f64>, d: f64| o.unwrap_or(d);
             s.pad_stiffness_n_m = pick(z.pad_stiffness_n_m, s.pad_stiffness_n_m);
@@ -504,9 +511,6 @@ pub struct Vehicle {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear: Option<LinearVehicleParams>,
 }
-
-/// The former name of [`Vehicle`].
-pub type Vehicle2Dof = Vehicle;
 
 impl Vehicle {
     /// Static load of the leading wheel on a rigid rail, N: `(m_s + m_u) g` for the 2-DOF

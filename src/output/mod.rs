@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::simulation::{HistoryRow, RunSummary};
+use crate::sim::{HistoryRow, RunSummary};
 
 /// `summary.json`: one entry per speed.
 #[derive(Debug, Clone, Serialize)]

@@ -1,19 +1,9 @@
 //! The track as a linear system in time: the factorized effective stiffness and the
-//! contact-ready step ([`track`]); the integrator and band-matrix modules are re-exported under
-//! their former paths.
+//! contact-ready step ([`track`]), and the integrator of a scenario's `[solver]` table.
 
 pub mod track;
 
-/// The integrators, under their former path (now [`crate::integrate`]).
-pub use crate::integrate as integrator;
-/// The band matrices, under their former path (now [`crate::linalg::banded`]).
-pub use crate::linalg::banded;
-/// The complex band LU, under its former path (now [`crate::linalg::complex_band`]).
-pub use crate::linalg::complex_band;
-/// The hot loops, under their former path (now [`crate::linalg::kernels`]).
-pub use crate::linalg::kernels;
-
-pub use integrator::{Hht, Integrator, Newmark, StepCoefficients, WilsonTheta};
+pub use crate::integrate::{Hht, Integrator, Newmark, StepCoefficients, WilsonTheta};
 pub use track::{TrackError, TrackState, TrackStepper, TrackSystem};
 
 use crate::model::{IntegratorKind, Solver, DEFAULT_HHT_ALPHA};

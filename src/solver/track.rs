@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::integrate::{Integrator, StepCoefficients};
-use crate::linalg::banded::{BandCholesky, BandMatrix, NotPositiveDefinite};
+use crate::linalg::banded::BandCholesky;
+use crate::linalg::matrix::{BandMatrix, NotPositiveDefinite};
 
 use crate::fem::{assemble, DofMap, RailPoint, TrackMatrices};
 use crate::linalg::kernels::{FlushDenormals, Kernels, PairedBands};

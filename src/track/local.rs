@@ -92,7 +92,7 @@ impl Probe {
 use crate::model::WINDOW_MARGIN_M;
 
 /// The moving window of a [`ModalTrack`]: which stretch of the line is modelled.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Window {
     /// Bays modelled.
     bays: usize,
@@ -436,21 +436,19 @@ impl ModalTrack {
     /// committed state moves with it (bays that stay keep their state, new ones start at
     /// rest). Reassembles and refactorizes only when the new stretch's supports differ.
     fn move_to(&mut self, target: usize, shift: bool) -> Result<(), TrackError> {
-        let Some(w) = self.window.clone() else {
+        let Some(w) = self.window else {
             return Ok(());
         };
         let from = self.system.params.origin_sleepers;
         if target == from {
             return Ok(());
         }
-        // A uniform line looks the same from every sleeper: no new matrices.
-        let same = self.line.zones.is_empty() || {
-            let mut a = self.line.clone();
-            a.origin_sleepers = from;
-            let mut b = self.line.clone();
-            b.origin_sleepers = target;
-            (0..=w.bays).all(|i| a.support(i) == b.support(i))
-        };
+        // A uniform line looks the same from every sleeper: no new matrices (and no
+        // allocation). Elsewhere the stretch is re-assembled when its supports change.
+        let line = &self.line;
+        let same = line.zones.is_empty()
+            || (0..=w.bays)
+                .all(|i| line.support_of_sleeper(from + i) == line.support_of_sleeper(target + i));
         if same {
             self.system.params.origin_sleepers = target;
         } else {

@@ -8,7 +8,7 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, MatMut, Par, Side};
-use railtrack::solver::banded::BandMatrix;
+use railtrack::linalg::matrix::BandMatrix;
 
 /// Symbolic + numeric sparse Cholesky (AMD ordering) of a symmetric band matrix.
 pub struct FaerCholesky {

@@ -1,3 +1,0 @@
-//! The in-process run under its former module name: everything here is [`crate::sim`].
-
-pub use crate::sim::*;
