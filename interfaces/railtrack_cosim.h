@@ -1,5 +1,5 @@
 /*
- * railtrack co-simulation protocol, version 2 — C11 mirror of src/cosim/protocol.rs.
+ * railtrack co-simulation protocol, version 2 — the C11 mirror of the Rust wire types.
  *
  * The wire types of the iceoryx2 services a `railtrack serve` instance offers. Every struct is
  * plain data with natural C layout (no packing); tests/protocol_layout.rs compiles this header

@@ -1,36 +1,41 @@
 //! # railtrack — railway track dynamics
 //!
-//! An Euler–Bernoulli rail on discrete sleepers (pad and ballast spring–dampers), a 2-DOF
-//! vehicle, a wheel–rail contact spring (linear or Hertz, with loss of contact) and a wheel-flat
-//! irregularity, integrated with Wilson-θ or Newmark. The model is that of Atashafrazeh &
-//! Shirmohammadi (2016) after Lei (2001, 2008) and Zhai & Sun (1994).
+//! A rail on discrete sleepers — Euler–Bernoulli or Timoshenko elements, one rail or two rails
+//! on rigid sleepers with heave and roll, pad and ballast spring–dampers, zones of other
+//! supports and hanging sleepers, a moving window along lines of any length — coupled to linear
+//! vehicles (the seed's 2-DOF vehicle, half cars, full cars, trains, or user matrices) through a
+//! wheel–rail contact law (linear or Hertz, with loss of contact). Irregularities: wheel flats,
+//! random rail profiles from German, FRA and Chinese HSR spectra, measured profiles, joints and
+//! corrugation. Integrated with Wilson-θ, Newmark or HHT-α. The model of the seed is that of
+//! Atashafrazeh & Shirmohammadi (2016) after Lei (2001, 2008) and Zhai & Sun (1994).
 //!
 //! ## Equations (downward positive, compressive force positive, SI units)
 //!
 //! ```text
-//! track   M ü + C u̇ + K u = Σ_j N(x_j) Q_j              (Hermite rail + sleepers, fem)
+//! track   M ü + C u̇ + K u = Σ_j N(x_j) Q_j              (rail + sleepers, fem)
 //!         C = α M_rail + β K_rail + C_pad + C_ballast
-//! vehicle m_s z̈_s + c_s (ż_s − ż_u) + k_s (z_s − z_u) = m_s g
-//!         m_u z̈_u + c_s (ż_u − ż_s) + k_s (z_u − z_s) = m_u g − Q
-//! contact δ = z_u − w_r(x) − r(x),   Q = k_H δ  or  Q = (δ/G)^{3/2}  for δ > 0, else 0
+//! vehicle M_v z̈ + C_v ż + K_v z = f_g − Σ_j e_j Q_j      (any linear vehicle; the seed's 2-DOF)
+//! contact δ = z_w − w_r(x) − r(x),   Q = k_H δ  or  Q = (δ/G)^{3/2}  for δ > 0, else 0
 //! flat    r(y) = ½ D [1 − cos(2π y / L)],  D = L²/(16 R)
 //! ```
 //!
 //! The effective stiffness of the implicit step is factorized once; within a step the rail
-//! displacement under every wheel is affine in the contact forces, so the contact law is solved
-//! exactly by Newton in as many unknowns as there are wheels ([`solver::track`]); [`sim`]
-//! holds the one coupled step (vehicle, irregularities, contact, track) that every run uses.
+//! displacement under every wheel is affine in the contact forces (`w = w_free + H Q`), so the
+//! contact law is solved exactly by Newton in as many unknowns as there are wheels
+//! ([`solver::track`]). [`track::TrackSession`] is the one typed track-side step that every
+//! adapter calls; [`sim`] holds the one coupled step (vehicle, irregularities, contact, track).
 //!
-//! ## Co-simulation
-//! [`cosim`] serves the track over iceoryx2 shared memory to an external vehicle simulator, one
-//! fixed-size message per time step each way, with the rail compliance `w = w_free + H Q` in
-//! every answer so that the client can solve the coupled contact exactly
-//! (`interfaces/PROTOCOL.md`, `interfaces/railtrack_cosim.h`). [`mod@bench`] measures the solver,
-//! the transport against socket baselines, and the whole run.
+//! ## Co-simulation and plug-ins
+//! [`cosim`] serves the track over iceoryx2 shared memory (or zenoh across hosts) to an external
+//! vehicle simulator, one message per time step each way, with the rail compliance in every
+//! answer so that the client solves the coupled contact exactly (`interfaces/PROTOCOL.md`,
+//! `interfaces/railtrack_cosim.h`). [`ffi`] holds the C ABI (`interfaces/railtrack.h`), the
+//! FMI 3.0 / 2.0 FMU and the safe handle the Python package uses. [`mod@bench`] measures the
+//! solver, the transport against socket baselines, and the whole run.
 //!
 //! ## Quick example
 //! ```
-//! use railtrack::{scenario::Scenario, simulation::run_speed};
+//! use railtrack::{scenario::Scenario, sim::run_speed};
 //! let mut s = Scenario::paper2016();
 //! s.solver.duration_s = 0.01; // a short piece of the paper's run
 //! let run = run_speed(&s, 300.0, &mut |_, _| {}).unwrap();

@@ -1,4 +1,4 @@
-//! The choice of transport: a server's ports ([`open_server`]) and a client's [`Link`] on
+//! The choice of transport: a server's ports (`open_server`) and a client's [`Link`] on
 //! iceoryx2 ([`super::transport`]) or zenoh (`super::zenoh_link`, feature `zenoh`). Both
 //! transports sit below this module; neither knows the other.
 
