@@ -92,12 +92,22 @@ fn order(graph: &BTreeMap<String, BTreeSet<String>>) -> Result<Vec<String>, Vec<
     Ok(out)
 }
 
-/// The top-level modules of `src/` and the files of each.
+/// The top-level modules of the library (`pub mod` of `src/lib.rs`; the binary's own `cli/`
+/// is not one) and the files of each.
 fn modules(src: &Path) -> BTreeMap<String, Vec<PathBuf>> {
+    let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
+    let declared: BTreeSet<String> = lib
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod "))
+        .map(|l| l.trim_end_matches(';').to_string())
+        .collect();
     let mut mods = BTreeMap::new();
     for e in std::fs::read_dir(src).unwrap() {
         let p = e.unwrap().path();
         let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        if !declared.contains(&name) {
+            continue;
+        }
         if p.is_dir() {
             let mut files = Vec::new();
             rust_files(&p, &mut files);

@@ -382,7 +382,8 @@ fn the_transport_flags_are_checked() {
     let (code, err) = run(&["serve", "--transport", "carrier-pigeon"]);
     assert_eq!(code, Some(2));
     assert!(
-        err.contains("--transport carrier-pigeon: expected iceoryx2 or zenoh"),
+        err.contains("invalid value 'carrier-pigeon' for '--transport")
+            && err.contains("[possible values: iceoryx2, zenoh]"),
         "{err}"
     );
     let (code, err) = run(&[

@@ -123,24 +123,13 @@ fn static_deflection<'py>(
     Vec<Bound<'py, PyBytes>>,
     Vec<(f64, f64, u8)>,
 )> {
-    use railtrack::analysis::{default_loads, static_analysis_rails};
+    use railtrack::analysis::{check_loads, default_loads, static_analysis_rails};
     let sc = scenario(text, name, &sets)?;
     let loads = match loads {
         Some(l) => {
-            let len = sc.track.modelled_length_m();
-            for (i, &(x, p)) in l.iter().enumerate() {
-                if !(x.is_finite() && (0.0..=len).contains(&x)) {
-                    return Err(PyValueError::new_err(format!(
-                        "loads[{i}]: x = {x} m: must be in [0, {len}] m (the track)"
-                    )));
-                }
-                if !p.is_finite() {
-                    return Err(PyValueError::new_err(format!(
-                        "loads[{i}]: P = {p} N: must be finite"
-                    )));
-                }
-            }
-            l.iter().map(|&(x, p)| (x, p, 0)).collect()
+            let l: Vec<(f64, f64, u8)> = l.iter().map(|&(x, p)| (x, p, 0)).collect();
+            check_loads(&sc, &l, |i| format!("loads[{i}]")).map_err(PyValueError::new_err)?;
+            l
         }
         None => default_loads(&sc).map_err(PyValueError::new_err)?,
     };

@@ -201,6 +201,39 @@ pub fn static_analysis_rails(
     })
 }
 
+/// Checks point loads `(x_m, P_n, rail)` against the scenario's track: every position on the
+/// modelled track, every load finite, every rail one the track has. `name(i)` names load `i` in
+/// the message (`--load 90:8e4` on the command line, `loads[0]` in Python).
+///
+/// # Errors
+/// The first bad load: its name, the value and the allowed range.
+pub fn check_loads(
+    scenario: &Scenario,
+    loads: &[(f64, f64, u8)],
+    name: impl Fn(usize) -> String,
+) -> Result<(), String> {
+    let len = scenario.track.modelled_length_m();
+    let rails = scenario.track.rails;
+    for (i, &(x, p, rail)) in loads.iter().enumerate() {
+        if !(x.is_finite() && (0.0..=len).contains(&x)) {
+            return Err(format!(
+                "{}: x = {x} m is off the track [0, {len}] m",
+                name(i)
+            ));
+        }
+        if !p.is_finite() {
+            return Err(format!("{}: P = {p} N: must be finite", name(i)));
+        }
+        if rail >= rails {
+            return Err(format!(
+                "{}: rail {rail}: the track has {rails} rail(s) (track.rails)",
+                name(i)
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Parses `--load X_M:P_N` (e.g. `90.0:84000`).
 ///
 /// # Errors

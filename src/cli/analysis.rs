@@ -1,0 +1,327 @@
+//! `railtrack run`, `static`, `receptance` and `irregularity`: the in-process analyses.
+
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use railtrack::output::{self, plot};
+use railtrack::scenario::Scenario;
+use railtrack::sim::{run_speed, SpeedRun};
+
+/// Run a scenario in-process (the scenario's vehicle on its track) for each of its speeds.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML); without it the embedded default `paper2016`.
+    pub scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Override a scenario key, e.g. `--set solver.dt_s=2e-5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Do not write PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+impl RunArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        cmd_run(
+            self.scenario.as_deref(),
+            &self.out,
+            &self.sets,
+            !self.no_plots,
+        )
+    }
+}
+
+/// Static deflection of the track under point loads on the rail.
+#[derive(Debug, clap::Args)]
+pub struct StaticArgs {
+    /// Scenario file (TOML); without it the embedded default `paper2016`.
+    pub scenario: Option<PathBuf>,
+    /// A point load `X_M:P_N[:RAIL]` on rail 0 or 1 (repeatable; default: the built-in
+    /// vehicle's static wheel loads with its leading wheel at `run.probe_x_m`).
+    #[arg(long = "load", value_name = "X_M:P_N[:RAIL]")]
+    pub loads: Vec<String>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Override a scenario key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+impl StaticArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        cmd_static(self.scenario.as_deref(), &self.loads, &self.out, &self.sets)
+    }
+}
+
+/// Point receptance of the track near mid-track, in the frequency domain.
+#[derive(Debug, clap::Args)]
+pub struct ReceptanceArgs {
+    /// Scenario file (TOML); without it the embedded default `paper2016`.
+    pub scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Override a scenario key (repeatable), e.g. `--set receptance.max_hz=3000`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Do not write the PNG plot.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+impl ReceptanceArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        cmd_receptance(
+            self.scenario.as_deref(),
+            &self.out,
+            &self.sets,
+            !self.no_plots,
+        )
+    }
+}
+
+/// Write the rail's vertical profile (random, measured, joints, corrugation) as CSV.
+#[derive(Debug, clap::Args)]
+pub struct IrregularityArgs {
+    /// Scenario file (TOML); without it the embedded default `paper2016`.
+    pub scenario: Option<PathBuf>,
+    /// CSV to write.
+    #[arg(long, default_value = "out/irregularity.csv")]
+    pub out: PathBuf,
+    /// Spacing of the written points, m.
+    #[arg(long = "dx-m", default_value_t = 0.05)]
+    pub dx_m: f64,
+    /// Override a scenario key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+impl IrregularityArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        cmd_irregularity(self.scenario.as_deref(), &self.out, self.dx_m, &self.sets)
+    }
+}
+
+fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Result<(), String> {
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut runs: Vec<SpeedRun> = Vec::new();
+    for &speed in &scenario.run.speeds_kmh {
+        let bar = ProgressBar::new(1);
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>10} [{bar:40}] {pos}/{len} steps {elapsed}")
+                .map_err(|e| e.to_string())?
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{speed} km/h"));
+        let run = run_speed(&scenario, speed, &mut |k, total| {
+            bar.set_length(total as u64);
+            bar.set_position(k as u64);
+        })
+        .map_err(|e| format!("{speed} km/h: {e}"))?;
+        bar.finish_and_clear();
+        if let Some(w) = &run.warning {
+            eprintln!("warning: {w}");
+        }
+        let dir = out.join(output::speed_dir_name(speed));
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        let csv = dir.join("history.csv");
+        output::write_history_csv_wheels(&csv, &run.history, run.n_wheels, &run.wheel_forces_n)
+            .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+        let s = &run.summary;
+        out!(
+            "{:>7} km/h: {} steps in {:.3} s | probe: max |w| {:.3} mm, |v| {:.4} m/s, |a| {:.1} m/s² | contact force {:.1}..{:.1} kN, no contact {:.2} ms",
+            speed,
+            s.steps,
+            s.wall_time_s,
+            s.max_rail_displacement_m * 1e3,
+            s.max_rail_velocity_m_s,
+            s.max_rail_acceleration_m_s2,
+            s.min_contact_force_n / 1e3,
+            s.max_contact_force_n / 1e3,
+            s.loss_of_contact_s * 1e3
+        );
+        runs.push(run);
+    }
+    let summaries: Vec<_> = runs.iter().map(|r| r.summary.clone()).collect();
+    let sj = out.join("summary.json");
+    output::write_summary_json(&sj, &summaries)
+        .map_err(|e| format!("cannot write {}: {e}", sj.display()))?;
+    if plots {
+        plot::write_run_plots(&scenario, &runs, out)?;
+    }
+    out!("wrote {}", out.display());
+    Ok(())
+}
+
+fn cmd_static(
+    path: Option<&Path>,
+    loads: &[String],
+    out: &Path,
+    sets: &[String],
+) -> Result<(), String> {
+    use railtrack::analysis::{check_loads, default_loads, parse_load_rail, static_analysis_rails};
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let loads = if loads.is_empty() {
+        default_loads(&scenario)?
+    } else {
+        let v = loads
+            .iter()
+            .map(|a| parse_load_rail(a))
+            .collect::<Result<Vec<_>, _>>()?;
+        check_loads(&scenario, &v, |i| format!("--load {}", loads[i]))?;
+        v
+    };
+    let r = static_analysis_rails(&scenario, &loads).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    output::write_static_csv(out, &r)
+        .map_err(|e| format!("cannot write into {}: {e}", out.display()))?;
+    let wmax = r.rail.iter().fold(0.0_f64, |m, n| m.max(n.rail_0_disp_m));
+    let mmax = r
+        .rail
+        .iter()
+        .fold(0.0_f64, |m, n| m.max(n.rail_0_moment_n_m));
+    let pmax = r.sleepers.iter().fold(0.0_f64, |m, s| m.max(s.pad_force_n));
+    let total: f64 = loads.iter().map(|l| l.1).sum();
+    let pads: f64 = r.sleepers.iter().map(|s| s.pad_force_n).sum();
+    out!(
+        "static: {} load(s), {:.1} kN in all | max rail deflection {:.3} mm, max moment {:.2} kN·m, max pad force {:.1} kN (Σ pad forces {:.1} kN)",
+        loads.len(),
+        total / 1e3,
+        wmax * 1e3,
+        mmax / 1e3,
+        pmax / 1e3,
+        pads / 1e3
+    );
+    out!(
+        "wrote {} and {}",
+        out.join("static_rail.csv").display(),
+        out.join("static_sleepers.csv").display()
+    );
+    Ok(())
+}
+
+fn cmd_receptance(
+    path: Option<&Path>,
+    out: &Path,
+    sets: &[String],
+    plots: bool,
+) -> Result<(), String> {
+    use railtrack::analysis::receptance::{excitation_points, log_grid, receptance};
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let rc = &scenario.receptance;
+    let grid = log_grid(rc.min_hz, rc.max_hz, rc.points);
+    let rows = receptance(&scenario.track, &grid).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let csv = out.join("receptance.csv");
+    output::write_receptance_csv(&csv, &rows)
+        .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    let (xs, xm) = excitation_points(&scenario.track);
+    let peak = |f: fn(&railtrack::analysis::receptance::ReceptanceRow) -> f64| {
+        rows.iter().fold((0.0_f64, 0.0_f64), |b, r| {
+            if f(r) > b.1 {
+                (r.frequency_hz, f(r))
+            } else {
+                b
+            }
+        })
+    };
+    let (fm, hm) = peak(|r| r.rail_mid_span_m_n);
+    out!(
+        "receptance: {} frequencies {}–{} Hz, force on the rail at mid-span x = {xm} m and over the sleeper at x = {xs} m; static {:.3e} m/N over the sleeper; largest mid-span {:.3e} m/N at {:.0} Hz",
+        rows.len(),
+        rc.min_hz,
+        rc.max_hz,
+        rows.first().map_or(f64::NAN, |r| r.rail_over_sleeper_m_n),
+        hm,
+        fm
+    );
+    if plots {
+        let png = out.join("receptance.png");
+        plot::write_receptance_plot(&png, &rows)
+            .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
+    }
+    out!("wrote {}", csv.display());
+    Ok(())
+}
+
+fn cmd_irregularity(
+    path: Option<&Path>,
+    out: &Path,
+    dx_m: f64,
+    sets: &[String],
+) -> Result<(), String> {
+    let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
+    let len = scenario.track.modelled_length_m();
+    if !(dx_m.is_finite() && dx_m > 0.0 && dx_m <= len) {
+        return Err(format!(
+            "--dx-m {dx_m}: must be in (0, {len}] m (the track length)"
+        ));
+    }
+    if len / dx_m > 5.0e7 {
+        return Err(format!(
+            "--dx-m {dx_m}: {:.0} points over {len} m; at most 5e7 allowed",
+            len / dx_m
+        ));
+    }
+    let profile = scenario.rail_profile(0)?;
+    let profile_1 = if scenario.track.rails == 2 {
+        Some(scenario.rail_profile(1)?)
+    } else {
+        None
+    };
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let n = (len / dx_m).floor() as usize;
+    let points: Vec<(f64, f64)> = (0..=n)
+        .map(|i| {
+            let x = i as f64 * dx_m;
+            (x, profile.as_ref().map_or(0.0, |p| p.at(x)))
+        })
+        .collect();
+    match &profile_1 {
+        Some(p1) => {
+            let rows: Vec<(f64, f64, f64)> = points
+                .iter()
+                .map(|&(x, z)| (x, z, p1.as_ref().map_or(0.0, |p| p.at(x))))
+                .collect();
+            output::write_profile_csv_rails(out, &rows)
+        }
+        None => output::write_profile_csv(out, &points),
+    }
+    .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    let mean = points.iter().map(|p| p.1).sum::<f64>() / points.len() as f64;
+    let rms =
+        (points.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    out!(
+        "irregularity: {} points over {len} m every {dx_m} m; rms {:.3} mm, max dip {:.3} mm",
+        points.len(),
+        rms * 1e3,
+        points.iter().fold(0.0_f64, |m, p| m.max(p.1)) * 1e3
+    );
+    out!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,146 @@
+//! `railtrack bench` (and its hidden peer): the benchmarks.
+
+use std::path::{Path, PathBuf};
+
+use railtrack::output::plot;
+
+/// Measure the solver step, the transport round trip (iceoryx2 and socket baselines) and
+/// the whole seed run, in one run.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Fewer samples (a quick look; the defaults are for reporting).
+    #[arg(long)]
+    pub quick: bool,
+    /// Round trips per transport (default 100 000, with --quick 10 000).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Write the results as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the latency distributions (CDF) as PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Instead: a long co-simulation (`--steps`, default 1 000 000) reporting latency and
+    /// resident memory of both processes per 100 000 steps.
+    #[arg(long)]
+    pub soak: bool,
+}
+
+impl BenchArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        if self.soak {
+            cmd_soak(self.steps, self.json.as_deref())
+        } else {
+            cmd_bench(
+                self.quick,
+                self.steps,
+                self.json.as_deref(),
+                self.plot.as_deref(),
+            )
+        }
+    }
+}
+
+/// Echo peer of `railtrack bench` (started by it).
+#[derive(Debug, clap::Args)]
+pub struct BenchPeerArgs {
+    /// Transport name.
+    pub transport: String,
+    /// Endpoint.
+    pub endpoint: String,
+}
+
+impl BenchPeerArgs {
+    /// Runs the subcommand.
+    ///
+    /// # Errors
+    /// Its error message, printed by `main`.
+    pub fn run(self) -> Result<(), String> {
+        railtrack::bench::Transport::from_name(&self.transport)
+            .ok_or_else(|| format!("unknown transport {}", self.transport))
+            .and_then(|t| railtrack::bench::run_peer(t, &self.endpoint))
+    }
+}
+
+fn cmd_soak(steps: Option<usize>, json: Option<&Path>) -> Result<(), String> {
+    let steps = steps.unwrap_or(1_000_000);
+    if !(1_000..=100_000_000).contains(&steps) {
+        return Err(format!("--steps {steps}: must be in 1000..=100000000"));
+    }
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
+    out!("soak: {steps} co-simulated steps at 300 km/h along a line modelled by a 60 m moving window (server and vehicle in two processes)");
+    let v = railtrack::bench::soak::run(steps, &launcher, &mut |l| out!("{l}"))?;
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn cmd_bench(
+    quick: bool,
+    steps: Option<usize>,
+    json: Option<&Path>,
+    plot_path: Option<&Path>,
+) -> Result<(), String> {
+    let samples = steps.unwrap_or(if quick { 10_000 } else { 100_000 });
+    if !(1_000..=100_000_000).contains(&samples) {
+        return Err(format!("--steps {samples}: must be in 1000..=100000000"));
+    }
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
+    let report = railtrack::bench::report::run(quick, samples, &launcher, &mut |l| out!("{l}"))?;
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&report.json).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
+    if let Some(p) = plot_path {
+        plot::line_plot(
+            p,
+            "Round trip of one step message (1 wheel), cumulative distribution",
+            "log10 round trip (µs)",
+            "fraction of round trips",
+            &report.curves,
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Starts the bench's peer processes as this executable's own subcommands.
+struct SelfLauncher(PathBuf);
+
+impl railtrack::bench::report::Launcher for SelfLauncher {
+    fn bench_peer(
+        &self,
+        transport: railtrack::bench::Transport,
+        endpoint: &str,
+    ) -> std::io::Result<std::process::Child> {
+        std::process::Command::new(&self.0)
+            .args(["bench-peer", transport.name(), endpoint])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+    }
+
+    fn server(&self, instance: &str, sets: &[String]) -> std::io::Result<std::process::Child> {
+        let mut c = std::process::Command::new(&self.0);
+        c.args(["serve", "--quiet", "--instance", instance]);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        c.spawn()
+    }
+}
