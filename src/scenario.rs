@@ -244,6 +244,23 @@ impl Scenario {
     /// # Errors
     /// The first out-of-range value, with its key.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.validate_track()?;
+        self.validate_zones()?;
+        self.validate_window()?;
+        self.validate_rails()?;
+        self.validate_vehicle()?;
+        self.validate_vehicle_kind()?;
+        self.validate_contact()?;
+        self.validate_wheel_flat()?;
+        self.validate_rail_irregularity()?;
+        self.validate_solver()?;
+        self.validate_run()?;
+        self.validate_receptance()?;
+        self.validate_cosim()
+    }
+
+    /// `[track]`: lengths, the mesh, the rail, pads, sleepers and ballast.
+    fn validate_track(&self) -> Result<(), ScenarioError> {
         let t = &self.track;
         positive("track.length_m", t.length_m)?;
         positive("track.sleeper_spacing_m", t.sleeper_spacing_m)?;
@@ -289,9 +306,11 @@ impl Scenario {
         positive("track.sleeper.mass_kg", t.sleeper.mass_kg)?;
         positive("track.ballast.stiffness_n_m", t.ballast.stiffness_n_m)?;
         non_negative("track.ballast.damping_ns_m", t.ballast.damping_ns_m)?;
-        self.validate_zones()?;
-        self.validate_window()?;
-        self.validate_rails()?;
+        Ok(())
+    }
+
+    /// `[vehicle]`: the 2-DOF parameters and the wheel radius.
+    fn validate_vehicle(&self) -> Result<(), ScenarioError> {
         let v = &self.vehicle;
         positive("vehicle.sprung_mass_kg", v.sprung_mass_kg)?;
         positive("vehicle.unsprung_mass_kg", v.unsprung_mass_kg)?;
@@ -301,12 +320,23 @@ impl Scenario {
         )?;
         non_negative("vehicle.suspension_damping_ns_m", v.suspension_damping_ns_m)?;
         positive("vehicle.wheel_radius_m", v.wheel_radius_m)?;
-        self.validate_vehicle_kind()?;
+        Ok(())
+    }
+
+    /// `[contact]`.
+    fn validate_contact(&self) -> Result<(), ScenarioError> {
         positive(
             "contact.linear_stiffness_n_m",
             self.contact.linear_stiffness_n_m,
         )?;
         positive("contact.hertz_g", self.contact.hertz_g)?;
+        Ok(())
+    }
+
+    /// `[irregularity.wheel_flat]`.
+    fn validate_wheel_flat(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        let len = self.track.modelled_length_m();
         let f = &self.irregularity.wheel_flat;
         non_negative("irregularity.wheel_flat.length_m", f.length_m)?;
         if f.length_m > v.wheel_radius_m {
@@ -319,11 +349,14 @@ impl Scenario {
                 ),
             ));
         }
-        let len = t.modelled_length_m();
         if let Some(x) = f.impact_x_m {
             within("irregularity.wheel_flat.impact_x_m", x, 0.0, len)?;
         }
-        self.validate_rail_irregularity()?;
+        Ok(())
+    }
+
+    /// `[solver]`: the scheme's parameter, Δt and the duration.
+    fn validate_solver(&self) -> Result<(), ScenarioError> {
         let s = &self.solver;
         if s.integrator == crate::model::IntegratorKind::WilsonTheta
             && !(WILSON_THETA_MIN..=WILSON_THETA_MAX).contains(&s.theta)
@@ -368,6 +401,12 @@ impl Scenario {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// `[run]`: speeds, the start (the whole vehicle on the track) and the probe.
+    fn validate_run(&self) -> Result<(), ScenarioError> {
+        let len = self.track.modelled_length_m();
         let r = &self.run;
         if r.speeds_kmh.is_empty() {
             return Err(range(
@@ -399,6 +438,11 @@ impl Scenario {
             ));
         }
         within("run.probe_x_m", r.probe_x_m, 0.0, len)?;
+        Ok(())
+    }
+
+    /// `[receptance]`: the frequency grid.
+    fn validate_receptance(&self) -> Result<(), ScenarioError> {
         let rc = &self.receptance;
         positive("receptance.min_hz", rc.min_hz)?;
         if !(rc.max_hz.is_finite() && rc.max_hz > rc.min_hz) {
@@ -418,6 +462,12 @@ impl Scenario {
                 format!("must be an integer in 2..={MAX_RECEPTANCE_POINTS}"),
             ));
         }
+        Ok(())
+    }
+
+    /// `[cosim]`: the server's probes.
+    fn validate_cosim(&self) -> Result<(), ScenarioError> {
+        let len = self.track.modelled_length_m();
         let probes = self.cosim_probes_x_m();
         if probes.len() > crate::model::MAX_COSIM_PROBES {
             return Err(range(
@@ -692,103 +742,120 @@ impl Scenario {
                 format!("must be an integer in 1..={MAX_CARS}"),
             ));
         }
-        if v.kind == crate::model::VehicleKind::Linear {
-            if v.cars != 1 {
-                return Err(range(
-                    "vehicle.cars",
-                    v.cars,
-                    "a train needs vehicle.kind = \"half-car\" (a linear vehicle is given whole)"
-                        .to_string(),
-                ));
-            }
-            let Some(p) = &v.linear else {
-                return Err(ScenarioError::Key {
-                    key: "vehicle.linear".into(),
-                    reason: "vehicle.kind = \"linear\" needs the table [vehicle.linear] (mass, \
-                             damping, stiffness, loads_n, wheel_dofs)"
-                        .into(),
-                });
-            };
-            let lv = crate::vehicle::builtin::from_matrices(p, v.wheel_radius_m);
-            return lv.check().map_err(|e| {
-                let text = e.to_string();
-                let reason = text.split_once(": ").map_or(text.as_str(), |x| x.1);
-                ScenarioError::Key {
-                    key: "vehicle.linear".into(),
-                    reason: reason.to_string(),
+        match v.kind {
+            crate::model::VehicleKind::Linear => self.validate_linear_vehicle(),
+            crate::model::VehicleKind::FullCar => self.validate_full_car(),
+            crate::model::VehicleKind::TwoDof => {
+                if v.cars != 1 {
+                    return Err(range(
+                        "vehicle.cars",
+                        v.cars,
+                        "a train needs vehicle.kind = \"half-car\" (the 2-DOF vehicle is one \
+                         wheel)"
+                            .to_string(),
+                    ));
                 }
+                Ok(())
+            }
+            crate::model::VehicleKind::HalfCar => self.validate_half_car(),
+        }
+    }
+
+    /// `vehicle.kind = "linear"`: one vehicle, its matrices checked.
+    fn validate_linear_vehicle(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        if v.cars != 1 {
+            return Err(range(
+                "vehicle.cars",
+                v.cars,
+                "a train needs vehicle.kind = \"half-car\" (a linear vehicle is given whole)"
+                    .to_string(),
+            ));
+        }
+        let Some(p) = &v.linear else {
+            return Err(ScenarioError::Key {
+                key: "vehicle.linear".into(),
+                reason: "vehicle.kind = \"linear\" needs the table [vehicle.linear] (mass, \
+                         damping, stiffness, loads_n, wheel_dofs)"
+                    .into(),
             });
+        };
+        let lv = crate::vehicle::builtin::from_matrices(p, v.wheel_radius_m);
+        lv.check().map_err(|e| {
+            let text = e.to_string();
+            let reason = text.split_once(": ").map_or(text.as_str(), |x| x.1);
+            ScenarioError::Key {
+                key: "vehicle.linear".into(),
+                reason: reason.to_string(),
+            }
+        })
+    }
+
+    /// `vehicle.kind = "full-car"`: two rails, positive parameters, the wheels on the rails.
+    fn validate_full_car(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        if self.track.rails != 2 {
+            return Err(range(
+                "vehicle.kind",
+                "\"full-car\"",
+                "needs two rails: set track.rails = 2".to_string(),
+            ));
         }
-        if v.kind == crate::model::VehicleKind::FullCar {
-            if self.track.rails != 2 {
-                return Err(range(
-                    "vehicle.kind",
-                    "\"full-car\"",
-                    "needs two rails: set track.rails = 2".to_string(),
-                ));
-            }
-            let f = &v.full_car;
-            for (key, val) in [
-                ("car_body_mass_kg", f.car_body_mass_kg),
-                (
-                    "car_body_pitch_inertia_kg_m2",
-                    f.car_body_pitch_inertia_kg_m2,
-                ),
-                ("car_body_roll_inertia_kg_m2", f.car_body_roll_inertia_kg_m2),
-                ("bogie_mass_kg", f.bogie_mass_kg),
-                ("bogie_pitch_inertia_kg_m2", f.bogie_pitch_inertia_kg_m2),
-                ("bogie_roll_inertia_kg_m2", f.bogie_roll_inertia_kg_m2),
-                ("wheelset_mass_kg", f.wheelset_mass_kg),
-                ("wheelset_roll_inertia_kg_m2", f.wheelset_roll_inertia_kg_m2),
-                ("primary_stiffness_n_m", f.primary_stiffness_n_m),
-                ("secondary_stiffness_n_m", f.secondary_stiffness_n_m),
-                ("bogie_pivot_half_distance_m", f.bogie_pivot_half_distance_m),
-                ("wheelbase_m", f.wheelbase_m),
-                (
-                    "primary_lateral_half_spacing_m",
-                    f.primary_lateral_half_spacing_m,
-                ),
-                (
-                    "secondary_lateral_half_spacing_m",
-                    f.secondary_lateral_half_spacing_m,
-                ),
-                ("wheel_contact_spacing_m", f.wheel_contact_spacing_m),
-            ] {
-                positive(&format!("vehicle.full_car.{key}"), val)?;
-            }
-            non_negative(
-                "vehicle.full_car.primary_damping_ns_m",
-                f.primary_damping_ns_m,
-            )?;
-            non_negative(
-                "vehicle.full_car.secondary_damping_ns_m",
-                f.secondary_damping_ns_m,
-            )?;
-            if (f.wheel_contact_spacing_m - self.track.rail_spacing_m).abs()
-                > 1e-9 * self.track.rail_spacing_m
-            {
-                return Err(range(
-                    "vehicle.full_car.wheel_contact_spacing_m",
-                    f.wheel_contact_spacing_m,
-                    format!(
-                        "must equal track.rail_spacing_m = {} m (the wheels run on the rails)",
-                        self.track.rail_spacing_m
-                    ),
-                ));
-            }
-            return Ok(());
+        let f = &v.full_car;
+        for (key, val) in [
+            ("car_body_mass_kg", f.car_body_mass_kg),
+            (
+                "car_body_pitch_inertia_kg_m2",
+                f.car_body_pitch_inertia_kg_m2,
+            ),
+            ("car_body_roll_inertia_kg_m2", f.car_body_roll_inertia_kg_m2),
+            ("bogie_mass_kg", f.bogie_mass_kg),
+            ("bogie_pitch_inertia_kg_m2", f.bogie_pitch_inertia_kg_m2),
+            ("bogie_roll_inertia_kg_m2", f.bogie_roll_inertia_kg_m2),
+            ("wheelset_mass_kg", f.wheelset_mass_kg),
+            ("wheelset_roll_inertia_kg_m2", f.wheelset_roll_inertia_kg_m2),
+            ("primary_stiffness_n_m", f.primary_stiffness_n_m),
+            ("secondary_stiffness_n_m", f.secondary_stiffness_n_m),
+            ("bogie_pivot_half_distance_m", f.bogie_pivot_half_distance_m),
+            ("wheelbase_m", f.wheelbase_m),
+            (
+                "primary_lateral_half_spacing_m",
+                f.primary_lateral_half_spacing_m,
+            ),
+            (
+                "secondary_lateral_half_spacing_m",
+                f.secondary_lateral_half_spacing_m,
+            ),
+            ("wheel_contact_spacing_m", f.wheel_contact_spacing_m),
+        ] {
+            positive(&format!("vehicle.full_car.{key}"), val)?;
         }
-        if v.kind == crate::model::VehicleKind::TwoDof {
-            if v.cars != 1 {
-                return Err(range(
-                    "vehicle.cars",
-                    v.cars,
-                    "a train needs vehicle.kind = \"half-car\" (the 2-DOF vehicle is one wheel)"
-                        .to_string(),
-                ));
-            }
-            return Ok(());
+        non_negative(
+            "vehicle.full_car.primary_damping_ns_m",
+            f.primary_damping_ns_m,
+        )?;
+        non_negative(
+            "vehicle.full_car.secondary_damping_ns_m",
+            f.secondary_damping_ns_m,
+        )?;
+        if (f.wheel_contact_spacing_m - self.track.rail_spacing_m).abs()
+            > 1e-9 * self.track.rail_spacing_m
+        {
+            return Err(range(
+                "vehicle.full_car.wheel_contact_spacing_m",
+                f.wheel_contact_spacing_m,
+                format!(
+                    "must equal track.rail_spacing_m = {} m (the wheels run on the rails)",
+                    self.track.rail_spacing_m
+                ),
+            ));
         }
+        Ok(())
+    }
+
+    /// `vehicle.kind = "half-car"` (and trains of half cars).
+    fn validate_half_car(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
         let h = &v.half_car;
         for (key, value) in [
             ("vehicle.half_car.car_body_mass_kg", h.car_body_mass_kg),
