@@ -30,7 +30,7 @@
 //! vehicle simulator, one message per time step each way, with the rail compliance in every
 //! answer so that the client solves the coupled contact exactly (`interfaces/PROTOCOL.md`,
 //! `interfaces/railtrack_cosim.h`). [`ffi`] holds the C ABI (`interfaces/railtrack.h`), the
-//! FMI 3.0 / 2.0 FMU and the safe handle the Python package uses. [`mod@bench`] measures the
+//! FMI 3.0 / 2.0 FMU and the safe handle the Python package uses. `bench` (feature `bench`) measures the
 //! solver, the transport against socket baselines, and the whole run.
 //!
 //! ## Quick example
@@ -46,6 +46,7 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
 
 pub mod analysis;
+#[cfg(feature = "bench")]
 pub mod bench;
 pub mod codec;
 pub mod contact;

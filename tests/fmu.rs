@@ -252,6 +252,17 @@ fn cosimulate(s: &Scenario, speed_kmh: f64) -> (Vec<f64>, f64) {
             fmu.set_state(saved);
         }
         assert!(converged, "step {k}: no convergence");
+        for (j, &r) in fmu.get(Var::RailIrregularity, m).iter().enumerate() {
+            let x = x_at(j, t + theta * dt);
+            let e = profiles[usize::from(rails[j])]
+                .as_ref()
+                .map_or(0.0, |p| p.at(x));
+            assert!(
+                (r - e).abs() <= 1e-12,
+                "step {k}, wheel {j}: rail_irregularity_m = {r} m, rail {}'s profile {e} m",
+                rails[j]
+            );
+        }
         for (j, &r) in fmu.get(Var::Irregularity, m).iter().enumerate() {
             let e = expected_irregularity(j, x_at(j, t + theta * dt));
             assert!(

@@ -109,10 +109,17 @@ pub enum Var {
     /// The rail of each wheel, 0 (left) or 1 (right) (parameter; default: wheelsets, wheel `j`
     /// on rail `j mod 2` of a two-rail track, all on rail 0 of a one-rail track).
     Rail,
+    /// The rail's own irregularity (profile, joints, corrugation) on each wheel's rail at its
+    /// last collocation position, m (`irregularity_m` without the wheel's flat).
+    RailIrregularity,
+    /// Rail velocity under each wheel at the end of the step, m/s.
+    RailVel,
+    /// Rail acceleration under each wheel at the end of the step, m/s².
+    RailAcc,
 }
 
 /// Every variable in value-reference order.
-pub const VARS: [Var; 17] = [
+pub const VARS: [Var; 20] = [
     Var::Time,
     Var::StaticLoad,
     Var::StartX,
@@ -130,6 +137,9 @@ pub const VARS: [Var; 17] = [
     Var::ProbeSleeperDisp,
     Var::Theta,
     Var::Rail,
+    Var::RailIrregularity,
+    Var::RailVel,
+    Var::RailAcc,
 ];
 
 /// Causality of a variable.
@@ -195,6 +205,9 @@ impl Var {
             Self::ProbeSleeperDisp => "probe_sleeper_disp_m",
             Self::Theta => "collocation_theta",
             Self::Rail => "wheel_rail",
+            Self::RailIrregularity => "rail_irregularity_m",
+            Self::RailVel => "rail_vel_m_s",
+            Self::RailAcc => "rail_acc_m_s2",
         }
     }
 
@@ -206,8 +219,8 @@ impl Var {
             Self::StaticLoad | Self::ContactForce => "N",
             Self::Input if c == Coupling::Force => "N",
             Self::Compliance => "m/N",
-            Self::ProbeRailVel => "m/s",
-            Self::ProbeRailAcc => "m/s2",
+            Self::ProbeRailVel | Self::RailVel => "m/s",
+            Self::ProbeRailAcc | Self::RailAcc => "m/s2",
             Self::Theta | Self::Rail => "1",
             _ => "m",
         }
@@ -270,6 +283,11 @@ impl Var {
             Self::ProbeSleeperDisp => "Displacement of the sleeper nearest each probe",
             Self::Theta => "Collocation fraction of the track's time integration scheme",
             Self::Rail => "Rail of each wheel: 0 (left) or 1 (right)",
+            Self::RailIrregularity => {
+                "Rail irregularity on each wheel's rail at its collocation position (no flat)"
+            }
+            Self::RailVel => "Rail velocity under each wheel at the end of the step",
+            Self::RailAcc => "Rail acceleration under each wheel at the end of the step",
         }
     }
 }
@@ -281,14 +299,14 @@ pub struct Layout {
     pub n: usize,
     /// Probes P.
     pub p: usize,
-    offsets: [usize; 18],
+    offsets: [usize; 21],
 }
 
 impl Layout {
     /// The layout for N wheels and P probes.
     #[must_use]
     pub fn new(n: usize, p: usize) -> Self {
-        let mut offsets = [0; 18];
+        let mut offsets = [0; 21];
         for (i, v) in VARS.iter().enumerate() {
             let len = match v.shape() {
                 Shape::Scalar => 1,
@@ -641,6 +659,9 @@ impl Model {
             self.vals[l.range(Var::RailDisp).start + j] = o.rail_disp_m;
             self.vals[l.range(Var::WFree).start + j] = 0.0;
             self.vals[l.range(Var::Irregularity).start + j] = self.irr.at(j, starts[j]);
+            self.vals[l.range(Var::RailIrregularity).start + j] = o.rail_irregularity_m;
+            self.vals[l.range(Var::RailVel).start + j] = o.rail_vel_m_s;
+            self.vals[l.range(Var::RailAcc).start + j] = o.rail_acc_m_s2;
         }
         self.vals[l.range(Var::Compliance)].fill(0.0);
         self.read_probes();
@@ -796,6 +817,9 @@ impl Model {
                 self.vals[l.range(Var::Penetration).start + j] = a.penetration_m;
                 self.vals[l.range(Var::RailDisp).start + j] = a.rail_disp_m;
                 self.vals[l.range(Var::WFree).start + j] = a.w_free_m;
+                self.vals[l.range(Var::RailIrregularity).start + j] = a.rail_irregularity_m;
+                self.vals[l.range(Var::RailVel).start + j] = a.rail_vel_m_s;
+                self.vals[l.range(Var::RailAcc).start + j] = a.rail_acc_m_s2;
             }
             self.vals[l.range(Var::Compliance)].copy_from_slice(&o.compliance);
             self.steps += 1;
