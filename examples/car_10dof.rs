@@ -20,8 +20,9 @@ use std::time::Duration;
 use clap::Parser;
 use railtrack::cosim::protocol::{kind, Request};
 use railtrack::cosim::transport::{ClientLink, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
+use railtrack::cosim::vehicle_client::run_vehicle;
 use railtrack::scenario::Scenario;
+use railtrack::sim::VehicleCoupling;
 
 /// 10-DOF half car for `railtrack serve`.
 #[derive(Parser)]

@@ -20,9 +20,10 @@ use std::time::Duration;
 use clap::Parser;
 use railtrack::cosim::protocol::{kind, Request};
 use railtrack::cosim::transport::{TransportConfig, TransportKind, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink};
 use railtrack::cosim::Link;
 use railtrack::scenario::Scenario;
+use railtrack::sim::VehicleCoupling;
 
 /// External 2-DOF vehicle for `railtrack serve`.
 #[derive(Parser)]

@@ -11,7 +11,8 @@ use std::time::{Duration, Instant};
 use common::scenario;
 use railtrack::cosim::protocol::{kind, status, Request};
 use railtrack::cosim::transport::{ClientLink, TransportError, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
+use railtrack::cosim::vehicle_client::run_vehicle;
+use railtrack::sim::VehicleCoupling;
 use railtrack::sim::{run_speed, HistoryRow};
 
 fn instance(name: &str) -> String {

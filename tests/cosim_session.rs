@@ -6,10 +6,11 @@ mod common;
 
 use common::scenario;
 use railtrack::cosim::protocol::{coupling, flags, kind, status, Request, Response};
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
 use railtrack::sim::run_speed;
+use railtrack::sim::VehicleCoupling;
 
 fn max_force_diff(s: &Scenario, mode: VehicleCoupling) -> (f64, f64, usize) {
     let reference = run_speed(s, 300.0, &mut |_, _| {}).unwrap();

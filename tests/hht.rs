@@ -6,8 +6,9 @@
 mod common;
 
 use common::{rel, scenario};
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
+use railtrack::sim::VehicleCoupling;
 use railtrack::sim::{run_speed, InProcess};
 
 #[test]

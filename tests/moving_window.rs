@@ -6,9 +6,10 @@
 mod common;
 
 use common::scenario;
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
+use railtrack::sim::VehicleCoupling;
 use railtrack::sim::{run_speed, SpeedRun};
 
 fn peak(r: &SpeedRun, f: impl Fn(&railtrack::sim::HistoryRow) -> f64) -> f64 {

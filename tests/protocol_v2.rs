@@ -6,10 +6,11 @@ mod common;
 
 use common::scenario;
 use railtrack::cosim::protocol::{coupling, flags, kind, status, Request, Response, MAX_WHEELS};
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
 use railtrack::scenario::Scenario;
 use railtrack::sim::run_speed;
+use railtrack::sim::VehicleCoupling;
 
 fn cosim_matches_in_process(s: &Scenario, speed: f64) -> (usize, f64) {
     let reference = run_speed(s, speed, &mut |_, _| {}).unwrap();

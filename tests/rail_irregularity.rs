@@ -7,11 +7,12 @@
 mod common;
 
 use common::{rel, scenario};
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
 use railtrack::irregularity::{psd_m2_per_rad_m, RailProfile};
 use railtrack::model::{Corrugation, Joint, Psd};
 use railtrack::sim::run_speed;
+use railtrack::sim::VehicleCoupling;
 
 const TAU: f64 = 2.0 * std::f64::consts::PI;
 

@@ -5,9 +5,10 @@
 mod common;
 
 use common::{rel, scenario};
-use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, DirectLink};
 use railtrack::cosim::Session;
 use railtrack::model::{HalfCar, GRAVITY_M_S2};
+use railtrack::sim::VehicleCoupling;
 use railtrack::sim::{run_speed, InProcess};
 use railtrack::vehicle::builtin::{half_car_train, two_dof};
 

@@ -15,11 +15,12 @@ use std::time::{Duration, Instant};
 use common::scenario;
 use railtrack::cosim::protocol::{coupling, kind, status, Request, Response, WheelInput};
 use railtrack::cosim::transport::{ClientLink, TransportConfig, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
+use railtrack::cosim::vehicle_client::run_vehicle;
 use railtrack::cosim::zenoh_link::{loopback_config_json5, pack, unpack};
 use railtrack::cosim::Client;
 use railtrack::cosim::Link;
 use railtrack::sim::HistoryRow;
+use railtrack::sim::VehicleCoupling;
 
 fn instance(name: &str) -> String {
     format!("ztest-{}-{name}", std::process::id())

@@ -14,9 +14,10 @@ use serde::Serialize;
 
 use crate::contact::{ContactLaw, ContactSolver};
 use crate::cosim::transport::{ClientLink, WaitMode};
-use crate::cosim::vehicle_client::{run_vehicle, VehicleCoupling};
+use crate::cosim::vehicle_client::run_vehicle;
 use crate::scenario::Scenario;
 use crate::sim::run_speed;
+use crate::sim::VehicleCoupling;
 use crate::solver::{integrator_of, TrackState, TrackStepper, TrackSystem};
 
 pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};

@@ -8,9 +8,9 @@ use serde_json::{json, Value};
 
 use super::report::Launcher;
 use crate::cosim::transport::{ClientLink, WaitMode};
-use crate::cosim::vehicle_client::{RemoteTrack, VehicleCoupling};
+use crate::cosim::vehicle_client::RemoteTrack;
 use crate::scenario::Scenario;
-use crate::sim::{scenario_vehicle, Coupled, Coupling};
+use crate::sim::{scenario_vehicle, Coupled, VehicleCoupling};
 use crate::stats::{histogram, latency};
 
 /// Steps per reported window.
@@ -63,7 +63,7 @@ pub fn run(
         let (vehicle, wheels, coeffs) =
             scenario_vehicle(&s, speed_kmh).map_err(|e| e.to_string())?;
         let track = RemoteTrack::new(&mut link, VehicleCoupling::Exact, coeffs.collocation, dt);
-        let mut sim = Coupled::new(track, vehicle, wheels, coeffs, Coupling::Implicit)
+        let mut sim = Coupled::new(track, vehicle, wheels, coeffs, VehicleCoupling::Exact)
             .map_err(|e| e.to_string())?;
         sim.plan_steps(steps);
         let me = std::process::id();

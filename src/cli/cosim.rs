@@ -7,8 +7,9 @@ use railtrack::scenario::Scenario;
 
 use railtrack::cosim::server::{serve, ServeOptions};
 use railtrack::cosim::transport::{TransportConfig, TransportKind, WaitMode};
-use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink, VehicleCoupling};
+use railtrack::cosim::vehicle_client::{run_vehicle, TimedLink};
 use railtrack::cosim::Link;
+use railtrack::sim::VehicleCoupling;
 
 /// Serve the scenario's track as a co-simulation server over iceoryx2 shared memory.
 #[derive(Debug, clap::Args)]

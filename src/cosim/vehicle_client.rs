@@ -15,46 +15,9 @@ use super::protocol::{
 use crate::contact::ContactNotConverged;
 use crate::scenario::Scenario;
 use crate::sim::{
-    run_coupled, scenario_vehicle, Coupled, Coupling, HistoryRow, SimError, TrackSide,
+    run_coupled, scenario_vehicle, Coupled, HistoryRow, SimError, TrackSide, VehicleCoupling,
 };
 use crate::track::ProbeValues;
-
-/// How the vehicle couples to the track.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VehicleCoupling {
-    /// One exchange per step: each answer carries the compliance of the next step, the client
-    /// solves the coupled contact itself and sends the force (force coupling, `PREPARE_NEXT`).
-    Exact,
-    /// Two exchanges per step: a tentative step returns this step's compliance, then the client
-    /// commits with the solved force.
-    Iterations,
-    /// One exchange per step, displacement coupling: the client predicts its wheel displacement
-    /// with the previous step's force and the server solves the contact (explicit, first order).
-    Explicit,
-}
-
-impl VehicleCoupling {
-    /// Name used on the command line and in `cosim.json`.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Exact => "exact",
-            Self::Iterations => "iterations",
-            Self::Explicit => "explicit",
-        }
-    }
-
-    /// Parses [`Self::name`].
-    #[must_use]
-    pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "exact" => Some(Self::Exact),
-            "iterations" => Some(Self::Iterations),
-            "explicit" => Some(Self::Explicit),
-            _ => None,
-        }
-    }
-}
 
 /// Sends one request and waits for its answer.
 pub trait Exchange {
@@ -67,9 +30,9 @@ pub trait Exchange {
     fn exchange(&mut self, request: &Request) -> Result<&Response, Self::Error>;
 }
 
-/// Errors of a vehicle run.
+/// Errors of a vehicle run against a remote track (a server reached over a transport).
 #[derive(Debug, Error)]
-pub enum VehicleError {
+pub enum RemoteError {
     /// The transport failed.
     #[error("transport: {0}")]
     Transport(Box<dyn std::error::Error + Send + Sync>),
@@ -105,11 +68,11 @@ pub struct VehicleRun {
     pub exchanges: usize,
 }
 
-fn check(what: &str, r: &Response) -> Result<(), VehicleError> {
+fn check(what: &str, r: &Response) -> Result<(), RemoteError> {
     if r.header.status == status::OK {
         Ok(())
     } else {
-        Err(VehicleError::Refused {
+        Err(RemoteError::Refused {
             what: what.to_string(),
             status: r.header.status,
             message: r.message_str().to_string(),
@@ -170,12 +133,12 @@ impl<'a, E: Exchange> RemoteTrack<'a, E> {
         self
     }
 
-    fn exchange(&mut self, what: &str) -> Result<&Response, VehicleError> {
+    fn exchange(&mut self, what: &str) -> Result<&Response, RemoteError> {
         self.exchanges += 1;
         let r = self
             .link
             .exchange(&self.req)
-            .map_err(|e| VehicleError::Transport(Box::new(e)))?;
+            .map_err(|e| RemoteError::Transport(Box::new(e)))?;
         check(what, r)?;
         Ok(r)
     }
@@ -185,12 +148,12 @@ impl<'a, E: Exchange> RemoteTrack<'a, E> {
     ///
     /// # Errors
     /// The transport failed.
-    pub fn exchange_raw(&mut self, request: &Request) -> Result<i32, VehicleError> {
+    pub fn exchange_raw(&mut self, request: &Request) -> Result<i32, RemoteError> {
         self.exchanges += 1;
         let r = self
             .link
             .exchange(request)
-            .map_err(|e| VehicleError::Transport(Box::new(e)))?;
+            .map_err(|e| RemoteError::Transport(Box::new(e)))?;
         Ok(r.header.status)
     }
 
@@ -220,7 +183,7 @@ fn probe_of(r: &Response) -> ProbeValues {
 }
 
 impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
-    type Error = VehicleError;
+    type Error = RemoteError;
 
     fn length_m(&self) -> f64 {
         self.length_m
@@ -232,7 +195,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         loads_n: &[f64],
         radius_m: f64,
         next_x_c: &[f64],
-    ) -> Result<(), VehicleError> {
+    ) -> Result<(), RemoteError> {
         let n = x_m.len();
         let req = &mut self.req;
         *req = Request::default();
@@ -262,7 +225,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         let theta = self.theta;
         let r = self.exchange("handshake")?;
         if (r.theta - theta).abs() > 1e-15 {
-            return Err(VehicleError::Refused {
+            return Err(RemoteError::Refused {
                 what: "handshake".into(),
                 status: status::INVALID_VALUE,
                 message: format!(
@@ -291,7 +254,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         Ok(())
     }
 
-    fn begin(&mut self, x_c: &[f64]) -> Result<(), VehicleError> {
+    fn begin(&mut self, x_c: &[f64]) -> Result<(), RemoteError> {
         let n = self.n;
         for j in 0..n {
             self.req.wheels[j].x_m = x_c[j];
@@ -330,7 +293,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         q_n: &[f64],
         x_end: &[f64],
         next_x_c: Option<&[f64]>,
-    ) -> Result<(), VehicleError> {
+    ) -> Result<(), RemoteError> {
         let n = self.n;
         let prepare = self.mode == VehicleCoupling::Exact && next_x_c.is_some();
         let h = &mut self.req.header;
@@ -370,7 +333,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         r_m: &[f64],
         x_end: &[f64],
         q_n: &mut [f64],
-    ) -> Option<Result<(), VehicleError>> {
+    ) -> Option<Result<(), RemoteError>> {
         let n = self.n;
         let h = &mut self.req.header;
         h.step_index = self.step;
@@ -419,20 +382,16 @@ pub fn run_vehicle<E: Exchange>(
     scenario: &Scenario,
     speed_kmh: f64,
     mode: VehicleCoupling,
-) -> Result<VehicleRun, VehicleError> {
+) -> Result<VehicleRun, RemoteError> {
     let (vehicle, wheels, coeffs) =
-        scenario_vehicle(scenario, speed_kmh).map_err(|e| VehicleError::Model(e.to_string()))?;
+        scenario_vehicle(scenario, speed_kmh).map_err(|e| RemoteError::Model(e.to_string()))?;
     let track = RemoteTrack::new(link, mode, coeffs.collocation, coeffs.dt_s)
         .with_rails(&vehicle.wheel_rails);
-    let coupling = if mode == VehicleCoupling::Explicit {
-        Coupling::Explicit
-    } else {
-        Coupling::Implicit
-    };
-    let unwrap = |e: SimError<VehicleError>| match e {
+    let coupling = mode;
+    let unwrap = |e: SimError<RemoteError>| match e {
         SimError::Track(e) => e,
-        SimError::Contact { source, .. } => VehicleError::Contact(source),
-        e => VehicleError::Model(e.to_string()),
+        SimError::Contact { source, .. } => RemoteError::Contact(source),
+        e => RemoteError::Model(e.to_string()),
     };
     let mut sim = Coupled::new(track, vehicle, wheels, coeffs, coupling).map_err(unwrap)?;
     let total = (scenario.solver.duration_s / scenario.solver.dt_s).round() as usize;

@@ -130,14 +130,49 @@ pub enum SimError<E: std::error::Error + 'static> {
     Unsupported(String),
 }
 
-/// How the vehicle couples to the track.
+/// How a vehicle couples to a track side: the one coupling type of the vehicle side (the
+/// track side's is [`crate::track::Coupling`], what the track is sent: displacements or
+/// forces).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Coupling {
-    /// The contact of each step solved with the track's compliance (exact).
-    Implicit,
-    /// The track side solves the contact with the wheel displacements predicted from the
-    /// previous step's forces (first order in Δt).
+pub enum VehicleCoupling {
+    /// One exchange per step: the contact of each step solved with the track's compliance of
+    /// that step (exact), prepared with the previous answer (force coupling, `PREPARE_NEXT`).
+    Exact,
+    /// Two exchanges per step: a tentative step returns this step's compliance, then the
+    /// client commits with the solved force (exact, as `Exact`).
+    Iterations,
+    /// One exchange per step, displacement coupling: the wheel displacement predicted with the
+    /// previous step's force, the contact solved by the track side (first order in Δt).
     Explicit,
+}
+
+impl VehicleCoupling {
+    /// Name used on the command line and in `cosim.json`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Iterations => "iterations",
+            Self::Explicit => "explicit",
+        }
+    }
+
+    /// Parses [`Self::name`].
+    #[must_use]
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "exact" => Some(Self::Exact),
+            "iterations" => Some(Self::Iterations),
+            "explicit" => Some(Self::Explicit),
+            _ => None,
+        }
+    }
+
+    /// Whether the contact of a step is solved with that step's compliance.
+    #[must_use]
+    pub fn is_implicit(self) -> bool {
+        self != Self::Explicit
+    }
 }
 
 /// Steady motion of the wheels: the leading wheel at `start_x_m + speed t`, the others at fixed
@@ -196,7 +231,7 @@ pub struct Coupled<T: TrackSide> {
     next: VehicleState,
     wheels: WheelSet,
     contact: ContactSolver,
-    coupling: Coupling,
+    coupling: VehicleCoupling,
     dt_s: f64,
     theta: f64,
     step: usize,
@@ -227,7 +262,7 @@ impl<T: TrackSide> Coupled<T> {
         vehicle: LinearVehicle,
         wheels: WheelSet,
         coeffs: StepCoefficients,
-        coupling: Coupling,
+        coupling: VehicleCoupling,
     ) -> Result<Self, SimError<T::Error>> {
         let stepper = VehicleStepper::new(&vehicle, coeffs)?;
         let m = vehicle.n_wheels();
@@ -424,7 +459,7 @@ impl<T: TrackSide> Coupled<T> {
         self.stepper.begin_with(&self.state, &self.q[..m]);
         let mut iterations = 0;
         match self.coupling {
-            Coupling::Implicit => {
+            VehicleCoupling::Exact | VehicleCoupling::Iterations => {
                 self.track.begin(&self.x_c).map_err(SimError::Track)?;
                 self.z_free[..m].copy_from_slice(self.stepper.z_free());
                 for (l, s) in self.laws[m..].iter_mut().zip(self.track.unilateral_laws()) {
@@ -450,7 +485,7 @@ impl<T: TrackSide> Coupled<T> {
                     .finish(&self.q, &self.x_end, next)
                     .map_err(SimError::Track)?;
             }
-            Coupling::Explicit => {
+            VehicleCoupling::Explicit => {
                 let v = self.stepper.compliance();
                 let zf = self.stepper.z_free();
                 for i in 0..m {
@@ -585,7 +620,7 @@ impl Coupled<LocalTrack> {
         track
             .set_rails(&vehicle.wheel_rails)
             .map_err(SimError::Track)?;
-        Self::new(track, vehicle, wheels, coeffs, Coupling::Implicit)
+        Self::new(track, vehicle, wheels, coeffs, VehicleCoupling::Exact)
     }
 }
 
