@@ -3,6 +3,7 @@
 //! every constant, are compared with the Rust side.
 
 use std::mem::{align_of, offset_of, size_of};
+use std::path::Path;
 use std::process::Command;
 
 use railtrack::cosim::protocol::*;
@@ -212,4 +213,63 @@ fn rust_type_names_are_the_documented_ones() {
         assert_eq!(Request::type_name(), REQUEST_TYPE_NAME);
         assert_eq!(Response::type_name(), RESPONSE_TYPE_NAME);
     }
+}
+
+/// The ctypes mirror of `examples/python/railtrack_cosim.py` (what a Python client built from
+/// `interfaces/` alone sends through iceoryx2) has the Rust types' sizes, alignments, field
+/// offsets, constants and type names. It is loaded with a stand-in for the `iceoryx2` module,
+/// so only `python3` is needed; without it the test is skipped with a message.
+#[test]
+fn the_python_ctypes_mirror_matches_the_rust_types() {
+    if Command::new("python3").arg("--version").output().is_err() {
+        eprintln!("SKIPPED: python3 not found; the ctypes mirror is not checked");
+        return;
+    }
+    let (rust, _) = layout! {
+        Header / "Header": [version, kind, sequence, step_index, time_s, flags, status];
+        WheelInput / "WheelInput": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m, static_load_n, radius_m, rail, reserved];
+        Request / "Request": [header, dt_s, contact_parameter, n_wheels, coupling, contact_model, wait, wheels, path];
+        WheelOutput / "WheelOutput": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m];
+        ProbeOutput / "ProbeOutput": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail, reserved];
+        Response / "Response": [header, dt_s, theta, track_length_m, n_dof, n_wheels, n_probes, wait, wheels, compliance, next_compliance, probes, message];
+    };
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/python");
+    let script = r#"
+import ctypes, sys, types
+sys.modules["iceoryx2"] = types.ModuleType("iceoryx2")
+import railtrack_cosim as m
+for s in (m.Header, m.WheelInput, m.Request, m.WheelOutput, m.ProbeOutput, m.Response):
+    print(f"{s.__name__} size {ctypes.sizeof(s)}")
+    print(f"{s.__name__} align {ctypes.alignment(s)}")
+    for f, _ in s._fields_:
+        print(f"{s.__name__}.{f} {getattr(s, f).offset}")
+print("consts", m.PROTOCOL_VERSION, m.MAX_WHEELS, m.MAX_PROBES, m.MESSAGE_LEN, m.PATH_LEN)
+print("names", m.Header.type_name(), m.Request.type_name(), m.Response.type_name())
+"#;
+    let o = Command::new("python3")
+        .args(["-c", script])
+        .env("PYTHONPATH", &dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success(),
+        "python3: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let mut lines: Vec<&str> = text.lines().collect();
+    let names = lines.pop().unwrap();
+    let consts = lines.pop().unwrap();
+    assert_eq!(
+        lines, rust,
+        "ctypes layout of examples/python/railtrack_cosim.py"
+    );
+    assert_eq!(
+        consts,
+        format!("consts {PROTOCOL_VERSION} {MAX_WHEELS} {MAX_PROBES} {MESSAGE_LEN} {PATH_LEN}")
+    );
+    assert_eq!(
+        names,
+        format!("names railtrack_cosim_header_v2 {REQUEST_TYPE_NAME} {RESPONSE_TYPE_NAME}")
+    );
 }
