@@ -9,15 +9,14 @@
 
 use thiserror::Error;
 
-use super::protocol::{
-    coupling, flags, kind, status, Request, Response, MAX_WHEELS, PROTOCOL_VERSION,
-};
+use super::protocol::{kind, status, Request, Response, MAX_WHEELS, PROTOCOL_VERSION};
+use super::wire::{handshake_request, step_request};
 use crate::contact::ContactNotConverged;
 use crate::scenario::Scenario;
 use crate::sim::{
     run_coupled, scenario_vehicle, Coupled, HistoryRow, SimError, TrackSide, VehicleCoupling,
 };
-use crate::track::ProbeValues;
+use crate::track::{Coupling, ProbeValues, SessionSetup, StepInput, WheelSetup, WheelStep};
 
 /// Sends one request and waits for its answer.
 pub trait Exchange {
@@ -97,6 +96,9 @@ pub struct RemoteTrack<'a, E: Exchange> {
     rail_disp: [f64; MAX_WHEELS],
     probe: ProbeValues,
     rails: [u8; MAX_WHEELS],
+    /// The wheels' inputs of the current step (filled field by field, sent through
+    /// [`super::wire::step_request`]).
+    steps: [WheelStep; MAX_WHEELS],
     /// Round trips made.
     pub exchanges: usize,
 }
@@ -120,6 +122,7 @@ impl<'a, E: Exchange> RemoteTrack<'a, E> {
             rail_disp: [0.0; MAX_WHEELS],
             probe: ProbeValues::nan(),
             rails: [0; MAX_WHEELS],
+            steps: [WheelStep::default(); MAX_WHEELS],
             exchanges: 0,
         }
     }
@@ -155,6 +158,17 @@ impl<'a, E: Exchange> RemoteTrack<'a, E> {
             .exchange(request)
             .map_err(|e| RemoteError::Transport(Box::new(e)))?;
         Ok(r.header.status)
+    }
+
+    /// Fills the request of this step from the wheels' typed inputs.
+    fn send_step(&mut self, tentative: bool, prepare_next: bool) {
+        let input = StepInput {
+            wheels: &self.steps[..self.n],
+            tentative,
+            prepare_next,
+        };
+        // The wheel count was checked at the start.
+        let _ = step_request(&mut self.req, self.step, self.dt_s, &input);
     }
 
     fn take_prepared(&mut self, r_next_w_free: &[f64], r_next_h: &[f64]) {
@@ -197,29 +211,41 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         next_x_c: &[f64],
     ) -> Result<(), RemoteError> {
         let n = x_m.len();
-        let req = &mut self.req;
-        *req = Request::default();
-        req.header.kind = kind::HANDSHAKE;
-        req.header.flags = if self.mode == VehicleCoupling::Exact {
-            flags::PREPARE_NEXT
-        } else {
-            0
+        if n > MAX_WHEELS {
+            return Err(RemoteError::Model(format!(
+                "{n} wheels: a message holds at most {MAX_WHEELS}"
+            )));
+        }
+        let wheels: Vec<WheelSetup> = (0..n)
+            .map(|j| WheelSetup {
+                x_m: x_m[j],
+                static_load_n: loads_n[j],
+                radius_m,
+                rail: self.rails[j],
+            })
+            .collect();
+        let setup = SessionSetup {
+            wheels: &wheels,
+            coupling: if self.mode == VehicleCoupling::Explicit {
+                Coupling::Displacement
+            } else {
+                Coupling::Force
+            },
+            law: None,
+            next_x_m: (self.mode == VehicleCoupling::Exact).then_some(next_x_c),
         };
-        req.dt_s = self.dt_s;
-        req.n_wheels = n as u32;
-        req.coupling = if self.mode == VehicleCoupling::Explicit {
-            coupling::DISPLACEMENT
-        } else {
-            coupling::FORCE
-        };
-        req.contact_model = super::protocol::contact_model::SCENARIO;
-        for j in 0..n.min(MAX_WHEELS) {
-            let w = &mut req.wheels[j];
-            w.x_end_m = x_m[j];
-            w.static_load_n = loads_n[j];
-            w.radius_m = radius_m;
-            w.next_x_m = next_x_c[j];
-            w.rail = u32::from(self.rails[j]);
+        handshake_request(
+            &mut self.req,
+            self.dt_s,
+            super::protocol::wait::BUSY,
+            &setup,
+        )
+        .map_err(RemoteError::Model)?;
+        for (s, &x) in self.steps.iter_mut().zip(x_m) {
+            *s = WheelStep {
+                x_end_m: x,
+                ..WheelStep::default()
+            };
         }
         self.n = n;
         let theta = self.theta;
@@ -257,19 +283,16 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
     fn begin(&mut self, x_c: &[f64]) -> Result<(), RemoteError> {
         let n = self.n;
         for j in 0..n {
-            self.req.wheels[j].x_m = x_c[j];
+            self.steps[j].x_m = x_c[j];
         }
         if self.prepared {
             return Ok(());
         }
         // Tentative step with no force: this step's free rail response and compliance.
-        self.req.header.step_index = self.step;
-        self.req.header.time_s = self.step as f64 * self.dt_s;
-        self.req.header.sequence += 1;
-        self.req.header.flags = flags::TENTATIVE;
-        for j in 0..n {
-            self.req.wheels[j].force_n = 0.0;
+        for s in &mut self.steps[..n] {
+            s.force_n = 0.0;
         }
+        self.send_step(true, false);
         let r = self.exchange("tentative step")?;
         let (mut wf, mut h) = ([0.0; MAX_WHEELS], [0.0; MAX_WHEELS * MAX_WHEELS]);
         for j in 0..n {
@@ -296,17 +319,13 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
     ) -> Result<(), RemoteError> {
         let n = self.n;
         let prepare = self.mode == VehicleCoupling::Exact && next_x_c.is_some();
-        let h = &mut self.req.header;
-        h.step_index = self.step;
-        h.time_s = self.step as f64 * self.dt_s;
-        h.sequence += 1;
-        h.flags = if prepare { flags::PREPARE_NEXT } else { 0 };
         for j in 0..n {
-            let w = &mut self.req.wheels[j];
-            w.x_end_m = x_end[j];
-            w.force_n = q_n[j];
-            w.next_x_m = next_x_c.map_or(0.0, |x| x[j]);
+            let s = &mut self.steps[j];
+            s.x_end_m = x_end[j];
+            s.force_n = q_n[j];
+            s.next_x_m = next_x_c.map_or(0.0, |x| x[j]);
         }
+        self.send_step(false, prepare);
         let r = self.exchange("step")?;
         let probe = probe_of(r);
         let mut rail = [0.0; MAX_WHEELS];
@@ -335,18 +354,14 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
         q_n: &mut [f64],
     ) -> Option<Result<(), RemoteError>> {
         let n = self.n;
-        let h = &mut self.req.header;
-        h.step_index = self.step;
-        h.time_s = self.step as f64 * self.dt_s;
-        h.sequence += 1;
-        h.flags = 0;
         for j in 0..n {
-            let w = &mut self.req.wheels[j];
-            w.x_m = x_c[j];
-            w.x_end_m = x_end[j];
-            w.disp_m = z_m[j];
-            w.irregularity_m = r_m[j];
+            let s = &mut self.steps[j];
+            s.x_m = x_c[j];
+            s.x_end_m = x_end[j];
+            s.disp_m = z_m[j];
+            s.irregularity_m = r_m[j];
         }
+        self.send_step(false, false);
         let r = match self.exchange("step") {
             Ok(r) => r,
             Err(e) => return Some(Err(e)),
