@@ -570,9 +570,7 @@ impl Scenario {
     }
 
     fn validate_rail_irregularity(&self) -> Result<(), ScenarioError> {
-        let irr = &self.irregularity;
-        let len = self.track.modelled_length_m();
-        let tr = &irr.track;
+        let tr = &self.irregularity.track;
         positive("irregularity.track.wavelength_min_m", tr.wavelength_min_m)?;
         if !(tr.wavelength_max_m.is_finite() && tr.wavelength_max_m > tr.wavelength_min_m) {
             return Err(range(
@@ -659,6 +657,13 @@ impl Scenario {
                 ));
             }
         }
+        self.validate_joints_and_corrugation()
+    }
+
+    /// `[[irregularity.joints]]` and `[irregularity.corrugation]`.
+    fn validate_joints_and_corrugation(&self) -> Result<(), ScenarioError> {
+        let irr = &self.irregularity;
+        let len = self.track.modelled_length_m();
         for (i, j) in irr.joints.iter().enumerate() {
             let key = |f: &str| format!("irregularity.joints[{i}].{f}");
             within(&key("x_m"), j.x_m, 0.0, len)?;

@@ -170,38 +170,7 @@ pub fn run(
             print(&format!($($t)*))
         };
     }
-    let solver_steps = if quick { 2_000 } else { 20_000 };
-    say!("solver: one time step (track + implicit contact), warm-up excluded");
-    say!(
-        "{:<40} {:>8} {:>7} {:>11} {:>11} {:>10}",
-        "case",
-        "DOF",
-        "wheels",
-        "p50 (µs)",
-        "p99 (µs)",
-        "ns/DOF"
-    );
-    let cases: [(&str, f64, usize, usize); 7] = [
-        ("seed_1epb", 100.0, 1, 1),
-        ("seed_2epb", 100.0, 2, 1),
-        ("seed_4epb", 100.0, 4, 1),
-        ("1km_1epb", 1000.0, 1, 1),
-        ("10km_1epb", 10000.0, 1, 1),
-        ("seed_1epb_4wheels", 100.0, 1, 4),
-        ("seed_1epb_16wheels", 100.0, 1, 16),
-    ];
-    let mut solver = serde_json::Map::new();
-    for (name, len, epb, wheels) in cases {
-        // Scale the step count so that every case takes about the same time.
-        let n =
-            (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
-        let c = solver_case(len, epb, wheels, n);
-        record(name, &c, &mut solver, print)?;
-    }
-    for (name, s, speed_kmh, steps) in coupled_cases(solver_steps)? {
-        let c = coupled_case(&s, speed_kmh, steps)?;
-        record(name, &c, &mut solver, print)?;
-    }
+    let solver = solver_section(quick, print)?;
     say!("\nend to end: the seed run at its highest speed (2 s, Δt = 1e-4 s)");
     let (inp, cos, steps_run) = end_to_end(launcher)?;
     let simulated = steps_run as f64 * 1e-4;
@@ -255,6 +224,81 @@ pub fn run(
             }
         }
     }
+    let slow = slow_peer_section(quick, launcher, print)?;
+    let json = serde_json::json!({
+        "samples": samples,
+        "wait_slow_peer_1ms": slow,
+        "solver": solver,
+        "transport": transport,
+        "transport_16_wheels": transport16,
+        "end_to_end": {
+            "in_process_s": inp,
+            "cosim_s": cos,
+            "simulated_s": simulated,
+            "in_process_real_time_factor": simulated / inp,
+            "cosim_real_time_factor": simulated / cos,
+        },
+    });
+    Ok(BenchReport { json, curves })
+}
+
+/// The solver table of [`run`]: the step cases and the coupled cases.
+fn solver_section(
+    quick: bool,
+    print: &mut dyn FnMut(&str),
+) -> Result<serde_json::Map<String, serde_json::Value>, String> {
+    macro_rules! say {
+        ($($t:tt)*) => {
+            print(&format!($($t)*))
+        };
+    }
+    let solver_steps = if quick { 2_000 } else { 20_000 };
+    say!("solver: one time step (track + implicit contact), warm-up excluded");
+    say!(
+        "{:<40} {:>8} {:>7} {:>11} {:>11} {:>10}",
+        "case",
+        "DOF",
+        "wheels",
+        "p50 (µs)",
+        "p99 (µs)",
+        "ns/DOF"
+    );
+    let cases: [(&str, f64, usize, usize); 7] = [
+        ("seed_1epb", 100.0, 1, 1),
+        ("seed_2epb", 100.0, 2, 1),
+        ("seed_4epb", 100.0, 4, 1),
+        ("1km_1epb", 1000.0, 1, 1),
+        ("10km_1epb", 10000.0, 1, 1),
+        ("seed_1epb_4wheels", 100.0, 1, 4),
+        ("seed_1epb_16wheels", 100.0, 1, 16),
+    ];
+    let mut solver = serde_json::Map::new();
+    for (name, len, epb, wheels) in cases {
+        // Scale the step count so that every case takes about the same time.
+        let n =
+            (solver_steps * 1500 / ((len / 0.6) as usize * (2 * epb + 1))).clamp(200, solver_steps);
+        let c = solver_case(len, epb, wheels, n);
+        record(name, &c, &mut solver, print)?;
+    }
+    for (name, s, speed_kmh, steps) in coupled_cases(solver_steps)? {
+        let c = coupled_case(&s, speed_kmh, steps)?;
+        record(name, &c, &mut solver, print)?;
+    }
+    Ok(solver)
+}
+
+/// The slow-peer table of [`run`]: each iceoryx2 wait mode against a peer that answers after
+/// 1 ms.
+fn slow_peer_section(
+    quick: bool,
+    launcher: &dyn Launcher,
+    print: &mut dyn FnMut(&str),
+) -> Result<serde_json::Map<String, serde_json::Value>, String> {
+    macro_rules! say {
+        ($($t:tt)*) => {
+            print(&format!($($t)*))
+        };
+    }
     // The hybrid wait against a slow peer: it answers after 1 ms (sleeping), as a vehicle
     // model busy with its own step would.
     let slow_samples = if quick { 1_000 } else { 5_000 };
@@ -285,19 +329,5 @@ pub fn run(
         v["cpu_us_per_round_trip"] = serde_json::json!({ "client": cpu });
         slow.insert(t.name().to_string(), v);
     }
-    let json = serde_json::json!({
-        "samples": samples,
-        "wait_slow_peer_1ms": slow,
-        "solver": solver,
-        "transport": transport,
-        "transport_16_wheels": transport16,
-        "end_to_end": {
-            "in_process_s": inp,
-            "cosim_s": cos,
-            "simulated_s": simulated,
-            "in_process_real_time_factor": simulated / inp,
-            "cosim_real_time_factor": simulated / cos,
-        },
-    });
-    Ok(BenchReport { json, curves })
+    Ok(slow)
 }

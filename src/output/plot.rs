@@ -230,7 +230,13 @@ pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Re
         line_plot(&path, &what, x_label, ylabel, &series)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
-    // A vehicle on several wheels: every wheel's contact force over the run at the highest speed.
+    write_wheel_forces_plot(runs, out)
+}
+
+/// `contact_force_wheels.png`: a vehicle on several wheels, every wheel's contact force over
+/// the run at the highest speed (nothing for one wheel).
+#[cfg(feature = "plots")]
+fn write_wheel_forces_plot(runs: &[SpeedRun], out: &Path) -> Result<(), String> {
     if let Some(run) = runs
         .iter()
         .filter(|r| r.n_wheels > 1)
