@@ -12,7 +12,7 @@ use pyo3::types::{PyBytes, PyDict};
 use railtrack::cosim::{TransportConfig, WaitMode};
 use railtrack::ffi::{HandleError, HandleErrorKind, TrackHandle};
 use railtrack::scenario::Scenario;
-use railtrack::track::{Coupling, StepInput, StepOutput, WheelAnswer, WheelStep};
+use railtrack::track::{Coupling, StepOutput, WheelAnswer};
 
 fn scenario(text: Option<&str>, name: &str, sets: &[String]) -> PyResult<Scenario> {
     Scenario::from_toml_layers(text, name, sets).map_err(|e| PyValueError::new_err(e.to_string()))
@@ -203,24 +203,12 @@ fn receptance<'py>(
 #[pyclass(unsendable)]
 struct Handle {
     h: Option<TrackHandle>,
-    steps: Vec<WheelStep>,
 }
 
 fn py_err(e: HandleError) -> PyErr {
     match e.kind {
         HandleErrorKind::Argument | HandleErrorKind::Scenario => PyValueError::new_err(e.message),
         _ => PyRuntimeError::new_err(e.message),
-    }
-}
-
-fn need(v: &[f64], n: usize, what: &str) -> PyResult<()> {
-    if v.len() == n {
-        Ok(())
-    } else {
-        Err(PyValueError::new_err(format!(
-            "{what}: {} values; the session has {n} wheel(s)",
-            v.len()
-        )))
     }
 }
 
@@ -293,10 +281,7 @@ impl Handle {
     fn embedded(text: Option<&str>) -> PyResult<Self> {
         let sc = scenario(text, "scenario", &[])?;
         let h = TrackHandle::embedded(&sc).map_err(py_err)?;
-        Ok(Self {
-            h: Some(h),
-            steps: Vec::new(),
-        })
+        Ok(Self { h: Some(h) })
     }
 
     /// A client of `railtrack serve --instance <instance>`; `wait` 0 busy, 1 spin then block,
@@ -316,10 +301,7 @@ impl Handle {
         };
         let h = TrackHandle::client(instance, &TransportConfig::iceoryx2(), mode, timeout_s)
             .map_err(py_err)?;
-        Ok(Self {
-            h: Some(h),
-            steps: Vec::new(),
-        })
+        Ok(Self { h: Some(h) })
     }
 
     /// `(dt_s, theta, track_length_m)`.
@@ -389,45 +371,18 @@ impl Handle {
         next_x_m: Option<Vec<f64>>,
         tentative: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let mut steps = std::mem::take(&mut self.steps);
-        let h = self.get()?;
-        let n = h.n_wheels();
-        if n == 0 {
-            return Err(PyRuntimeError::new_err("no session: call handshake first"));
-        }
-        need(&x_m, n, "x_m")?;
-        need(&x_end_m, n, "x_end_m")?;
-        need(&input, n, "input")?;
-        for (v, what) in [(&irregularity_m, "irregularity_m"), (&next_x_m, "next_x_m")] {
-            if let Some(v) = v {
-                need(v, n, what)?;
-            }
-        }
-        let force = h.coupling() == Coupling::Force;
-        if force && irregularity_m.is_some() {
-            return Err(PyValueError::new_err(
-                "irregularity_m: force coupling takes no irregularity (the client solves its \
-                 contact with it)",
-            ));
-        }
-        steps.clear();
-        steps.extend((0..n).map(|j| WheelStep {
-            x_m: x_m[j],
-            x_end_m: x_end_m[j],
-            disp_m: if force { 0.0 } else { input[j] },
-            force_n: if force { input[j] } else { 0.0 },
-            irregularity_m: irregularity_m.as_ref().map_or(0.0, |v| v[j]),
-            next_x_m: next_x_m.as_ref().map_or(0.0, |v| v[j]),
-            ..WheelStep::default()
-        }));
-        let input = StepInput {
-            wheels: &steps,
-            tentative,
-            prepare_next: next_x_m.is_some(),
-        };
-        let r = h.step(&input).map_err(py_err).and_then(|o| answer(py, o));
-        self.steps = steps;
-        r
+        let o = self
+            .get()?
+            .step_arrays(
+                &x_m,
+                &x_end_m,
+                &input,
+                irregularity_m.as_deref(),
+                next_x_m.as_deref(),
+                tentative,
+            )
+            .map_err(py_err)?;
+        answer(py, o)
     }
 
     /// The complete state (embedded handles).

@@ -287,6 +287,12 @@ impl Client {
         Ok(&self.out)
     }
 
+    /// The last typed answer of [`Self::start`] or [`Self::step`].
+    #[must_use]
+    pub fn output(&self) -> &StepOutput {
+        &self.out
+    }
+
     /// `(dt_s, theta, track_length_m)` of the server's answer to the last start (NaN before).
     #[must_use]
     pub fn info(&self) -> (f64, f64, f64) {

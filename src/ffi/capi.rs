@@ -18,7 +18,7 @@ use std::ffi::{c_char, c_int, CStr};
 use super::{catch, HandleError, HandleErrorKind, Poison, TrackHandle, MAX_WHEELS};
 use crate::cosim::transport::{TransportConfig, TransportKind, WaitMode};
 use crate::scenario::Scenario;
-use crate::track::{Coupling, StepInput, StepOutput, WheelStep};
+use crate::track::{Coupling, StepOutput};
 
 /// Version of the C ABI (`RAILTRACK_ABI_VERSION` of the header). 2: the step outputs carry
 /// every answer (penetration, rail velocity and acceleration, rail irregularities, probes),
@@ -108,7 +108,6 @@ fn arg(text: impl Into<String>) -> Failure {
 pub struct Handle {
     inner: TrackHandle,
     poison: Poison,
-    steps: Vec<WheelStep>,
 }
 
 unsafe fn slice<'a>(p: *const f64, n: usize, what: &str) -> Result<&'a [f64], Failure> {
@@ -179,7 +178,6 @@ fn put(out_handle: *mut *mut Handle, inner: TrackHandle) {
     let h = Box::into_raw(Box::new(Handle {
         inner,
         poison: Poison::default(),
-        steps: Vec::with_capacity(MAX_WHEELS),
     }));
     // SAFETY: checked non-null by the caller.
     unsafe { *out_handle = h };
@@ -599,14 +597,7 @@ pub unsafe extern "C" fn railtrack_step(
     next_x_m: *const f64,
     outputs: *const StepOutputs,
 ) -> c_int {
-    if h.is_null() {
-        set_error("handle: null pointer");
-        return RAILTRACK_ERR_ARGUMENT;
-    }
-    // SAFETY: a non-null handle from `railtrack_open_*`; `with` re-borrows it below and this
-    // buffer is used inside the call only.
-    let mut steps = std::mem::take(unsafe { &mut (*h).steps });
-    let code = unsafe {
+    unsafe {
         with(h, |th| {
             let n = th.n_wheels();
             if n == 0 {
@@ -618,46 +609,22 @@ pub unsafe extern "C" fn railtrack_step(
             if step_flags & !3 != 0 {
                 return Err(arg(format!("flags = {step_flags:#x}: unknown bits")));
             }
-            let prepare = step_flags & 2 != 0;
             let x = slice(x_m, n, "x_m")?;
             let xe = slice(x_end_m, n, "x_end_m")?;
             let inp = slice(input, n, "input")?;
             let irr = opt_slice(irregularity_m, n);
-            let nx = if prepare {
+            let nx = if step_flags & 2 != 0 {
                 Some(slice(next_x_m, n, "next_x_m")?)
             } else {
                 None
             };
-            let force = th.coupling() == Coupling::Force;
-            if force && irr.is_some() {
-                return Err(arg(
-                    "irregularity_m: force coupling takes no irregularity (the caller solves \
-                     its contact with it); pass NULL",
-                ));
-            }
-            steps.clear();
-            steps.extend((0..n).map(|j| WheelStep {
-                x_m: x[j],
-                x_end_m: xe[j],
-                disp_m: if force { 0.0 } else { inp[j] },
-                force_n: if force { inp[j] } else { 0.0 },
-                irregularity_m: irr.map_or(0.0, |v| v[j]),
-                next_x_m: nx.map_or(0.0, |v| v[j]),
-                ..WheelStep::default()
-            }));
-            let input = StepInput {
-                wheels: &steps,
-                tentative: step_flags & 1 != 0,
-                prepare_next: prepare,
-            };
-            let o = th.step(&input).map_err(code_of)?;
+            let o = th
+                .step_arrays(x, xe, inp, irr, nx, step_flags & 1 != 0)
+                .map_err(code_of)?;
             write_outputs(o, outputs);
             Ok(())
         })
-    };
-    // SAFETY: as above.
-    unsafe { (*h).steps = steps };
-    code
+    }
 }
 
 /// Writes the embedded session's complete state into `buf` (capacity `cap` bytes) and its

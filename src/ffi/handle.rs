@@ -8,6 +8,7 @@ use crate::cosim::{Client, ClientError, TransportConfig, WaitMode};
 use crate::scenario::Scenario;
 use crate::track::{
     Coupling, IntegratorInfo, SessionSetup, StepInput, StepOutput, TrackSession, WheelSetup,
+    WheelStep,
 };
 
 /// The most wheels a handle takes (the co-simulation protocol's limit).
@@ -81,6 +82,7 @@ pub struct TrackHandle {
     backend: Backend,
     rails: Vec<u8>,
     setup: Vec<WheelSetup>,
+    steps: Vec<WheelStep>,
     n_wheels: usize,
     coupling: Coupling,
 }
@@ -135,6 +137,7 @@ impl TrackHandle {
             backend,
             rails: Vec::new(),
             setup: Vec::with_capacity(MAX_WHEELS),
+            steps: Vec::with_capacity(MAX_WHEELS),
             n_wheels: 0,
             coupling: Coupling::Displacement,
         }
@@ -323,6 +326,87 @@ impl TrackHandle {
             Backend::Embedded(s) => s.step(input)?,
             Backend::Client(c) => c.step(input)?,
         })
+    }
+
+    /// One step from per-wheel arrays (the form of the C ABI and the Python package): the
+    /// collocation positions `x_m`, the end positions `x_end_m`, `input` (the wheel
+    /// displacement in displacement coupling, m; the contact force in force coupling, N), the
+    /// whole irregularity under each wheel (displacement coupling only), and with `next_x_m`
+    /// the next step prepared.
+    ///
+    /// # Errors
+    /// Lengths other than the wheel count, an irregularity in force coupling, or as
+    /// [`Self::step`].
+    pub fn step_arrays(
+        &mut self,
+        x_m: &[f64],
+        x_end_m: &[f64],
+        input: &[f64],
+        irregularity_m: Option<&[f64]>,
+        next_x_m: Option<&[f64]>,
+        tentative: bool,
+    ) -> Result<&StepOutput, HandleError> {
+        let n = self.n_wheels;
+        if n == 0 {
+            return fail(
+                HandleErrorKind::Refused,
+                "no session: start one (railtrack_start or railtrack_handshake) first",
+            );
+        }
+        for (what, len) in [
+            ("x_m", Some(x_m.len())),
+            ("x_end_m", Some(x_end_m.len())),
+            ("input", Some(input.len())),
+            ("irregularity_m", irregularity_m.map(<[f64]>::len)),
+            ("next_x_m", next_x_m.map(<[f64]>::len)),
+        ] {
+            if let Some(len) = len.filter(|&l| l != n) {
+                return fail(
+                    HandleErrorKind::Argument,
+                    format!("{what}: {len} values; the session has {n} wheel(s)"),
+                );
+            }
+        }
+        let force = self.coupling == Coupling::Force;
+        if force && irregularity_m.is_some() {
+            return fail(
+                HandleErrorKind::Argument,
+                "irregularity_m: force coupling takes no irregularity (the caller solves its \
+                 contact with it)",
+            );
+        }
+        let mut steps = std::mem::take(&mut self.steps);
+        steps.clear();
+        steps.extend((0..n).map(|j| WheelStep {
+            x_m: x_m[j],
+            x_end_m: x_end_m[j],
+            disp_m: if force { 0.0 } else { input[j] },
+            force_n: if force { input[j] } else { 0.0 },
+            irregularity_m: irregularity_m.map_or(0.0, |v| v[j]),
+            next_x_m: next_x_m.map_or(0.0, |v| v[j]),
+            ..WheelStep::default()
+        }));
+        let input = StepInput {
+            wheels: &steps,
+            tentative,
+            prepare_next: next_x_m.is_some(),
+        };
+        let r = match &mut self.backend {
+            Backend::Embedded(s) => s.step(&input).map(|_| ()).map_err(HandleError::from),
+            Backend::Client(c) => c.step(&input).map(|_| ()).map_err(HandleError::from),
+        };
+        self.steps = steps;
+        r?;
+        Ok(self.output())
+    }
+
+    /// The last answer of a start or a step.
+    #[must_use]
+    pub fn output(&self) -> &StepOutput {
+        match &self.backend {
+            Backend::Embedded(s) => s.output(),
+            Backend::Client(c) => c.output(),
+        }
     }
 
     /// Back to the state of the start.
