@@ -8,7 +8,7 @@ module railtrack
 
   ! RAILTRACK_ABI_VERSION of railtrack.h (Fortran names are case-insensitive: this one must
   ! not clash with the function railtrack_abi_version).
-  integer(c_int), parameter :: RAILTRACK_MODULE_ABI_VERSION = 1
+  integer(c_int), parameter :: RAILTRACK_MODULE_ABI_VERSION = 3
   integer(c_int), parameter :: RAILTRACK_OK = 0
   integer(c_int), parameter :: RAILTRACK_ERR_ARGUMENT = -1
   integer(c_int), parameter :: RAILTRACK_ERR_SCENARIO = -2

@@ -32,7 +32,7 @@
 extern "C" {
 #endif
 
-#define RAILTRACK_ABI_VERSION 2
+#define RAILTRACK_ABI_VERSION 3
 
 #define RAILTRACK_OK 0
 #define RAILTRACK_ERR_ARGUMENT (-1)
@@ -59,20 +59,26 @@ extern "C" {
 #define RAILTRACK_WILSON_THETA 1u
 #define RAILTRACK_NEWMARK 2u
 #define RAILTRACK_HHT 3u
+#define RAILTRACK_GENERALIZED_ALPHA 4u
 
 typedef struct railtrack_t railtrack_t;
 
 /* The track's integrator: the scheme a client steps its own bodies with for an exact coupling.
  * Newmark: u₁ = u₀ + Δt v₀ + Δt² ((½ − β) a₀ + β a₁), v₁ = v₀ + Δt ((1 − γ) a₀ + γ a₁).
  * HHT-α enforces M a₁ + (1 + α)(C v₁ + K u₁) − α (C v₀ + K u₀) = (1 + α) F₁ − α F₀.
+ * Generalized-α (Chung–Hulbert) enforces
+ *   M [(1 − α_m) a₁ + α_m a₀] + (1 − α_f)(C v₁ + K u₁) + α_f (C v₀ + K u₀) = (1 − α_f) F₁ + α_f F₀
+ * (HHT-α is α_m = 0, α_f = −α).
  * Wilson-θ: linear acceleration (β = 1/6, γ = 1/2) over θΔt, equilibrium at t + θΔt. */
 typedef struct railtrack_integrator_info {
-    uint32_t kind;     /* RAILTRACK_WILSON_THETA, RAILTRACK_NEWMARK or RAILTRACK_HHT */
+    uint32_t kind;     /* RAILTRACK_WILSON_THETA, _NEWMARK, _HHT or _GENERALIZED_ALPHA */
     uint32_t reserved; /* 0 */
     double theta;      /* collocation fraction θ (1 but for Wilson-θ) */
     double beta;       /* Newmark β */
     double gamma;      /* Newmark γ */
     double alpha;      /* HHT α in [-1/3, 0] (0 for the other schemes) */
+    double alpha_m;    /* generalized-α α_m (0 for the other schemes) */
+    double alpha_f;    /* generalized-α α_f (HHT-α: -α; 0 for Wilson-θ and Newmark) */
 } railtrack_integrator_info;
 
 /* Outputs of a start or a step; every pointer may be NULL (not written). Wheel arrays [n] are
@@ -109,8 +115,9 @@ size_t railtrack_last_error(char *buf, size_t len);
 
 /* scenario_toml: TOML text layered over the embedded default scenario (NULL: the default). */
 int railtrack_open_embedded(const char *scenario_toml, railtrack_t **out_handle);
-/* Busy-polling client of `railtrack serve --instance instance`; timeout_s for the server to
- * appear and for every answer, in (0, 3600]. */
+/* Client of `railtrack serve --instance instance`, waiting with the adaptive hybrid (spin, then
+ * block; railtrack_open_client_wait chooses); timeout_s for the server to appear and for every
+ * answer, in (0, 3600]. */
 int railtrack_open_client(const char *instance, double timeout_s, railtrack_t **out_handle);
 /* As railtrack_open_client over transport "iceoryx2" or "zenoh" (`railtrack serve --transport
  * zenoh` on this or another host; needs a library built with the `zenoh` feature, else
@@ -132,8 +139,8 @@ void railtrack_close(railtrack_t *h);
 /* Δt (s), θ and the modelled track length (m); NaN for a client before its handshake. */
 int railtrack_info(railtrack_t *h, double *dt_s, double *theta, double *track_length_m);
 
-/* The track's integrator (embedded handles; RAILTRACK_ERR_UNSUPPORTED for client handles:
- * the protocol's handshake does not carry it yet). */
+/* The track's integrator: its scheme and coefficients (client handles: the server's, from the
+ * answer to their last handshake; before it RAILTRACK_ERR_REFUSED). */
 int railtrack_integrator(railtrack_t *h, railtrack_integrator_info *info);
 
 /* Rails of the first n wheels for the next handshake (rails[j]: 0 left, 1 right; the others

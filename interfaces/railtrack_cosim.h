@@ -1,9 +1,27 @@
 /*
- * railtrack co-simulation protocol, version 2 — the C11 mirror of the Rust wire types.
+ * railtrack co-simulation protocol, version 3 — the C11 mirror of the Rust message records.
  *
- * The wire types of the iceoryx2 services a `railtrack serve` instance offers. Every struct is
- * plain data with natural C layout (no packing); tests/protocol_layout.rs compiles this header
- * and checks size, alignment and every field offset against the Rust types.
+ * A message is a slice of 8-byte words (iceoryx2 slice payload, element type name
+ * RAILTRACK_WORD_TYPE_NAME, size 8, alignment 8) sized to its content: the 64-byte
+ * railtrack_message_header, then the sections its kind, status and counts announce, in this
+ * order (each a whole number of words):
+ *
+ *   HANDSHAKE request          railtrack_handshake_params, n_wheels x railtrack_handshake_wheel
+ *   STEP request               n_wheels x railtrack_step_wheel
+ *   CHECKPOINT/RESTORE request the path: text_len bytes of UTF-8, zero-padded to 8
+ *   other requests             nothing
+ *   response                   [successful HANDSHAKE or PING: railtrack_session_info]
+ *                              n_wheels x railtrack_wheel_output
+ *                              n_matrices x (n_wheels x n_wheels doubles, row-major):
+ *                                the compliance, then (flags & PREPARE_NEXT) the next one
+ *                              n_probes x railtrack_probe_output
+ *                              the status text: text_len bytes of UTF-8, zero-padded to 8
+ *
+ * A refusal (status != OK) carries the header and its text only. A reader checks the version
+ * first, then that the length is exactly what the counts announce (RAILTRACK_STATUS_MALFORMED
+ * otherwise). Every struct is plain data with natural C layout (no packing);
+ * tests/protocol_layout.rs compiles this header and checks size, alignment and every field
+ * offset against the Rust records.
  *
  * Units: SI. Vertical quantities downward positive; contact forces compressive positive.
  * Sequence, coupling modes and the meaning of every field: interfaces/PROTOCOL.md.
@@ -13,38 +31,42 @@
 
 #include <stdint.h>
 
-#define RAILTRACK_PROTOCOL_VERSION 2u
+#define RAILTRACK_PROTOCOL_VERSION 3u
 #define RAILTRACK_MAX_WHEELS 64
 #define RAILTRACK_MAX_PROBES 16
-#define RAILTRACK_MESSAGE_LEN 160
-#define RAILTRACK_PATH_LEN 256
+#define RAILTRACK_MESSAGE_LEN 1024 /* most bytes of a status text + 1 */
+#define RAILTRACK_PATH_LEN 4096    /* most bytes of a checkpoint path + 1 */
+#define RAILTRACK_WORD_BYTES 8
+#define RAILTRACK_HEADER_BYTES 64
+/* Most bytes of a message: the initial_max_slice_len of a publisher, in words, is this / 8. */
+#define RAILTRACK_MAX_REQUEST_BYTES 7776
+#define RAILTRACK_MAX_RESPONSE_BYTES 72832
 
-/* iceoryx2 type names of the payloads (publish-subscribe, no user header). */
-#define RAILTRACK_REQUEST_TYPE_NAME "railtrack_cosim_request_v2"
-#define RAILTRACK_RESPONSE_TYPE_NAME "railtrack_cosim_response_v2"
+/* iceoryx2 type name of the element of every message (publish-subscribe, slice payload). */
+#define RAILTRACK_WORD_TYPE_NAME "railtrack_cosim_v3"
 
 /* Service names, with <instance> the server's --instance and <id> the 32 lowercase hex digits
  * of the client's request publisher id (iceoryx2 UniquePublisherId value, 128 bits; the
  * formats take its high and low 64 bits):
- *   railtrack/<instance>/request              publish-subscribe, client -> server
- *   railtrack/<instance>/request_event        event, wakes a server that blocks
- *   railtrack/<instance>/response/<id>        publish-subscribe, server -> that client only
- *   railtrack/<instance>/response_event/<id>  event, wakes that client when it blocks          */
-#define RAILTRACK_SERVICE_FORMAT_REQUEST "railtrack/%s/request"
-#define RAILTRACK_SERVICE_FORMAT_RESPONSE "railtrack/%s/response/%016llx%016llx"
-#define RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT "railtrack/%s/request_event"
-#define RAILTRACK_SERVICE_FORMAT_RESPONSE_EVENT "railtrack/%s/response_event/%016llx%016llx"
+ *   railtrack/<instance>/v3/request              publish-subscribe, client -> server
+ *   railtrack/<instance>/v3/request_event        event, wakes a server that blocks
+ *   railtrack/<instance>/v3/response/<id>        publish-subscribe, server -> that client only
+ *   railtrack/<instance>/v3/response_event/<id>  event, wakes that client when it blocks
+ * Every service: at most 16 publishers and 4 subscribers, history 0, subscriber buffer 4.  */
+#define RAILTRACK_SERVICE_FORMAT_REQUEST "railtrack/%s/v3/request"
+#define RAILTRACK_SERVICE_FORMAT_RESPONSE "railtrack/%s/v3/response/%016llx%016llx"
+#define RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT "railtrack/%s/v3/request_event"
+#define RAILTRACK_SERVICE_FORMAT_RESPONSE_EVENT "railtrack/%s/v3/response_event/%016llx%016llx"
+#define RAILTRACK_MAX_CLIENTS 16
 
-/* Over zenoh (`railtrack serve --transport zenoh`): the same structs under the key expressions
- * railtrack/<instance>/request (the attachment: the client id, 16 bytes little endian) and
- * railtrack/<instance>/response/<id> (<id>: the client's zenoh session id, 32 hex digits),
- * packed: "RTZ1", u32 total length, then records {u32 skip, u32 len, len bytes} (little-endian
- * integers; skip zero bytes, copy len bytes). interfaces/PROTOCOL.md, "Over zenoh". */
-#define RAILTRACK_ZENOH_PACK_MAGIC "RTZ1"
-#define RAILTRACK_ZENOH_KEY_FORMAT_REQUEST "railtrack/%s/request"
-#define RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE "railtrack/%s/response/%016llx%016llx"
+/* Over zenoh (`railtrack serve --transport zenoh`): the same message bytes under the key
+ * expressions railtrack/<instance>/v3/request (the attachment: the client id, 16 bytes little
+ * endian) and railtrack/<instance>/v3/response/<id> (<id>: the client's zenoh session id, 32 hex
+ * digits). interfaces/PROTOCOL.md, "Over zenoh". */
+#define RAILTRACK_ZENOH_KEY_FORMAT_REQUEST "railtrack/%s/v3/request"
+#define RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE "railtrack/%s/v3/response/%016llx%016llx"
 
-/* railtrack_header.kind */
+/* railtrack_message_header.kind */
 #define RAILTRACK_KIND_HANDSHAKE 1u
 #define RAILTRACK_KIND_STEP 2u
 #define RAILTRACK_KIND_RESET 3u
@@ -54,7 +76,7 @@
 #define RAILTRACK_KIND_PING 7u
 #define RAILTRACK_KIND_RELEASE 8u /* end the session (owner only); the server keeps serving */
 
-/* railtrack_request.coupling */
+/* railtrack_handshake_params.coupling */
 #define RAILTRACK_COUPLING_DISPLACEMENT 1u
 #define RAILTRACK_COUPLING_FORCE 2u
 
@@ -86,85 +108,99 @@
 #define RAILTRACK_STATUS_CHECKPOINT_FAILED 10
 #define RAILTRACK_STATUS_BUSY 11      /* handshake while another live client owns the session */
 #define RAILTRACK_STATUS_NOT_OWNER 12 /* request from a client that does not own the session */
+#define RAILTRACK_STATUS_MALFORMED 13 /* length does not match the counts; a bad section */
 
-typedef struct railtrack_header {
+/* railtrack_session_info.integrator */
+#define RAILTRACK_INTEGRATOR_WILSON_THETA 1u
+#define RAILTRACK_INTEGRATOR_NEWMARK 2u
+#define RAILTRACK_INTEGRATOR_HHT 3u
+#define RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA 4u
+
+/* The first 64 bytes of every message. */
+typedef struct railtrack_message_header {
     uint32_t version;    /* RAILTRACK_PROTOCOL_VERSION */
     uint32_t kind;       /* RAILTRACK_KIND_*; a response echoes it */
-    uint64_t sequence;   /* chosen by the client; a response echoes it */
-    int64_t step_index;  /* request: step from k to k+1; response: index of the state described */
+    uint64_t sequence;   /* client-chosen; a response echoes it */
+    int64_t step_index;  /* request: steps from step_index to step_index + 1; response: the state's */
     double time_s;       /* time of the state at step_index, s (request: step_index * dt) */
-    uint32_t flags;      /* request: RAILTRACK_FLAG_*; response: 0 */
+    uint32_t flags;      /* request: RAILTRACK_FLAG_*; response: PREPARE_NEXT when it carries next_* */
     int32_t status;      /* response: RAILTRACK_STATUS_*; request: 0 */
-} railtrack_header;
+    uint32_t n_wheels;   /* wheel records that follow */
+    uint32_t n_probes;   /* response: probe records that follow; request: 0 */
+    uint32_t n_matrices; /* response: n_wheels x n_wheels matrices that follow (0, 1, 2); request: 0 */
+    uint32_t text_len;   /* bytes of UTF-8 text at the end (path, status text), no NUL */
+    uint32_t wait;       /* how the sender waits (RAILTRACK_WAIT_*) */
+    uint32_t reserved;   /* 0 */
+} railtrack_message_header;
 
-typedef struct railtrack_wheel_input {
-    double x_m;            /* position at the collocation time t + theta*dt, m */
-    double x_end_m;        /* position at t + dt (rail state reported there), m; handshake: at t = 0 */
+/* After the header of a HANDSHAKE request. */
+typedef struct railtrack_handshake_params {
+    double dt_s;              /* must equal the server's solver.dt_s */
+    double contact_parameter; /* RAILTRACK_CONTACT_*: k (N/m) or G (m/N^(2/3)); 0 = scenario's */
+    uint32_t coupling;        /* RAILTRACK_COUPLING_* */
+    uint32_t contact_model;   /* RAILTRACK_CONTACT_* */
+    uint32_t reserved[2];     /* 0 */
+} railtrack_handshake_params;
+
+/* One wheel of a HANDSHAKE request. */
+typedef struct railtrack_handshake_wheel {
+    double x_m;           /* position at step 0 (static equilibrium), m */
+    double next_x_m;      /* collocation position of step 0 (with PREPARE_NEXT), m */
+    double static_load_n; /* static wheel load, N */
+    double radius_m;      /* wheel radius, m */
+    uint32_t rail;        /* 0 left, 1 right (0 on a one-rail track) */
+    uint32_t reserved;    /* 0 */
+} railtrack_handshake_wheel;
+
+/* One wheel of a STEP request. */
+typedef struct railtrack_step_wheel {
+    double x_m;            /* position at the collocation time t + theta dt, m */
+    double x_end_m;        /* position at t + dt, m (where the rail state is reported) */
     double disp_m;         /* wheel displacement at the collocation time, m (displacement coupling) */
-    double vel_m_s;        /* wheel velocity at the collocation time, m/s (informational) */
+    double vel_m_s;        /* wheel velocity there, m/s */
     double force_n;        /* contact force at the collocation time, N (force coupling) */
-    double irregularity_m; /* wheel-side irregularity (flat depth) under the contact, m */
-    double next_x_m;       /* collocation position of the next step, m (RAILTRACK_FLAG_PREPARE_NEXT) */
-    double static_load_n;  /* handshake: static wheel load for the initial equilibrium, N */
-    double radius_m;       /* handshake: wheel radius, m */
-    uint32_t rail;         /* handshake: rail of the wheel, 0 left, 1 right (0 on one rail) */
-    uint32_t reserved;     /* 0 */
-} railtrack_wheel_input;
+    double irregularity_m; /* wheel irregularity under the contact (flat), m (displacement coupling) */
+    double next_x_m;       /* collocation position of the next step (with PREPARE_NEXT), m */
+} railtrack_step_wheel;
 
-typedef struct railtrack_request {
-    railtrack_header header;
-    double dt_s;              /* handshake: time step, s (must equal the server's solver.dt_s) */
-    double contact_parameter; /* handshake: k (N/m) or G (m/N^(2/3)); 0 = the scenario's value */
-    uint32_t n_wheels;        /* wheels used (1..RAILTRACK_MAX_WHEELS, fixed by the handshake) */
-    uint32_t coupling;        /* handshake: RAILTRACK_COUPLING_* */
-    uint32_t contact_model;   /* handshake: RAILTRACK_CONTACT_* */
-    uint32_t wait;            /* how the client waits: RAILTRACK_WAIT_* */
-    railtrack_wheel_input wheels[RAILTRACK_MAX_WHEELS];
-    uint8_t path[RAILTRACK_PATH_LEN]; /* checkpoint/restore file, NUL-terminated UTF-8 */
-} railtrack_request;
+/* After the header of a successful HANDSHAKE or PING response: the track and its integrator. */
+typedef struct railtrack_session_info {
+    double dt_s;           /* accepted time step, s */
+    double track_length_m; /* modelled track length, m */
+    double theta;          /* collocation fraction (Wilson-theta's theta; 1 otherwise) */
+    double beta;           /* Newmark beta of the scheme */
+    double gamma;          /* Newmark gamma of the scheme */
+    double alpha_m;        /* generalized-alpha alpha_m (0 for Wilson-theta, Newmark, HHT) */
+    double alpha_f;        /* generalized-alpha alpha_f (HHT-alpha: -alpha; else 0) */
+    uint32_t n_dof;        /* number of track DOFs */
+    uint32_t integrator;   /* RAILTRACK_INTEGRATOR_* */
+} railtrack_session_info;
 
+/* One wheel of a response. */
 typedef struct railtrack_wheel_output {
     double contact_force_n;    /* contact force at the collocation time, N */
     double penetration_m;      /* penetration at the collocation time, m (displacement coupling) */
-    double rail_disp_colloc_m; /* rail under the wheel at the collocation time, w_free + H Q, m */
-    double rail_disp_m;        /* rail displacement at x_end_m, t + dt, m */
+    double rail_disp_colloc_m; /* rail displacement under the wheel at the collocation time, m */
+    double rail_disp_m;        /* rail displacement under the wheel at t + dt (x_end_m), m */
     double rail_vel_m_s;       /* rail velocity there, m/s */
     double rail_acc_m_s2;      /* rail acceleration there, m/s^2 */
     double w_free_m;           /* contact-free rail displacement at the collocation time, m */
-    double next_w_free_m;      /* w_free_m of the next step (RAILTRACK_FLAG_PREPARE_NEXT), m */
-    double rail_irregularity_m;      /* the scenario's rail irregularity under the wheel at x_m
-                                        (handshake: at x_end_m), m */
-    double next_rail_irregularity_m; /* the same at next_x_m (RAILTRACK_FLAG_PREPARE_NEXT), m */
+    double next_w_free_m;      /* w_free_m of the next step (with PREPARE_NEXT), m */
+    double rail_irregularity_m;      /* rail irregularity under the wheel at x_m, m */
+    double next_rail_irregularity_m; /* the same at next_x_m (with PREPARE_NEXT), m */
 } railtrack_wheel_output;
 
+/* One probe of a response: rail at x_m, the sleeper nearest to it, at the end of the step. */
 typedef struct railtrack_probe_output {
-    double x_m;              /* probe position, m */
-    double rail_disp_m;      /* rail displacement, m */
-    double rail_vel_m_s;     /* rail velocity, m/s */
-    double rail_acc_m_s2;    /* rail acceleration, m/s^2 */
-    double sleeper_disp_m;   /* nearest sleeper displacement, m */
-    double sleeper_vel_m_s;  /* nearest sleeper velocity, m/s */
-    double sleeper_acc_m_s2; /* nearest sleeper acceleration, m/s^2 */
-    uint32_t rail;           /* the probe's rail (sleeper values at that rail's seat) */
-    uint32_t reserved;       /* 0 */
+    double x_m;
+    double rail_disp_m;
+    double rail_vel_m_s;
+    double rail_acc_m_s2;
+    double sleeper_disp_m;
+    double sleeper_vel_m_s;
+    double sleeper_acc_m_s2;
+    uint32_t rail;     /* the probe's rail (0 or 1) */
+    uint32_t reserved; /* 0 */
 } railtrack_probe_output;
-
-typedef struct railtrack_response {
-    railtrack_header header;
-    double dt_s;           /* accepted time step, s */
-    double theta;          /* collocation fraction of the server's integrator (1 for Newmark) */
-    double track_length_m; /* modelled track length, m */
-    uint32_t n_dof;        /* track degrees of freedom */
-    uint32_t n_wheels;     /* entries used in wheels (0 on error) */
-    uint32_t n_probes;     /* entries used in probes */
-    uint32_t wait;         /* how the server waits: RAILTRACK_WAIT_* */
-    railtrack_wheel_output wheels[RAILTRACK_MAX_WHEELS];
-    /* rail compliance at the collocation time, row-major n_wheels x n_wheels in the first
-       entries, m/N: w = w_free + H Q */
-    double compliance[RAILTRACK_MAX_WHEELS * RAILTRACK_MAX_WHEELS];
-    double next_compliance[RAILTRACK_MAX_WHEELS * RAILTRACK_MAX_WHEELS];
-    railtrack_probe_output probes[RAILTRACK_MAX_PROBES];
-    uint8_t message[RAILTRACK_MESSAGE_LEN]; /* status text, NUL-terminated UTF-8 */
-} railtrack_response;
 
 #endif /* RAILTRACK_COSIM_H */

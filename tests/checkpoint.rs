@@ -63,10 +63,17 @@ fn a_restored_session_continues_bit_for_bit() {
     b.restore_bytes(&bytes).unwrap();
     assert_eq!(b.step_index(), 50);
     let again = steps(&mut b, 50, 50, dt);
-    assert_eq!(again, reference);
+    assert_eq!(
+        common::bits(again.iter().flatten()),
+        common::bits(reference.iter().flatten())
+    );
     // And the original, rewound.
     a.restore_bytes(&bytes).unwrap();
-    assert_eq!(steps(&mut a, 50, 50, dt), reference);
+    let rewound = steps(&mut a, 50, 50, dt);
+    assert_eq!(
+        common::bits(rewound.iter().flatten()),
+        common::bits(reference.iter().flatten())
+    );
 }
 
 #[test]
@@ -98,4 +105,45 @@ fn a_checkpoint_of_another_track_is_refused_and_changes_nothing() {
     assert!(c.restore_bytes(&bytes).unwrap_err().contains("Δt"));
     assert!(c.restore_bytes(&bytes[..bytes.len() / 2]).is_err());
     assert!(c.restore_bytes(&[0xFF; 64]).is_err());
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_by_name_and_changes_nothing() {
+    let sc = scenario(&["track.length_m=30", "run.probe_x_m=15"]);
+    let dt = sc.solver.dt_s;
+    let mut a = Session::new(&sc, 0).unwrap();
+    handshake(&mut a, contact_model::HERTZ, dt);
+    steps(&mut a, 0, 10, dt);
+    let bytes = a.checkpoint_bytes().unwrap();
+    steps(&mut a, 10, 5, dt);
+    let (state, step) = (a.track_state().clone(), a.step_index());
+    // One flipped bit anywhere: in the content it fails the checksum, in the header its field.
+    let stride = (bytes.len() / 97).max(1);
+    for i in (0..bytes.len()).step_by(stride).chain(0..24) {
+        let mut b = bytes.clone();
+        b[i] ^= 0x10;
+        let e = a.restore_bytes(&b).unwrap_err();
+        assert!(
+            [
+                "damaged",
+                "format",
+                "truncated",
+                "not a railtrack checkpoint"
+            ]
+            .iter()
+            .any(|w| e.contains(w)),
+            "byte {i}: {e}"
+        );
+        assert_eq!(a.track_state(), state);
+        assert_eq!(a.step_index(), step);
+    }
+    let e = a.restore_bytes(&bytes[..bytes.len() - 1]).unwrap_err();
+    assert!(e.contains("truncated"), "{e}");
+    let e = a
+        .restore_bytes(b"railtrack? no: a text file\n")
+        .unwrap_err();
+    assert!(e.starts_with("not a railtrack checkpoint"), "{e}");
+    // The intact checkpoint still restores.
+    a.restore_bytes(&bytes).unwrap();
+    assert_eq!(a.step_index(), 10);
 }

@@ -569,7 +569,11 @@ fn fmu_states_round_trip_bit_for_bit_in_memory_and_serialized() {
     let saved = fmu.get_state();
     let first = run(10, 20);
     fmu.set_state(saved);
-    assert_eq!(run(10, 20), first, "in-memory state");
+    assert_eq!(
+        common::bits(&run(10, 20)),
+        common::bits(&first),
+        "in-memory state"
+    );
     // Serialized and deserialized.
     let mut n = 0usize;
     assert_eq!(
@@ -587,7 +591,11 @@ fn fmu_states_round_trip_bit_for_bit_in_memory_and_serialized() {
         OK
     );
     fmu.set_state(restored);
-    assert_eq!(run(10, 20), first, "serialized state");
+    assert_eq!(
+        common::bits(&run(10, 20)),
+        common::bits(&first),
+        "serialized state"
+    );
     // A corrupted state is refused.
     let mut bad = std::ptr::null_mut();
     assert_eq!(
@@ -595,6 +603,19 @@ fn fmu_states_round_trip_bit_for_bit_in_memory_and_serialized() {
         ERROR
     );
     assert!(bad.is_null());
+    // A state with one flipped bit (in its content, past the 20-byte header) fails its
+    // checksum; every refusal leaves no state behind.
+    for i in [20, n / 3, n / 2, n - 1] {
+        let mut b = bytes.clone();
+        b[i] ^= 0x04;
+        let mut bad = std::ptr::null_mut();
+        assert_eq!(
+            unsafe { fmi3::fmi3DeserializeFMUState(fmu.inst, b.as_ptr(), n, &mut bad) },
+            ERROR,
+            "flipped byte {i}"
+        );
+        assert!(bad.is_null());
+    }
     fmu.free_state(saved);
     fmu.free_state(restored);
     // Communication steps of several internal steps: the same as single steps for inputs

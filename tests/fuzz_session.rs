@@ -181,10 +181,11 @@ fn random_and_mutated_requests_never_panic_and_refusals_change_nothing() {
         if req.header.kind == kind::CHECKPOINT || req.header.kind == kind::RESTORE {
             req.set_path(cp.to_str().unwrap()).unwrap();
         }
+        // The state as bytes: compared bit for bit.
         let before = (
             session.is_connected(),
             session.step_index(),
-            session.track_state().clone(),
+            railtrack::codec::encode(&session.track_state()).unwrap(),
         );
         let outcome = catch_unwind(AssertUnwindSafe(|| session.handle(&req, &mut out)));
         let Ok(outcome) = outcome else {
@@ -204,7 +205,7 @@ fn random_and_mutated_requests_never_panic_and_refusals_change_nothing() {
             let after = (
                 session.is_connected(),
                 session.step_index(),
-                session.track_state().clone(),
+                railtrack::codec::encode(&session.track_state()).unwrap(),
             );
             assert!(
                 after.0 == before.0 && after.1 == before.1 && after.2 == before.2,
@@ -223,4 +224,125 @@ fn random_and_mutated_requests_never_panic_and_refusals_change_nothing() {
         "{accepted} accepted, {refused} refused"
     );
     eprintln!("{cases} cases: {accepted} accepted, {refused} refused");
+}
+
+/// Cases of the decoder fuzzing (`RAILTRACK_FUZZ_DECODER_CASES`, default 200 000; the long run
+/// documented in the guide uses 10⁶).
+fn decoder_cases() -> usize {
+    std::env::var("RAILTRACK_FUZZ_DECODER_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200_000)
+}
+
+#[test]
+fn the_message_and_checkpoint_decoders_never_panic_and_accept_only_what_they_announce() {
+    use railtrack::cosim::message::{
+        decode_request, decode_response, encode_request, encode_response, request_len, response_len,
+    };
+    let mut rng = Rng(0x5EED_0003);
+    let mut req = Request::default();
+    let mut resp = Response::default();
+    // Valid messages of every kind and size, then mutated: truncated, extended, bytes flipped,
+    // header counts rewritten. Every outcome is Ok or a refusal, never a panic; an accepted
+    // message has exactly the length its header announces.
+    let sc = scenario(&["track.length_m=30", "run.probe_x_m=15"]);
+    let dt = sc.solver.dt_s;
+    let (mut accepted, mut refused) = (0usize, 0usize);
+    for case in 0..decoder_cases() {
+        let k = 1 + rng.below(9) as u32;
+        let n = 1 + rng.below(MAX_WHEELS as u64) as usize;
+        let mut r = valid(k, 0, n, dt, rng.below(2) == 0, &mut rng);
+        if k == kind::CHECKPOINT || k == kind::RESTORE {
+            r.set_path("/tmp/a/checkpoint.bin").unwrap();
+        }
+        let mut bytes = vec![0u8; request_len(&r)];
+        encode_request(&r, &mut bytes);
+        match rng.below(5) {
+            0 => bytes.truncate(rng.below(bytes.len() as u64 + 1) as usize),
+            1 => bytes.extend((0..rng.below(64)).map(|_| rng.u64() as u8)),
+            2 => {
+                for _ in 0..1 + rng.below(4) {
+                    let i = rng.below(bytes.len() as u64) as usize;
+                    bytes[i] = rng.u64() as u8;
+                }
+            }
+            3 => {
+                // A count rewritten (n_wheels, n_probes, n_matrices, text_len).
+                let at = [40, 44, 48, 52][rng.below(4) as usize];
+                bytes[at..at + 4].copy_from_slice(&(rng.u64() as u32 % 80).to_ne_bytes());
+            }
+            _ => {}
+        }
+        match decode_request(&bytes, &mut req) {
+            Ok(()) => {
+                accepted += 1;
+                assert_eq!(
+                    bytes.len(),
+                    request_len(&req),
+                    "case {case}: accepted length"
+                );
+            }
+            Err(_) => refused += 1,
+        }
+        // The same bytes read as a response, and a response of this request's answer.
+        let _ = decode_response(&bytes, &mut resp);
+        resp.header.kind = k;
+        resp.header.status = if rng.below(4) == 0 {
+            status::OFF_TRACK
+        } else {
+            status::OK
+        };
+        resp.n_wheels = n as u32;
+        resp.n_probes = rng.below(17) as u32;
+        resp.header.flags = (rng.below(2) as u32) * flags::PREPARE_NEXT;
+        resp.set_message(if resp.header.status == status::OK {
+            ""
+        } else {
+            "refused"
+        });
+        let mut out = vec![0u8; response_len(&resp)];
+        encode_response(&resp, &mut out);
+        if rng.below(2) == 0 && !out.is_empty() {
+            let i = rng.below(out.len() as u64) as usize;
+            out[i] ^= 1 << rng.below(8);
+        }
+        let mut back = Response::default();
+        if decode_response(&out, &mut back).is_ok() {
+            assert_eq!(
+                out.len(),
+                response_len(&back),
+                "case {case}: accepted response length"
+            );
+        }
+    }
+    assert!(
+        accepted > 0 && refused > 0,
+        "{accepted} accepted, {refused} refused"
+    );
+
+    // Checkpoints: a random corruption of a real one is refused (its checksum), and the
+    // session is unchanged.
+    let mut s = Session::new(&sc, 0).unwrap();
+    let mut out = Response::default();
+    s.handle(&valid(kind::HANDSHAKE, 0, 2, dt, false, &mut rng), &mut out);
+    assert_eq!(out.header.status, status::OK, "{}", out.message_str());
+    let cp = s.checkpoint_bytes().unwrap();
+    let state = railtrack::codec::encode(&s.track_state()).unwrap();
+    for case in 0..(decoder_cases() / 100).max(100) {
+        let mut b = cp.clone();
+        match rng.below(3) {
+            0 => b.truncate(rng.below(b.len() as u64) as usize),
+            1 => {
+                let i = rng.below(b.len() as u64) as usize;
+                b[i] ^= 1 << rng.below(8);
+            }
+            _ => b = (0..rng.below(4096)).map(|_| rng.u64() as u8).collect(),
+        }
+        assert!(
+            s.restore_bytes(&b).is_err(),
+            "case {case}: a damaged checkpoint was accepted"
+        );
+        assert_eq!(railtrack::codec::encode(&s.track_state()).unwrap(), state);
+    }
 }

@@ -6,7 +6,8 @@
 //! of the θ-method (linear acceleration over `[t, t + θΔt]`, equilibrium at `t + θΔt`, then
 //! interpolation back to `t + Δt`), from which the amplification matrix is built here without the
 //! crate's coefficient tables; likewise HHT-α's amplification matrix from the defining equation
-//! of Hilber, Hughes & Taylor (1977) with Newmark's relations, solved as a 3 × 3 system.
+//! of Hilber, Hughes & Taylor (1977) with Newmark's relations, solved as a 3 × 3 system, and
+//! generalized-α's from Chung & Hulbert's (1993) weighted equation and parameters of ρ∞.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 mod common;
@@ -14,7 +15,7 @@ mod common;
 use common::scenario;
 use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
 use railtrack::solver::{
-    Hht, Integrator, Newmark, TrackState, TrackStepper, TrackSystem, WilsonTheta,
+    GeneralizedAlpha, Hht, Integrator, Newmark, TrackState, TrackStepper, TrackSystem, WilsonTheta,
 };
 
 /// A short undamped track (4 bays) and its lowest mode.
@@ -303,7 +304,11 @@ fn hht_definition(alpha: f64, k: f64, c: f64) -> Matrix3<f64> {
 
 /// The same matrix from the crate's coefficients: `u_c = (m p·x + c q·x)/K̂ + κ u₀`.
 fn hht_crate(alpha: f64, k: f64, c: f64) -> Matrix3<f64> {
-    let co = Hht { alpha }.coefficients(1.0);
+    amplification(&Hht { alpha }.coefficients(1.0), k, c)
+}
+
+/// The amplification matrix of a scheme's step constants for `ü + c u̇ + k u = 0` (Δt = 1).
+fn amplification(co: &railtrack::solver::StepCoefficients, k: f64, c: f64) -> Matrix3<f64> {
     let khat = k + co.k_mass + co.k_damp * c;
     let mut a = Matrix3::zeros();
     for col in 0..3 {
@@ -393,6 +398,122 @@ fn hht_is_second_order_on_the_track_mode() {
             assert!(
                 (order - 2.0).abs() < 0.15,
                 "α {alpha}: errors {e:?}, order {order}"
+            );
+        }
+    }
+}
+
+/// Generalized-α (Chung–Hulbert) for `m ü + c u̇ + k u = 0` (m = 1, Δt = 1), state
+/// `[u, u̇, ü]`, from its definition
+/// `(1 − α_m) ü₁ + α_m ü₀ + (1 − α_f)(c u̇₁ + k u₁) + α_f (c u̇₀ + k u₀) = 0` with Newmark's
+/// `u₁`, `u̇₁` and the parameters of ρ∞ as Chung & Hulbert give them.
+fn ga_definition(rho: f64, k: f64, c: f64) -> Matrix3<f64> {
+    let am = (2.0 * rho - 1.0) / (rho + 1.0);
+    let af = rho / (rho + 1.0);
+    let g = 0.5 - am + af;
+    let b = 0.25 * (1.0 - am + af).powi(2);
+    let lhs = Matrix3::new(
+        (1.0 - af) * k,
+        (1.0 - af) * c,
+        1.0 - am,
+        1.0,
+        0.0,
+        -b,
+        0.0,
+        1.0,
+        -g,
+    );
+    let lu = lhs.lu();
+    let mut a = Matrix3::zeros();
+    for col in 0..3 {
+        let mut x = [0.0; 3];
+        x[col] = 1.0;
+        let rhs = Vector3::new(
+            -am * x[2] - af * (c * x[1] + k * x[0]),
+            x[0] + x[1] + (0.5 - b) * x[2],
+            x[1] + (1.0 - g) * x[2],
+        );
+        a.set_column(col, &lu.solve(&rhs).unwrap());
+    }
+    a
+}
+
+/// The same matrix from the crate's coefficients.
+fn ga_crate(rho: f64, k: f64, c: f64) -> Matrix3<f64> {
+    amplification(
+        &GeneralizedAlpha { rho_infinity: rho }.coefficients(1.0),
+        k,
+        c,
+    )
+}
+
+#[test]
+fn generalized_alpha_coefficients_match_the_definition() {
+    for rho in [0.0, 0.3, 0.6, 0.9, 1.0] {
+        for om in [0.01, 0.3, 1.0, 5.0, 100.0] {
+            for zeta in [0.0, 0.05] {
+                let (k, c) = (om * om, 2.0 * zeta * om);
+                let r = ga_definition(rho, k, c);
+                let d = r - ga_crate(rho, k, c);
+                assert!(
+                    d.amax() < 1e-11 * r.amax().max(1.0),
+                    "ρ∞ {rho}, Ω {om}: {d}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn generalized_alpha_has_its_spectral_radius_at_infinity_and_is_stable() {
+    for rho in [0.0, 0.2, 0.5, 0.8, 0.9, 1.0] {
+        // ρ of the amplification matrix at Ω = ωΔt → ∞ by the growth rate of ‖Aⁿ x‖, as for
+        // HHT (the eigenvalues coalesce there).
+        let a = ga_crate(rho, 1e12, 0.0);
+        let mut x = Vector3::new(1.0, 1.0, 1.0);
+        let (n, mut log_norm, mut at_n) = (50_000, 0.0_f64, 0.0_f64);
+        for step in 1..=2 * n {
+            x = a * x;
+            let norm = x.norm();
+            if norm == 0.0 {
+                // ρ∞ = 0: annihilated exactly.
+                log_norm = f64::NEG_INFINITY;
+                break;
+            }
+            log_norm += norm.ln();
+            x /= norm;
+            if step == n {
+                at_n = log_norm;
+            }
+        }
+        let r = if log_norm.is_finite() {
+            ((log_norm - at_n) / n as f64).exp()
+        } else {
+            0.0
+        };
+        assert!((r - rho).abs() < 1e-3, "ρ∞ {rho}: ρ(Ω→∞) = {r}");
+        for om in [0.1, 1.0, 3.0, 10.0, 100.0, 1e3] {
+            // 1e-10: the eigen-solver's round-off where ρ∞ = 1 leaves ρ = 1 exactly.
+            let s = spectral_radius(&ga_crate(rho, om * om, 0.0));
+            assert!(s <= 1.0 + 1e-10, "ρ∞ {rho}, Ω {om}: ρ = {s}");
+        }
+    }
+}
+
+#[test]
+fn generalized_alpha_is_second_order_on_the_track_mode() {
+    let (_, _, omega) = undamped_track();
+    let period = 2.0 * std::f64::consts::PI / omega;
+    for rho in [0.5, 0.9] {
+        let e: Vec<f64> = [200.0, 400.0, 800.0]
+            .iter()
+            .map(|n| modal_error(&GeneralizedAlpha { rho_infinity: rho }, period / n))
+            .collect();
+        for w in e.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(
+                (order - 2.0).abs() < 0.15,
+                "ρ∞ {rho}: errors {e:?}, order {order}"
             );
         }
     }

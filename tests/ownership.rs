@@ -64,7 +64,7 @@ fn a_session_belongs_to_the_client_that_opened_it() {
     assert_eq!(out.header.status, status::BUSY);
     let m = out.message_str();
     assert!(
-        m.contains("\"line7\" is busy") && m.contains("--instance") && m.contains("stop the first"),
+        m.contains("\"line7\" is busy") && m.contains("--instance") && m.contains("retry once"),
         "{m}"
     );
     for r in [

@@ -1,6 +1,7 @@
 //! `interfaces/railtrack_cosim.h` and the Rust wire types agree: the header is compiled with the
 //! system C compiler (`cc`, C11), and size, alignment and every field offset of every struct, and
-//! every constant, are compared with the Rust side.
+//! every constant, are compared with the Rust side; so are those of the Python example's ctypes
+//! mirror.
 
 use std::mem::{align_of, offset_of, size_of};
 use std::path::Path;
@@ -33,12 +34,13 @@ macro_rules! layout {
 #[test]
 fn c_header_matches_the_rust_types() {
     let (mut rust, mut body) = layout! {
-        Header / "railtrack_header": [version, kind, sequence, step_index, time_s, flags, status];
-        WheelInput / "railtrack_wheel_input": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m, static_load_n, radius_m, rail, reserved];
-        Request / "railtrack_request": [header, dt_s, contact_parameter, n_wheels, coupling, contact_model, wait, wheels, path];
+        MessageHeader / "railtrack_message_header": [version, kind, sequence, step_index, time_s, flags, status, n_wheels, n_probes, n_matrices, text_len, wait, reserved];
+        HandshakeParams / "railtrack_handshake_params": [dt_s, contact_parameter, coupling, contact_model, reserved];
+        HandshakeWheel / "railtrack_handshake_wheel": [x_m, next_x_m, static_load_n, radius_m, rail, reserved];
+        StepWheel / "railtrack_step_wheel": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m];
+        SessionInfo / "railtrack_session_info": [dt_s, track_length_m, theta, beta, gamma, alpha_m, alpha_f, n_dof, integrator];
         WheelOutput / "railtrack_wheel_output": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m];
         ProbeOutput / "railtrack_probe_output": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail, reserved];
-        Response / "railtrack_response": [header, dt_s, theta, track_length_m, n_dof, n_wheels, n_probes, wait, wheels, compliance, next_compliance, probes, message];
     };
     let consts: &[(&str, String)] = &[
         ("RAILTRACK_PROTOCOL_VERSION", PROTOCOL_VERSION.to_string()),
@@ -46,6 +48,31 @@ fn c_header_matches_the_rust_types() {
         ("RAILTRACK_MAX_PROBES", MAX_PROBES.to_string()),
         ("RAILTRACK_MESSAGE_LEN", MESSAGE_LEN.to_string()),
         ("RAILTRACK_PATH_LEN", PATH_LEN.to_string()),
+        ("RAILTRACK_WORD_BYTES", WORD_BYTES.to_string()),
+        ("RAILTRACK_HEADER_BYTES", HEADER_BYTES.to_string()),
+        ("RAILTRACK_MAX_REQUEST_BYTES", MAX_REQUEST_BYTES.to_string()),
+        (
+            "RAILTRACK_MAX_RESPONSE_BYTES",
+            MAX_RESPONSE_BYTES.to_string(),
+        ),
+        (
+            "RAILTRACK_MAX_CLIENTS",
+            railtrack::cosim::transport::MAX_CLIENTS.to_string(),
+        ),
+        ("RAILTRACK_STATUS_MALFORMED", status::MALFORMED.to_string()),
+        (
+            "RAILTRACK_INTEGRATOR_WILSON_THETA",
+            integrator::WILSON_THETA.to_string(),
+        ),
+        (
+            "RAILTRACK_INTEGRATOR_NEWMARK",
+            integrator::NEWMARK.to_string(),
+        ),
+        ("RAILTRACK_INTEGRATOR_HHT", integrator::HHT.to_string()),
+        (
+            "RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA",
+            integrator::GENERALIZED_ALPHA.to_string(),
+        ),
         ("RAILTRACK_KIND_HANDSHAKE", kind::HANDSHAKE.to_string()),
         ("RAILTRACK_KIND_STEP", kind::STEP.to_string()),
         ("RAILTRACK_KIND_RESET", kind::RESET.to_string()),
@@ -123,14 +150,9 @@ fn c_header_matches_the_rust_types() {
             "printf(\"{name} %lld\\n\", (long long)({name}));\n"
         ));
     }
-    for (name, value) in [
-        ("RAILTRACK_REQUEST_TYPE_NAME", REQUEST_TYPE_NAME),
-        ("RAILTRACK_RESPONSE_TYPE_NAME", RESPONSE_TYPE_NAME),
-    ] {
-        rust.push(format!("{name} {value}"));
-        body.push_str(&format!("printf(\"{name} %s\\n\", {name});\n"));
-    }
-    let [req, _, req_ev, _] = service_names("X");
+    rust.push(format!("RAILTRACK_WORD_TYPE_NAME {WORD_TYPE_NAME}"));
+    body.push_str("printf(\"RAILTRACK_WORD_TYPE_NAME %s\\n\", RAILTRACK_WORD_TYPE_NAME);\n");
+    let [req, req_ev] = service_names("X");
     for (name, value) in [
         ("RAILTRACK_SERVICE_FORMAT_REQUEST", req),
         ("RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT", req_ev),
@@ -163,11 +185,6 @@ fn c_header_matches_the_rust_types() {
         railtrack::cosim::transport::answer_service_names("X", id)[0]
     ));
     body.push_str("printf(\"RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE \"); printf(RAILTRACK_ZENOH_KEY_FORMAT_RESPONSE, \"X\", 0x0123456789abcdefULL, 0xfedcba9876543210ULL); printf(\"\\n\");\n");
-    rust.push(format!(
-        "RAILTRACK_ZENOH_PACK_MAGIC {}",
-        String::from_utf8_lossy(&railtrack::cosim::protocol::ZENOH_PACK_MAGIC)
-    ));
-    body.push_str("printf(\"RAILTRACK_ZENOH_PACK_MAGIC %s\\n\", RAILTRACK_ZENOH_PACK_MAGIC);\n");
     let dir = std::env::temp_dir().join(format!("railtrack-layout-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let src = dir.join("layout.c");
@@ -210,8 +227,7 @@ fn rust_type_names_are_the_documented_ones() {
     use iceoryx2::prelude::ZeroCopySend;
     // SAFETY: type_name only returns the static string of the derive.
     unsafe {
-        assert_eq!(Request::type_name(), REQUEST_TYPE_NAME);
-        assert_eq!(Response::type_name(), RESPONSE_TYPE_NAME);
+        assert_eq!(Word::type_name(), WORD_TYPE_NAME);
     }
 }
 
@@ -226,25 +242,26 @@ fn the_python_ctypes_mirror_matches_the_rust_types() {
         return;
     }
     let (rust, _) = layout! {
-        Header / "Header": [version, kind, sequence, step_index, time_s, flags, status];
-        WheelInput / "WheelInput": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m, static_load_n, radius_m, rail, reserved];
-        Request / "Request": [header, dt_s, contact_parameter, n_wheels, coupling, contact_model, wait, wheels, path];
+        MessageHeader / "MessageHeader": [version, kind, sequence, step_index, time_s, flags, status, n_wheels, n_probes, n_matrices, text_len, wait, reserved];
+        HandshakeParams / "HandshakeParams": [dt_s, contact_parameter, coupling, contact_model, reserved];
+        HandshakeWheel / "HandshakeWheel": [x_m, next_x_m, static_load_n, radius_m, rail, reserved];
+        StepWheel / "StepWheel": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m];
+        SessionInfo / "SessionInfo": [dt_s, track_length_m, theta, beta, gamma, alpha_m, alpha_f, n_dof, integrator];
         WheelOutput / "WheelOutput": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m];
         ProbeOutput / "ProbeOutput": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail, reserved];
-        Response / "Response": [header, dt_s, theta, track_length_m, n_dof, n_wheels, n_probes, wait, wheels, compliance, next_compliance, probes, message];
     };
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/python");
     let script = r#"
 import ctypes, sys, types
 sys.modules["iceoryx2"] = types.ModuleType("iceoryx2")
 import railtrack_cosim as m
-for s in (m.Header, m.WheelInput, m.Request, m.WheelOutput, m.ProbeOutput, m.Response):
+for s in (m.MessageHeader, m.HandshakeParams, m.HandshakeWheel, m.StepWheel, m.SessionInfo, m.WheelOutput, m.ProbeOutput):
     print(f"{s.__name__} size {ctypes.sizeof(s)}")
     print(f"{s.__name__} align {ctypes.alignment(s)}")
     for f, _ in s._fields_:
         print(f"{s.__name__}.{f} {getattr(s, f).offset}")
-print("consts", m.PROTOCOL_VERSION, m.MAX_WHEELS, m.MAX_PROBES, m.MESSAGE_LEN, m.PATH_LEN)
-print("names", m.Header.type_name(), m.Request.type_name(), m.Response.type_name())
+print("consts", m.PROTOCOL_VERSION, m.MAX_WHEELS, m.MAX_PROBES, m.MESSAGE_LEN, m.PATH_LEN, m.MAX_REQUEST_BYTES, m.MAX_RESPONSE_BYTES)
+print("names", m.Word.type_name(), ctypes.sizeof(m.Word), ctypes.alignment(m.Word), m.service_names("X")[0], m.answer_service_names("X", 0x0123456789abcdeffedcba9876543210)[0])
 "#;
     let o = Command::new("python3")
         .args(["-c", script])
@@ -266,10 +283,17 @@ print("names", m.Header.type_name(), m.Request.type_name(), m.Response.type_name
     );
     assert_eq!(
         consts,
-        format!("consts {PROTOCOL_VERSION} {MAX_WHEELS} {MAX_PROBES} {MESSAGE_LEN} {PATH_LEN}")
+        format!(
+            "consts {PROTOCOL_VERSION} {MAX_WHEELS} {MAX_PROBES} {MESSAGE_LEN} {PATH_LEN} \
+             {MAX_REQUEST_BYTES} {MAX_RESPONSE_BYTES}"
+        )
     );
     assert_eq!(
         names,
-        format!("names railtrack_cosim_header_v2 {REQUEST_TYPE_NAME} {RESPONSE_TYPE_NAME}")
+        format!(
+            "names {WORD_TYPE_NAME} 8 8 {} {}",
+            service_names("X")[0],
+            answer_service_names("X", 0x0123_4567_89ab_cdef_fedc_ba98_7654_3210)[0]
+        )
     );
 }

@@ -145,7 +145,7 @@ fn bad_rails_and_version_1_clients_are_refused() {
     session.handle(&v1, &mut r);
     assert_eq!(r.header.status, status::VERSION_MISMATCH);
     assert!(
-        r.message_str().contains("protocol 2") && r.message_str().contains("rebuild"),
+        r.message_str().contains("protocol 3") && r.message_str().contains("rebuild"),
         "{}",
         r.message_str()
     );

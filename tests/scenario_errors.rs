@@ -283,6 +283,20 @@ fn zone_and_vehicle_errors_name_the_zone_or_key() {
             vec!["solver.integrator=hht", "solver.hht_alpha=0.1"],
             "solver.hht_alpha = 0.1",
         ),
+        (
+            vec![
+                "solver.integrator=generalized-alpha",
+                "solver.rho_infinity=1.5",
+            ],
+            "solver.rho_infinity = 1.5: must be in [0, 1]",
+        ),
+        (
+            vec![
+                "solver.integrator=generalized-alpha",
+                "solver.alpha_variant=arnold-bruls",
+            ],
+            "solver.alpha_variant = \"arnold-bruls\": must be \"chung-hulbert\"",
+        ),
         (vec!["vehicle.cars=2"], "vehicle.cars = 2: a train needs"),
         (vec![hc, start, "vehicle.cars=0"], "vehicle.cars = 0"),
         (vec![hc, start, "vehicle.cars=17"], "vehicle.cars = 17"),

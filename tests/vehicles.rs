@@ -222,8 +222,16 @@ fn a_vehicle_given_as_matrices_runs_like_the_built_in_one() {
         let a = run_speed(&builtin, 300.0, &mut |_, _| {}).unwrap();
         let b = run_speed(&user, 300.0, &mut |_, _| {}).unwrap();
         // The same matrices: the same arithmetic, to the bit.
-        assert_eq!(a.history, b.history, "{kind}");
-        assert_eq!(a.wheel_forces_n, b.wheel_forces_n, "{kind}");
+        assert_eq!(
+            common::history_bits(&a.history),
+            common::history_bits(&b.history),
+            "{kind}"
+        );
+        assert_eq!(
+            common::bits(&a.wheel_forces_n),
+            common::bits(&b.wheel_forces_n),
+            "{kind}"
+        );
     }
 }
 

@@ -13,10 +13,12 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::scenario;
+use railtrack::cosim::message::{decode_response, encode_request, request_len};
+use railtrack::cosim::protocol::{answer_service_names, service_names};
 use railtrack::cosim::protocol::{coupling, kind, status, Request, Response, WheelInput};
 use railtrack::cosim::transport::{ClientLink, TransportConfig, WaitMode};
 use railtrack::cosim::vehicle_client::run_vehicle;
-use railtrack::cosim::zenoh_link::{loopback_config_json5, pack, unpack};
+use railtrack::cosim::zenoh_link::loopback_config_json5;
 use railtrack::cosim::Client;
 use railtrack::cosim::Link;
 use railtrack::sim::HistoryRow;
@@ -277,19 +279,20 @@ fn ownership_refusals_and_malformed_messages_over_zenoh() {
     assert_eq!(r.header.status, status::INVALID_VALUE);
     let r = owner.call(&step).unwrap();
     assert_eq!(r.header.step_index, 1);
-    // A message of the wrong size on the request key expression gets an INVALID_VALUE answer
-    // carrying the sender's sequence number; the server keeps serving.
+    // A message cut short, and bytes that are no message, on the request key expression get a
+    // MALFORMED or VERSION_MISMATCH answer carrying the sender's sequence number (when it has
+    // one); the server keeps serving.
     {
         use zenoh::Wait;
         let cfg = zenoh::Config::from_file(&cc).unwrap();
         let session = zenoh::open(cfg).wait().unwrap();
         let id = u128::from_le_bytes(session.zid().to_le_bytes());
         let answers = session
-            .declare_subscriber(format!("railtrack/{name}/response/{id:032x}"))
+            .declare_subscriber(answer_service_names(&name, id)[0].clone())
             .wait()
             .unwrap();
         let publisher = session
-            .declare_publisher(format!("railtrack/{name}/request"))
+            .declare_publisher(service_names(&name)[0].clone())
             .wait()
             .unwrap();
         let deadline = Instant::now() + Duration::from_secs(20);
@@ -297,19 +300,16 @@ fn ownership_refusals_and_malformed_messages_over_zenoh() {
             assert!(Instant::now() < deadline, "no server seen");
             std::thread::sleep(Duration::from_millis(5));
         }
-        let mut msg = bytemuck::bytes_of(&step).to_vec();
+        let mut msg = vec![0u8; request_len(&step)];
+        encode_request(&step, &mut msg);
         msg[8..16].copy_from_slice(&4242u64.to_ne_bytes()); // header.sequence
         msg.truncate(msg.len() - 8);
-        let mut short = Vec::new();
-        pack(&msg, &mut short);
-        let mut unpacked = vec![0u8; msg.len()];
-        unpack(&short, &mut unpacked).unwrap();
-        assert_eq!(unpacked, msg, "pack/unpack round trip");
-        for (wire, text) in [
-            (short, "where 5"),
+        for (wire, code, text) in [
+            (msg, status::MALFORMED, "announces"),
             (
                 b"not a railtrack message".to_vec(),
-                "without the RTZ1 magic",
+                status::VERSION_MISMATCH,
+                "header.version",
             ),
         ] {
             publisher
@@ -321,15 +321,11 @@ fn ownership_refusals_and_malformed_messages_over_zenoh() {
                 .recv_timeout(Duration::from_secs(10))
                 .unwrap()
                 .expect("an answer to the malformed request");
-            let mut r: Box<Response> = bytemuck::allocation::zeroed_box();
-            unpack(
-                &sample.payload().to_bytes(),
-                bytemuck::bytes_of_mut(&mut *r),
-            )
-            .unwrap();
-            assert_eq!(r.header.status, status::INVALID_VALUE);
+            let mut r = Box::<Response>::default();
+            decode_response(&sample.payload().to_bytes(), &mut r).unwrap();
+            assert_eq!(r.header.status, code);
             assert!(r.message_str().contains(text), "{}", r.message_str());
-            if text == "where 5" {
+            if code == status::MALFORMED {
                 assert_eq!(r.header.sequence, 4242);
             }
         }

@@ -56,21 +56,13 @@ def main():
 
     client = rc.Client(args.instance)
     client.wait_for_server()
-    req = rc.Request()
-    req.header.kind = rc.KIND_HANDSHAKE
-    req.header.flags = rc.FLAG_PREPARE_NEXT
-    req.dt_s = dt
-    req.n_wheels = 1
-    req.coupling = rc.COUPLING_FORCE
-    req.contact_model = rc.CONTACT_SCENARIO
-    w = req.wheels[0]
-    w.x_end_m, w.static_load_n, w.radius_m, w.next_x_m = x0, load, radius, x_at(th * dt)
-    r = client.exchange(req)
-    if r.header.status != rc.STATUS_OK:
-        raise rc.Refused(f"handshake: status {r.header.status}: {r.message_text()}")
-    if abs(r.theta - th) > 1e-15:
-        sys.exit(f"server collocates at θ = {r.theta}, this vehicle at {th}: use the server's scenario")
-    length = r.track_length_m
+    w0 = rc.HandshakeWheel(x_m=x0, next_x_m=x_at(th * dt), static_load_n=load, radius_m=radius)
+    r = client.handshake(dt, rc.COUPLING_FORCE, [w0], flags=rc.FLAG_PREPARE_NEXT)
+    if r.status != rc.STATUS_OK:
+        raise rc.Refused(f"handshake: status {r.status}: {r.message}")
+    if abs(r.info.theta - th) > 1e-15:
+        sys.exit(f"server collocates at θ = {r.info.theta}, this vehicle at {th}: use the server's scenario")
+    length = r.info.track_length_m
     vehicle.static(r.wheels[0].rail_disp_m + flat(x0) + law.penetration(load))
 
     rows = []
@@ -87,7 +79,6 @@ def main():
     row(0.0, r)
     w_free, h = r.wheels[0].next_w_free_m, r.next_compliance[0]
     q = load
-    req.header.kind = rc.KIND_STEP
     for k in range(steps):
         t = k * dt
         x_c = x_at(t + th * dt)
@@ -99,19 +90,15 @@ def main():
         vehicle.finish(q)
         nx = x_at(t1 + th * dt)
         prepare = nx <= length and k + 1 < steps
-        req.header.step_index, req.header.time_s = k, t
-        req.header.flags = rc.FLAG_PREPARE_NEXT if prepare else 0
-        w = req.wheels[0]
-        w.x_m, w.x_end_m, w.force_n, w.next_x_m = x_c, x_at(t1), q, nx
-        r = client.exchange(req)
-        if r.header.status != rc.STATUS_OK:
-            raise rc.Refused(f"step {k}: status {r.header.status}: {r.message_text()}")
+        w = rc.StepWheel(x_m=x_c, x_end_m=x_at(t1), force_n=q, next_x_m=nx if prepare else 0.0)
+        r = client.step(k, t, [w], flags=rc.FLAG_PREPARE_NEXT if prepare else 0)
+        if r.status != rc.STATUS_OK:
+            raise rc.Refused(f"step {k}: status {r.status}: {r.message}")
         row(t1, r)
-        w_free, h = r.wheels[0].next_w_free_m, r.next_compliance[0]
+        if prepare:
+            w_free, h = r.wheels[0].next_w_free_m, r.next_compliance[0]
     if args.shutdown:
-        bye = rc.Request()
-        bye.header.kind = rc.KIND_SHUTDOWN
-        client.exchange(bye)
+        client.send(rc.KIND_SHUTDOWN)
     with open(args.out, "w") as f:
         f.write(",".join(COLUMNS) + "\n")
         for rw in rows:

@@ -285,10 +285,11 @@ impl Handle {
     }
 
     /// A client of `railtrack serve --instance <instance>`; `wait` 0 busy, 1 spin then block,
-    /// 2 block.
+    /// 2 block. While it waits for the server the GIL is released (other Python threads run)
+    /// and Ctrl-C is honoured.
     #[staticmethod]
     #[pyo3(signature = (instance, timeout_s=5.0, wait=0))]
-    fn client(instance: &str, timeout_s: f64, wait: u32) -> PyResult<Self> {
+    fn client(py: Python<'_>, instance: &str, timeout_s: f64, wait: u32) -> PyResult<Self> {
         let mode = match wait {
             0 => WaitMode::Busy,
             1 => WaitMode::Spin,
@@ -299,9 +300,29 @@ impl Handle {
                 )))
             }
         };
-        let h = TrackHandle::client(instance, &TransportConfig::iceoryx2(), mode, timeout_s)
-            .map_err(py_err)?;
-        Ok(Self { h: Some(h) })
+        let mut signal = None;
+        let h = TrackHandle::client_with_idle(
+            instance,
+            &TransportConfig::iceoryx2(),
+            mode,
+            timeout_s,
+            &mut |pause| {
+                py.detach(|| std::thread::sleep(pause));
+                match py.check_signals() {
+                    Ok(()) => true,
+                    Err(e) => {
+                        signal = Some(e);
+                        false
+                    }
+                }
+            },
+        );
+        if let Some(e) = signal {
+            return Err(e);
+        }
+        Ok(Self {
+            h: Some(h.map_err(py_err)?),
+        })
     }
 
     /// `(dt_s, theta, track_length_m)`.
@@ -309,7 +330,8 @@ impl Handle {
         Ok(self.get()?.info())
     }
 
-    /// The track's integrator: `{"kind", "code", "theta", "beta", "gamma", "alpha"}`.
+    /// The track's integrator: `{"kind", "code", "theta", "beta", "gamma", "alpha", "alpha_m",
+    /// "alpha_f"}`.
     fn integrator<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let i = self.get()?.integrator().map_err(py_err)?;
         let d = PyDict::new(py);
@@ -317,6 +339,7 @@ impl Handle {
             railtrack::model::IntegratorKind::WilsonTheta => "wilson-theta",
             railtrack::model::IntegratorKind::Newmark => "newmark",
             railtrack::model::IntegratorKind::Hht => "hht",
+            railtrack::model::IntegratorKind::GeneralizedAlpha => "generalized-alpha",
         };
         d.set_item("kind", kind)?;
         d.set_item("code", i.code())?;
@@ -324,6 +347,8 @@ impl Handle {
         d.set_item("beta", i.beta)?;
         d.set_item("gamma", i.gamma)?;
         d.set_item("alpha", i.alpha)?;
+        d.set_item("alpha_m", i.alpha_m)?;
+        d.set_item("alpha_f", i.alpha_f)?;
         Ok(d)
     }
 

@@ -232,3 +232,29 @@ def test_every_answer_of_a_step_on_two_rough_rails():
     assert list(r.rail_irregularity_m) == list(s.next_rail_irregularity_m)
     with pytest.raises(ValueError, match="irregularity_m"):
         t.step([88.1, 88.1], [88.1, 88.1], [84e3, 84e3], irregularity_m=[0.0, 0.0])
+
+
+def test_opening_a_client_releases_the_gil_while_it_waits_for_the_server():
+    """Other Python threads run while `Client` waits for a server that never comes; the wait
+    ends with a timeout naming the server."""
+    import threading
+
+    ticks = [0]
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks[0] += 1
+
+    t = threading.Thread(target=count)
+    t.start()
+    try:
+        before = ticks[0]
+        with pytest.raises(railtrack.RailtrackError, match="server"):
+            railtrack.Client(f"pytest-nobody-{uuid.uuid4().hex[:8]}", timeout_s=0.3)
+        during = ticks[0] - before
+    finally:
+        stop.set()
+        t.join()
+    # Holding the GIL for the 0.3 s wait would leave the counter where it was.
+    assert during > 100_000, during

@@ -20,7 +20,7 @@ use crate::sim::run_speed;
 use crate::sim::VehicleCoupling;
 use crate::solver::{integrator_of, TrackState, TrackStepper, TrackSystem};
 
-pub use peer::{run_peer, PeerClient, Transport, WireRequest, WireResponse};
+pub use peer::{run_peer, PeerClient, Transport};
 
 pub use crate::stats::{histogram, latency, Latency};
 

@@ -1,6 +1,6 @@
 //! The echo peer of the transport benchmark and its client, for every transport compared:
-//! iceoryx2 (the real protocol, written and read in place) and, as the baselines a user would
-//! otherwise pick, the same step content serialized with bincode over a Unix-domain socket
+//! iceoryx2 (the real protocol, written into and read out of shared memory) and, as the
+//! baselines a user would otherwise pick, the same message bytes over a Unix-domain socket
 //! (blocking or non-blocking spin) and over UDP loopback (blocking).
 
 use std::io::{ErrorKind, Read, Write};
@@ -8,9 +8,10 @@ use std::net::UdpSocket;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::time::{Duration, Instant};
 
-use serde::{Deserialize, Serialize};
-
 use crate::cosim::link::Link;
+use crate::cosim::message::{
+    decode_request, decode_response, encode_request, encode_response, request_len, response_len,
+};
 use crate::cosim::protocol::{self, kind, Request, Response, MAX_WHEELS};
 use crate::cosim::transport::{ServerPorts, ServerTransport, WaitMode};
 
@@ -23,11 +24,11 @@ pub enum Transport {
     Iceoryx2Spin,
     /// iceoryx2, both sides block on events.
     Iceoryx2Block,
-    /// bincode over a Unix-domain stream socket, blocking reads.
+    /// The message bytes over a Unix-domain stream socket, blocking reads.
     UdsBlocking,
-    /// bincode over a Unix-domain stream socket, non-blocking reads in a spin loop.
+    /// The message bytes over a Unix-domain stream socket, non-blocking reads in a spin loop.
     UdsSpin,
-    /// bincode over UDP on 127.0.0.1, blocking reads.
+    /// The message bytes over UDP on 127.0.0.1, blocking reads.
     UdpBlocking,
     /// The real protocol over zenoh (TCP on 127.0.0.1), both sides block on their queues
     /// (busy-polling starves zenoh's own I/O threads on a small machine; feature `zenoh`).
@@ -81,48 +82,30 @@ impl Transport {
     }
 }
 
-/// A step request as a serialization baseline carries it: the same fields as the wire type.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WireRequest {
-    /// Sequence number.
-    pub sequence: u64,
-    /// Step index.
-    pub step_index: i64,
-    /// Time, s.
-    pub time_s: f64,
-    /// Last message: the peer answers and exits.
-    pub stop: bool,
-    /// Per wheel the nine fields of `WheelInput`.
-    pub wheels: Vec<[f64; 9]>,
+/// The buffers of a socket baseline: the request and answer in memory and their bytes.
+#[derive(Debug, Default)]
+pub struct SocketBuffers {
+    req: Box<Request>,
+    resp: Box<Response>,
+    out: Vec<u8>,
+    buf: Vec<u8>,
 }
 
-/// The answer: per wheel the eight fields of `WheelOutput`, the compliance, one probe.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WireResponse {
-    /// Sequence number.
-    pub sequence: u64,
-    /// Status.
-    pub status: i32,
-    /// Wheels.
-    pub wheels: Vec<[f64; 8]>,
-    /// `n × n` compliance.
-    pub compliance: Vec<f64>,
-    /// Probes.
-    pub probes: Vec<[f64; 7]>,
-}
+impl SocketBuffers {
+    /// Decodes the request in `buf`, answers it as the echo peer does and encodes the answer
+    /// into `out`; whether it was the last.
+    fn answer(&mut self) -> Result<bool, String> {
+        decode_request(&self.buf, &mut self.req).map_err(|e| e.to_string())?;
+        echo_response(&self.req, &mut self.resp, WaitMode::Block);
+        self.out.resize(response_len(&self.resp), 0);
+        encode_response(&self.resp, &mut self.out);
+        Ok(self.req.header.kind == kind::SHUTDOWN)
+    }
 
-fn wire_answer(req: &WireRequest) -> WireResponse {
-    let n = req.wheels.len();
-    WireResponse {
-        sequence: req.sequence,
-        status: 0,
-        wheels: req
-            .wheels
-            .iter()
-            .map(|w| [w[4], 0.0, w[2], w[2], w[3], 0.0, w[2], w[2]])
-            .collect(),
-        compliance: (0..n * n).map(|k| 1e-9 * (k + 1) as f64).collect(),
-        probes: vec![[req.time_s; 7]],
+    /// Encodes the request into `out`.
+    fn encode(&mut self) {
+        self.out.resize(request_len(&self.req), 0);
+        encode_request(&self.req, &mut self.out);
     }
 }
 
@@ -192,7 +175,7 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
     };
     match transport {
         Transport::Iceoryx2Busy | Transport::Iceoryx2Spin | Transport::Iceoryx2Block => {
-            let mut ports = ServerPorts::open(endpoint, true).map_err(|x| e(&x))?;
+            let mut ports = ServerPorts::open(endpoint).map_err(|x| e(&x))?;
             echo_loop(&mut ports, transport.wait(), delay)
         }
         #[cfg(feature = "zenoh")]
@@ -212,13 +195,12 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
             let (mut s, _) = listener.accept().map_err(|x| e(&x))?;
             let spin = transport == Transport::UdsSpin;
             s.set_nonblocking(spin).map_err(|x| e(&x))?;
-            let mut buf = Vec::new();
+            let mut b = SocketBuffers::default();
             loop {
-                frame_read(&mut s, spin, &mut buf).map_err(|x| e(&x))?;
-                let req: WireRequest = crate::codec::decode(&buf)?;
-                let out = crate::codec::encode(&wire_answer(&req))?;
-                frame_write(&mut s, &out).map_err(|x| e(&x))?;
-                if req.stop {
+                frame_read(&mut s, spin, &mut b.buf).map_err(|x| e(&x))?;
+                let stop = b.answer()?;
+                frame_write(&mut s, &b.out).map_err(|x| e(&x))?;
+                if stop {
                     let _ = std::fs::remove_file(endpoint);
                     return Ok(());
                 }
@@ -229,13 +211,15 @@ pub fn run_peer(transport: Transport, endpoint: &str) -> Result<(), String> {
             let sock = UdpSocket::bind("127.0.0.1:0").map_err(|x| e(&x))?;
             sock.connect(endpoint).map_err(|x| e(&x))?;
             sock.send(b"hello").map_err(|x| e(&x))?;
-            let mut buf = vec![0u8; 65536];
+            let mut b = SocketBuffers::default();
+            let mut datagram = vec![0u8; 65536];
             loop {
-                let k = sock.recv(&mut buf).map_err(|x| e(&x))?;
-                let req: WireRequest = crate::codec::decode(&buf[..k])?;
-                sock.send(&crate::codec::encode(&wire_answer(&req))?)
-                    .map_err(|x| e(&x))?;
-                if req.stop {
+                let k = sock.recv(&mut datagram).map_err(|x| e(&x))?;
+                b.buf.clear();
+                b.buf.extend_from_slice(&datagram[..k]);
+                let stop = b.answer()?;
+                sock.send(&b.out).map_err(|x| e(&x))?;
+                if stop {
                     return Ok(());
                 }
             }
@@ -323,10 +307,10 @@ fn echo_response(req: &Request, r: &mut Response, mode: WaitMode) {
 pub enum PeerClient {
     /// The real protocol (iceoryx2 or zenoh).
     Iceoryx(Box<Link>, Box<Request>, usize),
-    /// Unix-domain socket.
-    Uds(UnixStream, bool, usize, Vec<u8>),
+    /// Unix-domain socket (spin or not).
+    Uds(UnixStream, bool, Box<SocketBuffers>),
     /// UDP.
-    Udp(UdpSocket, usize, Vec<u8>),
+    Udp(UdpSocket, Box<SocketBuffers>),
 }
 
 impl PeerClient {
@@ -356,23 +340,14 @@ impl PeerClient {
                 };
                 link.wait_for_server(Duration::from_secs(20))
                     .map_err(|e| e.to_string())?;
-                let mut req = Request::default();
-                req.header.kind = kind::STEP;
-                req.n_wheels = wheels as u32;
-                for (j, w) in req.wheels[..wheels].iter_mut().enumerate() {
-                    w.x_m = 10.0 + j as f64;
-                    w.x_end_m = 10.0 + j as f64;
-                    w.disp_m = 7e-4;
-                    w.force_n = 8.4e4;
-                }
-                Ok(Self::Iceoryx(Box::new(link), Box::new(req), wheels))
+                Ok(Self::Iceoryx(Box::new(link), step_request(wheels), wheels))
             }
             Transport::UdsBlocking | Transport::UdsSpin => loop {
                 match UnixStream::connect(endpoint) {
                     Ok(s) => {
                         let spin = transport == Transport::UdsSpin;
                         s.set_nonblocking(spin).map_err(|e| e.to_string())?;
-                        return Ok(Self::Uds(s, spin, wheels, Vec::new()));
+                        return Ok(Self::Uds(s, spin, socket_buffers(wheels)));
                     }
                     Err(_) if Instant::now() < deadline => {
                         std::thread::sleep(Duration::from_millis(5))
@@ -390,36 +365,27 @@ impl PeerClient {
     /// Transport failures.
     pub fn round_trip(&mut self, k: u64) -> Result<f64, String> {
         match self {
-            Self::Iceoryx(link, req, n) => {
-                req.header.step_index = k as i64;
-                req.header.time_s = k as f64 * 1e-4;
+            Self::Iceoryx(link, req, _) => {
+                set_step(req, k);
                 let r = link.round_trip(req).map_err(|e| e.to_string())?;
-                let mut s = r.probes[0].x_m;
-                for w in &r.wheels[..*n] {
-                    s += w.contact_force_n + w.rail_disp_m + w.w_free_m + w.next_w_free_m;
-                }
-                for c in &r.compliance[..*n * *n] {
-                    s += c;
-                }
-                for c in &r.next_compliance[..*n * *n] {
-                    s += c;
-                }
-                Ok(s)
+                Ok(read_all(r))
             }
-            Self::Uds(sock, spin, n, buf) => {
-                let req = wire_request(k, *n, false);
-                frame_write(sock, &crate::codec::encode(&req)?).map_err(|e| e.to_string())?;
-                frame_read(sock, *spin, buf).map_err(|e| e.to_string())?;
-                let r: WireResponse = crate::codec::decode(buf)?;
-                Ok(r.compliance.iter().sum::<f64>() + r.wheels.iter().map(|w| w[0]).sum::<f64>())
+            Self::Uds(sock, spin, b) => {
+                set_step(&mut b.req, k);
+                b.encode();
+                frame_write(sock, &b.out).map_err(|e| e.to_string())?;
+                frame_read(sock, *spin, &mut b.buf).map_err(|e| e.to_string())?;
+                decode_response(&b.buf, &mut b.resp).map_err(|e| e.to_string())?;
+                Ok(read_all(&b.resp))
             }
-            Self::Udp(sock, n, buf) => {
-                let req = wire_request(k, *n, false);
-                sock.send(&crate::codec::encode(&req)?)
-                    .map_err(|e| e.to_string())?;
-                let got = sock.recv(buf).map_err(|e| e.to_string())?;
-                let r: WireResponse = crate::codec::decode(&buf[..got])?;
-                Ok(r.compliance.iter().sum::<f64>() + r.wheels.iter().map(|w| w[0]).sum::<f64>())
+            Self::Udp(sock, b) => {
+                set_step(&mut b.req, k);
+                b.encode();
+                sock.send(&b.out).map_err(|e| e.to_string())?;
+                b.buf.resize(65536, 0);
+                let got = sock.recv(&mut b.buf).map_err(|e| e.to_string())?;
+                decode_response(&b.buf[..got], &mut b.resp).map_err(|e| e.to_string())?;
+                Ok(read_all(&b.resp))
             }
         }
     }
@@ -431,17 +397,18 @@ impl PeerClient {
                 req.header.kind = kind::SHUTDOWN;
                 let _ = link.round_trip(req);
             }
-            Self::Uds(sock, spin, n, buf) => {
-                if let Ok(b) = crate::codec::encode(&wire_request(0, *n, true)) {
-                    let _ = frame_write(sock, &b);
-                    let _ = frame_read(sock, *spin, buf);
-                }
+            Self::Uds(sock, spin, b) => {
+                b.req.header.kind = kind::SHUTDOWN;
+                b.encode();
+                let _ = frame_write(sock, &b.out);
+                let _ = frame_read(sock, *spin, &mut b.buf);
             }
-            Self::Udp(sock, n, buf) => {
-                if let Ok(b) = crate::codec::encode(&wire_request(0, *n, true)) {
-                    let _ = sock.send(&b);
-                    let _ = sock.recv(buf);
-                }
+            Self::Udp(sock, b) => {
+                b.req.header.kind = kind::SHUTDOWN;
+                b.encode();
+                let _ = sock.send(&b.out);
+                b.buf.resize(65536, 0);
+                let _ = sock.recv(&mut b.buf);
             }
         }
     }
@@ -467,28 +434,47 @@ fn zenoh_client(_: &str, _: WaitMode) -> Result<Link, String> {
     Err("this build has no zenoh transport".to_string())
 }
 
-fn wire_request(k: u64, n: usize, stop: bool) -> WireRequest {
-    WireRequest {
-        sequence: k,
-        step_index: k as i64,
-        time_s: k as f64 * 1e-4,
-        stop,
-        wheels: (0..n)
-            .map(|j| {
-                [
-                    10.0 + j as f64,
-                    10.0,
-                    7e-4,
-                    0.0,
-                    8.4e4,
-                    0.0,
-                    10.0,
-                    8.4e4,
-                    0.458,
-                ]
-            })
-            .collect(),
+/// The step request of the benchmark: `n` wheels in force coupling.
+fn step_request(n: usize) -> Box<Request> {
+    let mut req = Box::<Request>::default();
+    req.header.kind = kind::STEP;
+    // As an exactly coupled vehicle asks: the answer carries the next step's compliance too.
+    req.header.flags = protocol::flags::PREPARE_NEXT;
+    req.n_wheels = n as u32;
+    for (j, w) in req.wheels[..n].iter_mut().enumerate() {
+        w.x_m = 10.0 + j as f64;
+        w.x_end_m = 10.0 + j as f64;
+        w.disp_m = 7e-4;
+        w.force_n = 8.4e4;
     }
+    req
+}
+
+fn socket_buffers(n: usize) -> Box<SocketBuffers> {
+    Box::new(SocketBuffers {
+        req: step_request(n),
+        ..SocketBuffers::default()
+    })
+}
+
+fn set_step(req: &mut Request, k: u64) {
+    req.header.sequence = k;
+    req.header.step_index = k as i64;
+    req.header.time_s = k as f64 * 1e-4;
+}
+
+/// Reads every field of the answer a client reads (so no transport is spared the reads).
+fn read_all(r: &Response) -> f64 {
+    let n = r.n_wheels as usize;
+    let mut s = r.probes[0].x_m;
+    for w in &r.wheels[..n] {
+        s += w.contact_force_n + w.rail_disp_m + w.w_free_m + w.next_w_free_m;
+    }
+    s += r.compliance[..n * n].iter().sum::<f64>();
+    if r.prepared() {
+        s += r.next_compliance[..n * n].iter().sum::<f64>();
+    }
+    s
 }
 
 /// Binds the client's UDP socket; returns it and the endpoint to give the peer.
@@ -515,5 +501,6 @@ pub fn udp_finish(sock: UdpSocket, wheels: usize) -> Result<PeerClient, String> 
     sock.connect(from).map_err(|e| e.to_string())?;
     sock.set_read_timeout(Some(Duration::from_secs(10)))
         .map_err(|e| e.to_string())?;
-    Ok(PeerClient::Udp(sock, wheels, buf))
+    let _ = buf;
+    Ok(PeerClient::Udp(sock, socket_buffers(wheels)))
 }

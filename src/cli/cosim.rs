@@ -21,7 +21,7 @@ pub struct ServeArgs {
     pub instance: String,
     /// How the server waits for requests: busy (poll), spin (hybrid: poll up to 50 µs,
     /// adapting to the client, then block) or block.
-    #[arg(long, value_enum, default_value_t = WaitArg::Busy)]
+    #[arg(long, value_enum, default_value_t = WaitArg::Spin)]
     pub wait: WaitArg,
     #[command(flatten)]
     pub transport: TransportArgs,
@@ -64,7 +64,7 @@ pub struct CosimDemoArgs {
     pub coupling: CouplingArg,
     /// Waiting strategy of both processes: busy (poll), spin (hybrid: poll, then block) or
     /// block.
-    #[arg(long, value_enum, default_value_t = WaitArg::Busy)]
+    #[arg(long, value_enum, default_value_t = WaitArg::Spin)]
     pub wait: WaitArg,
     #[command(flatten)]
     pub transport: TransportArgs,
@@ -110,7 +110,7 @@ pub struct VehicleArgs {
     pub coupling: CouplingArg,
     /// How the client waits for answers: busy (poll), spin (hybrid: poll up to 50 µs,
     /// adapting to the server, then block) or block.
-    #[arg(long, value_enum, default_value_t = WaitArg::Busy)]
+    #[arg(long, value_enum, default_value_t = WaitArg::Spin)]
     pub wait: WaitArg,
     #[command(flatten)]
     pub transport: TransportArgs,

@@ -27,7 +27,7 @@ use super::link::Link;
 use super::protocol::{kind, status, Request, Response, WheelInput, MAX_WHEELS};
 use super::transport::{TransportConfig, TransportError, WaitMode};
 use super::wire::{handshake_request, read_answer, step_request};
-use crate::track::{SessionSetup, StepInput, StepOutput};
+use crate::track::{IntegratorInfo, SessionSetup, StepInput, StepOutput};
 
 /// Errors of client calls.
 #[derive(Debug, Error)]
@@ -63,7 +63,8 @@ impl Default for ClientBuilder {
     fn default() -> Self {
         Self {
             instance: "railtrack".to_string(),
-            wait: WaitMode::Busy,
+            // The adaptive hybrid: busy-poll latency against a quick server, no starved core.
+            wait: WaitMode::Spin,
             // 5 s: far above any step of a sane track, short enough to notice a dead server.
             timeout: Duration::from_secs(5),
             connect_timeout: Duration::from_secs(10),
@@ -111,7 +112,34 @@ impl ClientBuilder {
     pub fn connect(self) -> Result<Client, ClientError> {
         let link = Link::open(&self.transport, &self.instance, self.wait, self.timeout)?;
         link.wait_for_server(self.connect_timeout)?;
-        Ok(Client {
+        Ok(self.client(link))
+    }
+
+    /// As [`Self::connect`], calling `idle(pause)` between the checks for the server instead of
+    /// sleeping (a host releases its own locks there, e.g. Python's GIL); `idle` returns `false`
+    /// to give up ([`TransportError::Interrupted`]).
+    ///
+    /// # Errors
+    /// As [`Self::connect`].
+    pub fn connect_with_idle(
+        self,
+        idle: &mut dyn FnMut(Duration) -> bool,
+    ) -> Result<Client, ClientError> {
+        let link = Link::open(&self.transport, &self.instance, self.wait, self.timeout)?;
+        let deadline = std::time::Instant::now() + self.connect_timeout;
+        while !link.server_ready()? {
+            if std::time::Instant::now() >= deadline {
+                return Err(TransportError::Timeout(self.connect_timeout).into());
+            }
+            if !idle(Duration::from_millis(2)) {
+                return Err(TransportError::Interrupted.into());
+            }
+        }
+        Ok(self.client(link))
+    }
+
+    fn client(&self, link: Link) -> Client {
+        Client {
             link,
             wait: self.wait.code(),
             req: Box::default(),
@@ -119,8 +147,9 @@ impl ClientBuilder {
             dt_s: f64::NAN,
             theta: f64::NAN,
             track_length_m: f64::NAN,
+            integrator: None,
             step_index: 0,
-        })
+        }
     }
 }
 
@@ -134,6 +163,7 @@ pub struct Client {
     dt_s: f64,
     theta: f64,
     track_length_m: f64,
+    integrator: Option<IntegratorInfo>,
     step_index: i64,
 }
 
@@ -266,8 +296,10 @@ impl Client {
             .map_err(ClientError::InvalidArgument)?;
         let r = checked(self.link.round_trip(&self.req)?)?;
         (self.dt_s, self.theta, self.track_length_m) = (r.dt_s, r.theta, r.track_length_m);
+        self.integrator =
+            IntegratorInfo::from_code(r.integrator, r.theta, r.beta, r.gamma, r.alpha_m, r.alpha_f);
         self.step_index = 0;
-        read_answer(r, setup.next_x_m.is_some(), &mut self.out);
+        read_answer(r, &mut self.out);
         Ok(&self.out)
     }
 
@@ -283,7 +315,7 @@ impl Client {
         if !input.tentative {
             self.step_index += 1;
         }
-        read_answer(r, input.prepare_next, &mut self.out);
+        read_answer(r, &mut self.out);
         Ok(&self.out)
     }
 
@@ -297,6 +329,12 @@ impl Client {
     #[must_use]
     pub fn info(&self) -> (f64, f64, f64) {
         (self.dt_s, self.theta, self.track_length_m)
+    }
+
+    /// The server's integrator, from the answer to the last start (`None` before).
+    #[must_use]
+    pub fn integrator(&self) -> Option<IntegratorInfo> {
+        self.integrator
     }
 
     /// Committed steps since the start.

@@ -20,7 +20,7 @@ pub(crate) fn open_server(
 ) -> Result<Box<dyn ServerTransport>, TransportError> {
     config.check()?;
     match config.kind {
-        TransportKind::Iceoryx2 => Ok(Box::new(ServerPorts::open(instance, true)?)),
+        TransportKind::Iceoryx2 => Ok(Box::new(ServerPorts::open(instance)?)),
         #[cfg(feature = "zenoh")]
         TransportKind::Zenoh => Ok(Box::new(super::zenoh_link::ZenohServer::open(
             instance,
@@ -78,6 +78,18 @@ impl Link {
             Self::Iceoryx2(l) => l.wait_for_server(timeout),
             #[cfg(feature = "zenoh")]
             Self::Zenoh(l) => l.wait_for_server(timeout),
+        }
+    }
+
+    /// Whether a server listens to the request service now.
+    ///
+    /// # Errors
+    /// Transport failures (zenoh).
+    pub fn server_ready(&self) -> Result<bool, TransportError> {
+        match self {
+            Self::Iceoryx2(l) => Ok(l.server_ready()),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(l) => l.server_ready(),
         }
     }
 

@@ -11,7 +11,9 @@
 
 pub mod client;
 pub mod demo;
+pub(crate) mod legacy;
 pub mod link;
+pub mod message;
 pub mod protocol;
 pub mod server;
 pub mod session;

@@ -1,45 +1,70 @@
-//! Wire types of the co-simulation protocol (version [`PROTOCOL_VERSION`]).
+//! The co-simulation protocol (version [`PROTOCOL_VERSION`]): its constants, the records of a
+//! message, and the in-memory [`Request`] and [`Response`] that both sides fill and read.
 //!
-//! Every type is `#[repr(C)]`, fixed-size, made of `f64`, `u32`, `i32`, `i64`, `u64` and `u8`
-//! only, and mirrored field by field in `interfaces/railtrack_cosim.h`; the explicit type names
-//! let clients in other languages open the same iceoryx2 services. `interfaces/PROTOCOL.md` is
-//! the reference for the meaning of every field. Units are SI; vertical quantities are downward
-//! positive; contact forces compressive positive.
+//! A message on the wire is a sequence of 8-byte [`Word`]s sized to its content: a fixed
+//! 64-byte [`MessageHeader`] with the counts, then the sections those counts announce
+//! ([`HandshakeParams`], [`SessionInfo`], [`HandshakeWheel`], [`StepWheel`], [`WheelOutput`],
+//! the compliance matrices, [`ProbeOutput`], the text). [`super::message`] encodes and
+//! decodes them. Every record is `#[repr(C)]`, made of `f64`, `u32`, `i32`, `i64` and `u64`
+//! only, and mirrored field by field in `interfaces/railtrack_cosim.h`. `interfaces/PROTOCOL.md`
+//! is the reference for the meaning of every field. Units are SI; vertical quantities are
+//! downward positive; contact forces compressive positive.
 
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version carried in every header; a server refuses any other.
-pub const PROTOCOL_VERSION: u32 = 2;
-/// Wheels per message.
+pub const PROTOCOL_VERSION: u32 = 3;
+/// Most wheels of a session.
 pub const MAX_WHEELS: usize = 64;
-/// Probes per response.
+/// Most probes of a response.
 pub const MAX_PROBES: usize = crate::model::MAX_COSIM_PROBES;
-/// Bytes of the UTF-8 status message of a response (NUL-terminated).
-pub const MESSAGE_LEN: usize = 160;
-/// Bytes of the checkpoint path of a request (NUL-terminated UTF-8).
-pub const PATH_LEN: usize = 256;
+/// Most bytes of a response's status text + 1 (the in-memory form is NUL-terminated; the wire
+/// carries `text_len` bytes without the NUL).
+pub const MESSAGE_LEN: usize = 1024;
+/// Most bytes of a request's checkpoint path + 1 (as [`MESSAGE_LEN`]).
+pub const PATH_LEN: usize = 4096;
 
-/// iceoryx2 type name of [`Request`].
-pub const REQUEST_TYPE_NAME: &str = "railtrack_cosim_request_v2";
-/// iceoryx2 type name of [`Response`].
-pub const RESPONSE_TYPE_NAME: &str = "railtrack_cosim_response_v2";
+/// Bytes of a [`Word`], the element of every message: sections start at multiples of it.
+pub const WORD_BYTES: usize = 8;
+/// iceoryx2 type name of the message element [`Word`] (slice payload `[Word]`).
+pub const WORD_TYPE_NAME: &str = "railtrack_cosim_v3";
+/// Most bytes of a request: header, handshake parameters, [`MAX_WHEELS`] handshake wheels
+/// (the larger per-wheel record is the step's), and a path.
+pub const MAX_REQUEST_BYTES: usize = HEADER_BYTES
+    + std::mem::size_of::<HandshakeParams>()
+    + MAX_WHEELS * std::mem::size_of::<StepWheel>()
+    + PATH_LEN;
+/// Most bytes of a response: header, session information, [`MAX_WHEELS`] wheels, two
+/// `n × n` matrices, [`MAX_PROBES`] probes and a status text.
+pub const MAX_RESPONSE_BYTES: usize = HEADER_BYTES
+    + std::mem::size_of::<SessionInfo>()
+    + MAX_WHEELS * std::mem::size_of::<WheelOutput>()
+    + 2 * MAX_WHEELS * MAX_WHEELS * 8
+    + MAX_PROBES * std::mem::size_of::<ProbeOutput>()
+    + MESSAGE_LEN;
+/// Bytes of the [`MessageHeader`].
+pub const HEADER_BYTES: usize = std::mem::size_of::<MessageHeader>();
 
-/// Service names of an instance: `railtrack/<instance>/request` (client → server),
-/// `…/response` (server → client), and the event services `…/request_event` and
-/// `…/response_event` used by blocking waits.
+/// Service names of an instance: `railtrack/<instance>/v3/request` (every client → server)
+/// and its event service `…/v3/request_event` (wakes a blocking server). Each client's answers
+/// come on its own services ([`answer_service_names`]).
 #[must_use]
-pub fn service_names(instance: &str) -> [String; 4] {
+pub fn service_names(instance: &str) -> [String; 2] {
     [
-        format!("railtrack/{instance}/request"),
-        format!("railtrack/{instance}/response"),
-        format!("railtrack/{instance}/request_event"),
-        format!("railtrack/{instance}/response_event"),
+        format!("railtrack/{instance}/v3/request"),
+        format!("railtrack/{instance}/v3/request_event"),
     ]
 }
 
-/// The first four bytes of a message packed for the zenoh transport
-/// (`cosim::zenoh_link::pack`, feature `zenoh`; PROTOCOL.md, "Over zenoh").
-pub const ZENOH_PACK_MAGIC: [u8; 4] = *b"RTZ1";
+/// The names of a client's answer services: the response service and its event service,
+/// suffixed with the 32 lowercase hex digits of the client's request publisher id.
+#[must_use]
+pub fn answer_service_names(instance: &str, client: u128) -> [String; 2] {
+    [
+        format!("railtrack/{instance}/v3/response/{client:032x}"),
+        format!("railtrack/{instance}/v3/response_event/{client:032x}"),
+    ]
+}
 
 /// Request kinds (`Header::kind`).
 pub mod kind {
@@ -128,14 +153,206 @@ pub mod status {
     pub const BUSY: i32 = 11;
     /// A request (other than PING) from a client that does not own the session.
     pub const NOT_OWNER: i32 = 12;
+    /// The message's length does not match its header's counts, or a section is malformed
+    /// (a text that is not UTF-8, a count beyond its maximum).
+    pub const MALFORMED: i32 = 13;
 }
 
-/// Common header of requests and responses.
+/// Integrator codes (`SessionInfo::integrator`, `Response::integrator`).
+pub mod integrator {
+    /// Wilson-θ: loads and contact at `t + θΔt`, linear acceleration over θΔt.
+    pub const WILSON_THETA: u32 = 1;
+    /// Newmark, average acceleration (β = 1/4, γ = 1/2).
+    pub const NEWMARK: u32 = 2;
+    /// HHT-α (`alpha_f` = −α, `alpha_m` = 0).
+    pub const HHT: u32 = 3;
+    /// Generalized-α, Chung–Hulbert form (`alpha_m`, `alpha_f` of ρ∞).
+    pub const GENERALIZED_ALPHA: u32 = 4;
+}
+
+/// The element of every message: 8 bytes (a message is a slice `[Word]`, 8-byte aligned, of
+/// the length its [`MessageHeader`] announces).
 #[derive(
-    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+    Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
-#[type_name("railtrack_cosim_header_v2")]
+#[type_name("railtrack_cosim_v3")]
 #[repr(C)]
+pub struct Word {
+    /// The 8 bytes, in the sender's (native) byte order.
+    pub bits: u64,
+}
+
+/// The first 64 bytes of every message: what it is and how long each of its sections is.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct MessageHeader {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u32,
+    /// Request kind ([`kind`]); a response echoes it.
+    pub kind: u32,
+    /// Client-chosen sequence number; a response echoes it.
+    pub sequence: u64,
+    /// Request: steps from `step_index` to `step_index + 1`. Response: the index of the state
+    /// it describes.
+    pub step_index: i64,
+    /// Time of the state at `step_index`, s (request: `step_index · Δt`).
+    pub time_s: f64,
+    /// Request: [`flags`]. Response: [`flags::PREPARE_NEXT`] when it carries the next step's
+    /// values (`next_*`, the second matrix), else 0.
+    pub flags: u32,
+    /// Response: [`status`]. Request: 0.
+    pub status: i32,
+    /// Wheel records that follow (request: handshake or step wheels; response: wheel outputs).
+    pub n_wheels: u32,
+    /// Response: probe records that follow. Request: 0.
+    pub n_probes: u32,
+    /// Response: `n_wheels × n_wheels` matrices that follow (0, 1: the compliance, 2: and the
+    /// next step's). Request: 0.
+    pub n_matrices: u32,
+    /// Bytes of UTF-8 text at the end (request: checkpoint path; response: status text),
+    /// without a NUL, zero-padded to a multiple of 8.
+    pub text_len: u32,
+    /// How the sender waits ([`wait`]): the receiver wakes it only if it may block.
+    pub wait: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
+/// After the header of a HANDSHAKE request: the session's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct HandshakeParams {
+    /// Time step, s (must equal the server's `solver.dt_s`).
+    pub dt_s: f64,
+    /// Contact-law parameter (see [`contact_model`]; 0 = the scenario's value).
+    pub contact_parameter: f64,
+    /// [`coupling`] mode.
+    pub coupling: u32,
+    /// [`contact_model`].
+    pub contact_model: u32,
+    /// Zero.
+    pub reserved: [u32; 2],
+}
+
+/// One wheel of a HANDSHAKE request.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct HandshakeWheel {
+    /// Position at step 0 (where the static equilibrium is computed), m.
+    pub x_m: f64,
+    /// Collocation position of step 0, m (with [`flags::PREPARE_NEXT`]).
+    pub next_x_m: f64,
+    /// Static wheel load, N.
+    pub static_load_n: f64,
+    /// Wheel radius, m.
+    pub radius_m: f64,
+    /// The rail the wheel runs on (0 left, 1 right; 0 on a one-rail track).
+    pub rail: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
+/// One wheel of a STEP request.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct StepWheel {
+    /// Position at the collocation time `t + θΔt`, m.
+    pub x_m: f64,
+    /// Position at the end of the step `t + Δt`, m (where the rail state is reported).
+    pub x_end_m: f64,
+    /// Wheel displacement at the collocation time, m (displacement coupling; else 0).
+    pub disp_m: f64,
+    /// Wheel velocity at the collocation time, m/s (reported back; the contact laws are
+    /// elastic).
+    pub vel_m_s: f64,
+    /// Contact force at the collocation time, N (force coupling; else 0).
+    pub force_n: f64,
+    /// Irregularity of the wheel under the contact (e.g. flat depth) at the collocation time, m
+    /// (displacement coupling; else 0).
+    pub irregularity_m: f64,
+    /// Collocation position of the next step, m (with [`flags::PREPARE_NEXT`]; else 0).
+    pub next_x_m: f64,
+}
+
+/// After the header of a successful HANDSHAKE or PING response: the track's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct SessionInfo {
+    /// Accepted time step, s.
+    pub dt_s: f64,
+    /// Modelled track length, m.
+    pub track_length_m: f64,
+    /// Collocation fraction θ (Wilson-θ's θ; 1 for the other schemes).
+    pub theta: f64,
+    /// Newmark β of the scheme.
+    pub beta: f64,
+    /// Newmark γ of the scheme.
+    pub gamma: f64,
+    /// Generalized-α `α_m` (Chung–Hulbert form: inertia at `t + (1 − α_m)Δt`); 0 for
+    /// Wilson-θ, Newmark and HHT-α.
+    pub alpha_m: f64,
+    /// Generalized-α `α_f` (forces at `t + (1 − α_f)Δt`); HHT-α: −α; else 0.
+    pub alpha_f: f64,
+    /// Number of track DOFs.
+    pub n_dof: u32,
+    /// The scheme ([`integrator`]).
+    pub integrator: u32,
+}
+
+/// Per-wheel output.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct WheelOutput {
+    /// Contact force at the collocation time, N.
+    pub contact_force_n: f64,
+    /// Penetration `δ` at the collocation time, m (displacement coupling; else 0).
+    pub penetration_m: f64,
+    /// Rail displacement under the wheel at the collocation time, `w_free + H Q`, m.
+    pub rail_disp_colloc_m: f64,
+    /// Rail displacement under the wheel at the end of the step (at `x_end_m`), m.
+    pub rail_disp_m: f64,
+    /// Rail velocity there, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration there, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Contact-free rail displacement under the wheel at the collocation time, m.
+    pub w_free_m: f64,
+    /// `w_free_m` of the next step (with [`flags::PREPARE_NEXT`]), m.
+    pub next_w_free_m: f64,
+    /// The rail's irregularity (rail profile, joints, corrugation of the server's scenario) on
+    /// the wheel's rail at its collocation position `x_m` (handshake: at its position), m.
+    pub rail_irregularity_m: f64,
+    /// The same at `next_x_m` (with [`flags::PREPARE_NEXT`]), m.
+    pub next_rail_irregularity_m: f64,
+}
+
+/// States at one probe (rail at `x_m`, the sleeper nearest to it), at the end of the step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct ProbeOutput {
+    /// Probe position, m.
+    pub x_m: f64,
+    /// Rail displacement, m.
+    pub rail_disp_m: f64,
+    /// Rail velocity, m/s.
+    pub rail_vel_m_s: f64,
+    /// Rail acceleration, m/s².
+    pub rail_acc_m_s2: f64,
+    /// Sleeper displacement, m.
+    pub sleeper_disp_m: f64,
+    /// Sleeper velocity, m/s.
+    pub sleeper_vel_m_s: f64,
+    /// Sleeper acceleration, m/s².
+    pub sleeper_acc_m_s2: f64,
+    /// The probe's rail (0 or 1); sleeper values are those of that rail's seat.
+    pub rail: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
+/// The in-memory header of a [`Request`] or [`Response`] (the wire's [`MessageHeader`]
+/// without the counts, which the encoder derives).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Header {
     /// [`PROTOCOL_VERSION`].
     pub version: u32,
@@ -143,54 +360,48 @@ pub struct Header {
     pub kind: u32,
     /// Client-chosen sequence number; a response echoes it.
     pub sequence: u64,
-    /// Step index: a request steps from `step_index` to `step_index + 1`; a response carries the
-    /// index of the state it describes.
+    /// Step index (see [`MessageHeader::step_index`]).
     pub step_index: i64,
-    /// Time of the state at `step_index`, s (request: `step_index · Δt`).
+    /// Time of the state at `step_index`, s.
     pub time_s: f64,
-    /// Request: [`flags`]. Response: 0.
+    /// Request: [`flags`]. Response: [`flags::PREPARE_NEXT`] when it carries `next_*`.
     pub flags: u32,
     /// Response: [`status`]. Request: 0.
     pub status: i32,
 }
 
-/// Per-wheel input.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
-#[type_name("railtrack_cosim_wheel_input_v2")]
-#[repr(C)]
+/// One wheel of a [`Request`] in memory: the union of [`HandshakeWheel`] (a handshake's
+/// position is `x_end_m`, the state of step 0) and [`StepWheel`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelInput {
-    /// Position along the track at the collocation time `t + θΔt`, m.
+    /// Step: position at the collocation time `t + θΔt`, m.
     pub x_m: f64,
-    /// Position at the end of the step `t + Δt`, m (where the rail state is reported).
+    /// Step: position at the end of the step, m. Handshake: position at step 0, m.
     pub x_end_m: f64,
-    /// Wheel displacement at the collocation time, m (displacement coupling).
+    /// Step: wheel displacement at the collocation time, m (displacement coupling).
     pub disp_m: f64,
-    /// Wheel velocity at the collocation time, m/s (reported back; the contact laws are
-    /// elastic).
+    /// Step: wheel velocity at the collocation time, m/s.
     pub vel_m_s: f64,
-    /// Contact force at the collocation time, N (force coupling).
+    /// Step: contact force at the collocation time, N (force coupling).
     pub force_n: f64,
-    /// Irregularity of the wheel under the contact (e.g. flat depth) at the collocation time, m.
+    /// Step: irregularity of the wheel under the contact, m (displacement coupling).
     pub irregularity_m: f64,
-    /// Collocation position of the next step, m (with [`flags::PREPARE_NEXT`]).
+    /// Collocation position of the next step (handshake: of step 0), m (with
+    /// [`flags::PREPARE_NEXT`]).
     pub next_x_m: f64,
-    /// Handshake only: static wheel load, N, for the initial equilibrium at `x_end_m`.
+    /// Handshake: static wheel load, N.
     pub static_load_n: f64,
-    /// Handshake only: wheel radius, m.
+    /// Handshake: wheel radius, m.
     pub radius_m: f64,
-    /// Handshake: the rail the wheel runs on (0 left, 1 right; 0 on a one-rail track); fixed
-    /// for the session.
+    /// Handshake: the rail the wheel runs on (0 left, 1 right).
     pub rail: u32,
-    /// Zero.
+    /// Handshake: zero.
     pub reserved: u32,
 }
 
-/// Client → server.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("railtrack_cosim_request_v2")]
-#[repr(C)]
+/// Client → server, in memory ([`super::message::encode_request`] writes the sections its
+/// kind uses; [`super::message::decode_request`] reads them back).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Request {
     /// Header.
     pub header: Header,
@@ -198,15 +409,15 @@ pub struct Request {
     pub dt_s: f64,
     /// Handshake: contact-law parameter (see [`contact_model`]; 0 = the scenario's value).
     pub contact_parameter: f64,
-    /// Number of wheels used in `wheels` (≤ [`MAX_WHEELS`]; fixed by the handshake).
+    /// Number of wheels used in `wheels` (handshake and step; ≤ [`MAX_WHEELS`]).
     pub n_wheels: u32,
     /// Handshake: [`coupling`] mode.
     pub coupling: u32,
     /// Handshake: [`contact_model`].
     pub contact_model: u32,
-    /// Handshake: how the client waits ([`wait`]); the server notifies only blocking clients.
+    /// How the client waits ([`wait`]); the server notifies only blocking clients.
     pub wait: u32,
-    /// Wheels.
+    /// Wheels (the first `n_wheels`).
     pub wheels: [WheelInput; MAX_WHEELS],
     /// Checkpoint/restore: file path, NUL-terminated UTF-8.
     pub path: [u8; PATH_LEN],
@@ -231,92 +442,45 @@ impl Default for Request {
     }
 }
 
-/// Per-wheel output.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
-#[type_name("railtrack_cosim_wheel_output_v2")]
-#[repr(C)]
-pub struct WheelOutput {
-    /// Contact force at the collocation time, N.
-    pub contact_force_n: f64,
-    /// Penetration `δ` at the collocation time, m (displacement coupling; else 0).
-    pub penetration_m: f64,
-    /// Rail displacement under the wheel at the collocation time, `w_free + H Q`, m.
-    pub rail_disp_colloc_m: f64,
-    /// Rail displacement under the wheel at the end of the step (at `x_end_m`), m.
-    pub rail_disp_m: f64,
-    /// Rail velocity there, m/s.
-    pub rail_vel_m_s: f64,
-    /// Rail acceleration there, m/s².
-    pub rail_acc_m_s2: f64,
-    /// Contact-free rail displacement under the wheel at the collocation time, m.
-    pub w_free_m: f64,
-    /// `w_free_m` of the next step (with [`flags::PREPARE_NEXT`]), m.
-    pub next_w_free_m: f64,
-    /// The rail's irregularity (rail profile, joints, corrugation of the server's scenario) on
-    /// the wheel's rail at its collocation position `x_m` (handshake: at `x_end_m`), m.
-    pub rail_irregularity_m: f64,
-    /// The same at `next_x_m` (with [`flags::PREPARE_NEXT`]), m.
-    pub next_rail_irregularity_m: f64,
-}
-
-/// States at one probe (rail at `x_m`, the sleeper nearest to it), at the end of the step.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
-#[type_name("railtrack_cosim_probe_v2")]
-#[repr(C)]
-pub struct ProbeOutput {
-    /// Probe position, m.
-    pub x_m: f64,
-    /// Rail displacement, m.
-    pub rail_disp_m: f64,
-    /// Rail velocity, m/s.
-    pub rail_vel_m_s: f64,
-    /// Rail acceleration, m/s².
-    pub rail_acc_m_s2: f64,
-    /// Sleeper displacement, m.
-    pub sleeper_disp_m: f64,
-    /// Sleeper velocity, m/s.
-    pub sleeper_vel_m_s: f64,
-    /// Sleeper acceleration, m/s².
-    pub sleeper_acc_m_s2: f64,
-    /// The probe's rail (0 or 1); sleeper values are those of that rail's seat.
-    pub rail: u32,
-    /// Zero.
-    pub reserved: u32,
-}
-
-/// Server → client.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("railtrack_cosim_response_v2")]
-#[repr(C)]
+/// Server → client, in memory ([`super::message::encode_response`] writes the sections its
+/// kind, status and counts use; [`super::message::decode_response`] reads them back and
+/// zeroes the session fields of answers that carry none).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Response {
     /// Header (echoes kind and sequence; `status`; the step index and time of the state).
     pub header: Header,
-    /// Accepted time step, s.
+    /// Handshake: accepted time step, s.
     pub dt_s: f64,
-    /// Collocation fraction θ of the server's integrator (1 for Newmark).
+    /// Handshake: collocation fraction θ of the server's integrator (1 but for Wilson-θ).
     pub theta: f64,
-    /// Modelled track length, m.
+    /// Handshake: modelled track length, m.
     pub track_length_m: f64,
-    /// Number of track DOFs.
+    /// Handshake: Newmark β of the server's integrator.
+    pub beta: f64,
+    /// Handshake: Newmark γ.
+    pub gamma: f64,
+    /// Handshake: generalized-α `α_m` (0 for Wilson-θ, Newmark and HHT-α).
+    pub alpha_m: f64,
+    /// Handshake: generalized-α `α_f` (HHT-α: −α).
+    pub alpha_f: f64,
+    /// Handshake: number of track DOFs.
     pub n_dof: u32,
-    /// Number of wheels in `wheels`.
+    /// Handshake: the scheme ([`integrator`]).
+    pub integrator: u32,
+    /// Number of wheels in `wheels` (and rows of the compliance).
     pub n_wheels: u32,
     /// Number of probes in `probes`.
     pub n_probes: u32,
     /// How the server waits ([`wait`]); the client notifies only a blocking server.
     pub wait: u32,
-    /// Wheels.
+    /// Wheels (the first `n_wheels`).
     pub wheels: [WheelOutput; MAX_WHEELS],
     /// Rail compliance under the wheels at the collocation time, row-major
     /// `n_wheels × n_wheels` in the first entries, m/N: `w = w_free + H Q`.
     pub compliance: [f64; MAX_WHEELS * MAX_WHEELS],
-    /// The compliance of the next step (with [`flags::PREPARE_NEXT`]).
+    /// The compliance of the next step (when `header.flags` has [`flags::PREPARE_NEXT`]).
     pub next_compliance: [f64; MAX_WHEELS * MAX_WHEELS],
-    /// Probes.
+    /// Probes (the first `n_probes`).
     pub probes: [ProbeOutput; MAX_PROBES],
     /// Status text, NUL-terminated UTF-8 (empty on success).
     pub message: [u8; MESSAGE_LEN],
@@ -332,7 +496,12 @@ impl Default for Response {
             dt_s: 0.0,
             theta: 0.0,
             track_length_m: 0.0,
+            beta: 0.0,
+            gamma: 0.0,
+            alpha_m: 0.0,
+            alpha_f: 0.0,
             n_dof: 0,
+            integrator: 0,
             n_wheels: 0,
             n_probes: 0,
             wait: wait::BUSY,
@@ -352,9 +521,15 @@ impl Response {
         c_str(&self.message)
     }
 
-    /// Sets the status message (truncated at a character boundary to fit).
+    /// Sets the status message (shortened at a character boundary to fit, with "…").
     pub fn set_message(&mut self, text: &str) {
         write_c_str(&mut self.message, text);
+    }
+
+    /// Whether the answer carries the next step's values (`next_*`).
+    #[must_use]
+    pub fn prepared(&self) -> bool {
+        self.header.flags & flags::PREPARE_NEXT != 0
     }
 }
 
@@ -368,7 +543,7 @@ impl Request {
     /// Sets the checkpoint path.
     ///
     /// # Errors
-    /// If it does not fit in [`PATH_LEN`] − 1 bytes.
+    /// If it does not fit in [`PATH_LEN`] − 1 bytes or holds a NUL.
     pub fn set_path(&mut self, path: &str) -> Result<(), String> {
         if path.len() >= PATH_LEN {
             return Err(format!(
@@ -377,12 +552,15 @@ impl Request {
                 PATH_LEN - 1
             ));
         }
+        if path.contains('\0') {
+            return Err("checkpoint path holds a NUL byte".to_string());
+        }
         write_c_str(&mut self.path, path);
         Ok(())
     }
 }
 
-fn c_str(bytes: &[u8]) -> &str {
+pub(crate) fn c_str(bytes: &[u8]) -> &str {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     match std::str::from_utf8(&bytes[..end]) {
         Ok(s) => s,
@@ -391,10 +569,19 @@ fn c_str(bytes: &[u8]) -> &str {
 }
 
 fn write_c_str(buf: &mut [u8], text: &str) {
-    let mut n = text.len().min(buf.len() - 1);
+    let cap = buf.len() - 1;
+    if text.len() <= cap {
+        buf[..text.len()].copy_from_slice(text.as_bytes());
+        buf[text.len()] = 0;
+        return;
+    }
+    // Too long: keep the start and mark the cut.
+    let ellipsis = "…";
+    let mut n = cap - ellipsis.len();
     while !text.is_char_boundary(n) {
         n -= 1;
     }
     buf[..n].copy_from_slice(&text.as_bytes()[..n]);
-    buf[n..].fill(0);
+    buf[n..n + ellipsis.len()].copy_from_slice(ellipsis.as_bytes());
+    buf[n + ellipsis.len()] = 0;
 }

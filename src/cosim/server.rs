@@ -15,20 +15,23 @@ pub struct ServeOptions {
     pub instance: String,
     /// How the server waits for requests.
     pub wait: WaitMode,
-    /// Idle time after which the server checks whether its client is still alive (and runs
-    /// iceoryx2's dead-node cleanup): 200 ms bounds the time to notice a killed client.
+    /// How long the owner of the session may be silent before the server checks whether it
+    /// is still alive (and runs iceoryx2's dead-node cleanup): 200 ms. The check runs on its
+    /// own clock, whatever other clients send, so a killed or exited owner's session is free
+    /// within about twice this.
     pub liveness_check: Duration,
     /// The transport (default iceoryx2).
     pub transport: TransportConfig,
 }
 
 impl ServeOptions {
-    /// Busy-polling server of `instance` with a 200 ms liveness check.
+    /// Server of `instance` with the adaptive hybrid wait ([`WaitMode::Spin`]) and a 200 ms
+    /// liveness check.
     #[must_use]
     pub fn new(instance: &str) -> Self {
         Self {
             instance: instance.to_string(),
-            wait: WaitMode::Busy,
+            wait: WaitMode::Spin,
             liveness_check: Duration::from_millis(200),
             transport: TransportConfig::default(),
         }
@@ -73,8 +76,11 @@ pub fn serve(
     session.set_instance_name(&opts.instance);
     let mut ports = open_server(&opts.transport, &opts.instance)?;
     let mut stats = ServeStats::default();
+    // When the owner of the session last showed it is alive (a request, or a check).
+    let mut owner_seen = Instant::now();
     loop {
-        let deadline = Instant::now() + opts.liveness_check;
+        let deadline =
+            (owner_seen + opts.liveness_check).max(Instant::now() + Duration::from_millis(1));
         // What the log says about the request just answered.
         let mut outcome = Outcome::Continue;
         let mut refusal = None;
@@ -84,7 +90,13 @@ pub fn serve(
             opts.wait,
             deadline,
             &mut |client, req: &Request, resp: &mut Response| {
+                if session.owner() == Some(client) {
+                    owner_seen = Instant::now();
+                }
                 outcome = session.handle_from(client, req, resp);
+                if req.header.kind == protocol::kind::HANDSHAKE && session.owner() == Some(client) {
+                    owner_seen = Instant::now();
+                }
                 if resp.header.status != protocol::status::OK {
                     refusal = Some((resp.header.status, resp.message_str().to_string()));
                 }
@@ -121,21 +133,33 @@ pub fn serve(
                     return Ok(stats);
                 }
             }
-            Ok(false) => {
-                ports.idle();
-                if let Some(owner) = session.owner() {
-                    if !ports.client_alive(owner) {
-                        session.disconnect();
-                        stats.clients_lost += 1;
-                        log("client gone (its publisher left the request service); waiting for a new handshake");
-                    }
-                }
-            }
+            Ok(false) => ports.idle(),
             Err(TransportError::Interrupted) => {
                 log("interrupted");
                 return Ok(stats);
             }
+            Err(e @ TransportError::ClientPorts { .. }) => {
+                // A client's own services are unusable: its request reached no session and
+                // gets no answer; everyone else is served.
+                stats.requests += 1;
+                log(&format!("{e}; its request was not answered"));
+            }
             Err(e) => return Err(e.into()),
+        }
+        // The owner's liveness, on its own clock: checked once it has been silent for
+        // `liveness_check`, however busy other clients keep the server.
+        if owner_seen.elapsed() >= opts.liveness_check {
+            if let Some(owner) = session.owner() {
+                if ports.client_alive(owner) {
+                    owner_seen = Instant::now();
+                } else {
+                    session.disconnect();
+                    stats.clients_lost += 1;
+                    log("client gone (its publisher left the request service); waiting for a new handshake");
+                }
+            } else {
+                owner_seen = Instant::now();
+            }
         }
     }
 }

@@ -11,6 +11,7 @@ use super::protocol::{
 };
 use super::wire::{wheel_step, write_answer, write_probes};
 use crate::contact::ContactLaw;
+use crate::model::Num;
 use crate::scenario::Scenario;
 use crate::solver::{TrackError, TrackState};
 use crate::track::{
@@ -165,8 +166,14 @@ impl Session {
         out.header.status = status::OK;
         out.header.step_index = step_index;
         out.header.time_s = step_index as f64 * self.track.dt_s();
+        let scheme = self.track.integrator();
         out.dt_s = self.track.dt_s();
-        out.theta = self.track.theta();
+        out.theta = scheme.theta;
+        out.beta = scheme.beta;
+        out.gamma = scheme.gamma;
+        out.alpha_m = scheme.alpha_m;
+        out.alpha_f = scheme.alpha_f;
+        out.integrator = scheme.code();
         out.track_length_m = self.track.track().length_m();
         out.n_dof = self.track.track().n_dof() as u32;
         out.wait = self.server_wait;
@@ -202,11 +209,15 @@ impl Session {
         match req.header.kind {
             kind::PING => Ok(()),
             k if foreign && k != kind::PING => Err(self.foreign_refusal(k)),
+            // Before a handshake only HANDSHAKE and PING are served: an idle server cannot be
+            // stopped or released by a process that never opened a session.
             kind::RELEASE => {
+                self.require_connected()?;
                 self.disconnect();
                 Ok(())
             }
             kind::SHUTDOWN => {
+                self.require_connected()?;
                 self.disconnect();
                 *outcome = Outcome::Shutdown;
                 Ok(())
@@ -244,8 +255,9 @@ impl Session {
             Refusal(
                 status::BUSY,
                 format!(
-                    "instance{name} is busy: another client owns its session (at step {}); start \
-                     another instance (railtrack serve --instance OTHER) or stop the first client",
+                    "instance{name} is busy: another client owns its session (at step {}); retry \
+                     once it releases it (the session of an owner that exited is free within \
+                     0.5 s), or start another instance (railtrack serve --instance OTHER)",
                     self.track.step_index()
                 ),
             )
@@ -266,7 +278,10 @@ impl Session {
         if !(p.is_finite() && p >= 0.0) {
             return refuse(
                 status::INVALID_VALUE,
-                format!("contact_parameter = {p}: must be finite and ≥ 0 (0 = the scenario's)"),
+                format!(
+                    "contact_parameter = {}: must be finite and ≥ 0 (0 = the scenario's)",
+                    Num(p)
+                ),
             );
         }
         let c = &self.scenario_contact;
@@ -303,7 +318,7 @@ impl Session {
                 format!(
                     "dt_s = {}: the server integrates with solver.dt_s = {dt} s (start it with \
                      --set solver.dt_s=… to change)",
-                    req.dt_s
+                    Num(req.dt_s)
                 ),
             );
         }
@@ -375,12 +390,7 @@ impl Session {
             law: Some(law),
             next_x_m: prepare.then_some(&self.next_x[..]),
         };
-        let o = self.track.start(&setup).map_err(|e| {
-            // The typed start names positions by its own field; the wire's is x_end_m.
-            let mut r = Refusal::from(e);
-            r.1 = r.1.replace("].x_m =", "].x_end_m =");
-            r
-        })?;
+        let o = self.track.start(&setup)?;
         write_answer(o, out);
         out.header.step_index = 0;
         out.header.time_s = 0.0;
@@ -420,7 +430,7 @@ impl Session {
                 status::DT_MISMATCH,
                 format!(
                     "header.time_s = {}: step {k} is at {t} s with Δt = {dt} s",
-                    h.time_s
+                    Num(h.time_s)
                 ),
             );
         }
@@ -540,15 +550,11 @@ impl Session {
 }
 
 /// The text of a VERSION_MISMATCH.
-fn version_text(version: u32) -> String {
-    if version == 1 {
-        format!(
-            "header.version = 1: this server speaks protocol {PROTOCOL_VERSION} (up to \
-             {MAX_WHEELS} wheels, a rail index per wheel, the rail irregularity in the answers; \
-             the _v2 type names); rebuild the client against interfaces/railtrack_cosim.h of \
-             this release"
-        )
-    } else {
-        format!("header.version = {version}: this server speaks protocol {PROTOCOL_VERSION}")
-    }
+pub(crate) fn version_text(version: u32) -> String {
+    format!(
+        "header.version = {version}: this server speaks protocol {PROTOCOL_VERSION} (messages \
+         sized to the session on the railtrack/<instance>/v3/ services, the integrator in the \
+         handshake answer); rebuild the client against interfaces/railtrack_cosim.h of this \
+         release"
+    )
 }

@@ -15,7 +15,11 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use thiserror::Error;
 
-use super::protocol::{self, service_names, Request, Response};
+use super::message::{
+    decode_request, decode_response, encode_request, encode_response, request_len, response_len,
+    MessageError,
+};
+use super::protocol::{self, service_names, Request, Response, Word};
 
 /// How a side waits for the other.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -228,6 +232,18 @@ pub enum TransportError {
     /// Bad instance name.
     #[error("instance name {0:?}: {1}")]
     InstanceName(String, String),
+    /// The peer's message could not be read (another protocol version, or malformed).
+    #[error("answer of the server: {0}")]
+    Message(MessageError),
+    /// Server: a client's answer services could not be opened (it created them with other
+    /// types or settings); that client gets no answer, every other client is served.
+    #[error("client {client:032x}: its answer services cannot be opened ({reason})")]
+    ClientPorts {
+        /// The client's id.
+        client: u128,
+        /// What iceoryx2 said.
+        reason: String,
+    },
 }
 
 fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
@@ -236,52 +252,39 @@ fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
 
 type Ipc = ipc::Service;
 
-/// The wire types are plain data, checked by `bytemuck`'s derive (no padding, every bit
-/// pattern a valid value).
-pub(crate) use bytemuck::Pod;
-
-/// The ports of one side.
-pub(crate) struct Ports<
-    Tx: std::fmt::Debug + ZeroCopySend + 'static,
-    Rx: std::fmt::Debug + ZeroCopySend + 'static,
-> {
+/// The ports of one side: a publisher of messages, a subscriber of the peer's, and the event
+/// ports that wake a peer that blocks. Every message is a slice of [`Word`]s sized to its
+/// content.
+pub(crate) struct Ports {
     pub node: Node<Ipc>,
-    pub tx_service: PubSubFactory<Ipc, Tx, ()>,
-    pub rx_service: PubSubFactory<Ipc, Rx, ()>,
-    pub tx: Publisher<Ipc, Tx, ()>,
-    pub rx: Subscriber<Ipc, Rx, ()>,
+    pub tx_service: PubSubFactory<Ipc, [Word], ()>,
+    pub rx_service: PubSubFactory<Ipc, [Word], ()>,
+    pub tx: Publisher<Ipc, [Word], ()>,
+    pub rx: Subscriber<Ipc, [Word], ()>,
     pub notifier: Notifier<Ipc>,
     pub listener: Listener<Ipc>,
     /// Server: the answer ports of each client (by its request publisher's id), opened on its
     /// first request.
-    answers: std::cell::RefCell<std::collections::HashMap<u128, Answer<Tx>>>,
+    answers: std::cell::RefCell<std::collections::HashMap<u128, Answer>>,
     instance: String,
     spin: SpinBudget,
 }
 
-/// The ports on which a server answers one client: `…/response/<id>` and
-/// `…/response_event/<id>`.
-struct Answer<Tx: std::fmt::Debug + ZeroCopySend + 'static> {
-    _service: PubSubFactory<Ipc, Tx, ()>,
-    publisher: Publisher<Ipc, Tx, ()>,
+/// The ports on which a server answers one client: `…/v3/response/<id>` and
+/// `…/v3/response_event/<id>`.
+struct Answer {
+    _service: PubSubFactory<Ipc, [Word], ()>,
+    publisher: Publisher<Ipc, [Word], ()>,
     notifier: Notifier<Ipc>,
 }
 
-/// The names of a client's answer services (protocol 2): the response service and its event
-/// service, suffixed with the 32 lowercase hex digits of the client's request publisher id.
-#[must_use]
-pub fn answer_service_names(instance: &str, client: u128) -> [String; 2] {
-    [
-        format!("railtrack/{instance}/response/{client:032x}"),
-        format!("railtrack/{instance}/response_event/{client:032x}"),
-    ]
-}
+pub use protocol::answer_service_names;
 
 /// Runs `open` again (for up to 1 s) while it fails because another process is creating or
 /// removing the same service at this moment (iceoryx2's `HangsInCreation`,
 /// `IsMarkedForDestruction`, `SystemInFlux`): two sides starting together, or a side started
 /// while the previous user of the name shuts down.
-fn retry_transient<T, E: std::fmt::Debug>(
+pub(crate) fn retry_transient<T, E: std::fmt::Debug>(
     what: &'static str,
     mut open: impl FnMut() -> Result<T, E>,
 ) -> Result<T, TransportError> {
@@ -303,15 +306,20 @@ fn retry_transient<T, E: std::fmt::Debug>(
     }
 }
 
-/// A publish–subscribe service with the protocol's settings (PROTOCOL.md, "Transport").
-fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+/// Publishers and subscribers per service (PROTOCOL.md, "Transport"): the request service has
+/// one subscriber (the server) and a publisher per client.
+pub const MAX_CLIENTS: usize = 16;
+
+/// A publish–subscribe service of messages with the protocol's settings (PROTOCOL.md,
+/// "Transport").
+fn open_pubsub(
     node: &Node<Ipc>,
     name: &ServiceName,
-) -> Result<PubSubFactory<Ipc, T, ()>, TransportError> {
+) -> Result<PubSubFactory<Ipc, [Word], ()>, TransportError> {
     retry_transient("open publish-subscribe service", || {
         node.service_builder(name)
-            .publish_subscribe::<T>()
-            .max_publishers(4)
+            .publish_subscribe::<[Word]>()
+            .max_publishers(MAX_CLIENTS)
             .max_subscribers(4)
             .history_size(0)
             .subscriber_max_buffer_size(4)
@@ -320,13 +328,65 @@ fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
 }
 
 /// An event service with iceoryx2's defaults.
-fn open_event(
+pub(crate) fn open_event(
     node: &Node<Ipc>,
     name: &ServiceName,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, TransportError> {
     retry_transient("open event service", || {
         node.service_builder(name).event().open_or_create()
     })
+}
+
+/// A publisher whose loans may hold the largest message of `max_bytes`.
+fn message_publisher(
+    service: &PubSubFactory<Ipc, [Word], ()>,
+    max_bytes: usize,
+) -> Result<Publisher<Ipc, [Word], ()>, TransportError> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(max_bytes / protocol::WORD_BYTES)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(ice("publisher"))
+}
+
+/// Loans a message of `len` bytes, lets `fill` write it, sends it and wakes the peer if asked.
+fn send_message(
+    publisher: &Publisher<Ipc, [Word], ()>,
+    notifier: &Notifier<Ipc>,
+    wake_peer: bool,
+    len: usize,
+    fill: impl FnOnce(&mut [u8]),
+) -> Result<(), TransportError> {
+    let sample = publisher
+        .loan_slice_uninit(len.div_ceil(protocol::WORD_BYTES))
+        .map_err(ice("loan"))?;
+    // Only the message's own words are initialized (and then written): nothing else of the
+    // shared memory is touched.
+    let mut sample = sample.write_from_fn(|_| Word::default());
+    fill(&mut bytemuck::cast_slice_mut::<Word, u8>(sample.payload_mut())[..len]);
+    sample.send().map_err(ice("send"))?;
+    if wake_peer {
+        notifier.notify().map_err(ice("notify"))?;
+    }
+    Ok(())
+}
+
+/// The bytes of the header field at `offset` (of `T`) in a message, if it is long enough.
+fn field<T: bytemuck::Pod>(bytes: &[u8], offset: usize) -> Option<T> {
+    bytes
+        .get(offset..offset + std::mem::size_of::<T>())
+        .map(bytemuck::pod_read_unaligned)
+}
+
+/// Byte offsets of the header fields a transport reads or patches without decoding.
+const KIND_AT: usize = std::mem::offset_of!(protocol::MessageHeader, kind);
+const SEQUENCE_AT: usize = std::mem::offset_of!(protocol::MessageHeader, sequence);
+const WAIT_AT: usize = std::mem::offset_of!(protocol::MessageHeader, wait);
+
+/// The sequence number of a message, if it is long enough to have one.
+pub(crate) fn sequence_of(bytes: &[u8]) -> Option<u64> {
+    field(bytes, SEQUENCE_AT)
 }
 
 pub(crate) fn check_instance(instance: &str) -> Result<(), TransportError> {
@@ -345,11 +405,11 @@ pub(crate) fn check_instance(instance: &str) -> Result<(), TransportError> {
     }
 }
 
-impl<Tx, Rx> Ports<Tx, Rx>
-where
-    Tx: std::fmt::Debug + ZeroCopySend + Copy + 'static,
-    Rx: std::fmt::Debug + ZeroCopySend + Copy + 'static,
-{
+fn service_name(s: &str) -> Result<ServiceName, TransportError> {
+    s.try_into().map_err(ice("service name"))
+}
+
+impl Ports {
     /// Opens (or creates) the services of `instance`; `server` selects the direction.
     pub fn open(instance: &str, server: bool) -> Result<Self, TransportError> {
         check_instance(instance)?;
@@ -359,37 +419,38 @@ where
             .map_err(ice("node"))?;
         // Stale resources of crashed processes: iceoryx2's own dead-node cleanup.
         let _ = node.try_cleanup_dead_nodes();
-        let [req, resp, req_ev, resp_ev] = service_names(instance);
-        let name = |s: &str| -> Result<ServiceName, TransportError> {
-            s.try_into().map_err(ice("service name"))
-        };
+        let [req, req_ev] = service_names(instance);
         // The client publishes requests and reads its own answer services; the server reads
-        // requests and answers each client on its services (`reply_to`). The server's `tx`
-        // ports on the shared response service are not used for answers.
+        // requests and answers each client on its services (`reply_to`). A server's `tx` is a
+        // publisher on its own (unused) service, so that both sides have the same ports.
         let (tx_name, tx_ev) = if server {
-            (resp, resp_ev)
+            (
+                format!("railtrack/{instance}/v3/server"),
+                format!("railtrack/{instance}/v3/server_event"),
+            )
         } else {
             (req.clone(), req_ev.clone())
         };
-        let tx_service = open_pubsub::<Tx>(&node, &name(&tx_name)?)?;
-        let tx = tx_service
-            .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(ice("publisher"))?;
+        let tx_service = open_pubsub(&node, &service_name(&tx_name)?)?;
+        let max = if server {
+            protocol::MAX_RESPONSE_BYTES
+        } else {
+            protocol::MAX_REQUEST_BYTES
+        };
+        let tx = message_publisher(&tx_service, max)?;
         let (rx_name, rx_ev) = if server {
             (req, req_ev)
         } else {
             let [r, e] = answer_service_names(instance, tx.id().value());
             (r, e)
         };
-        let rx_service = open_pubsub::<Rx>(&node, &name(&rx_name)?)?;
+        let rx_service = open_pubsub(&node, &service_name(&rx_name)?)?;
         let rx = rx_service
             .subscriber_builder()
             .create()
             .map_err(ice("subscriber"))?;
-        let tx_event = open_event(&node, &name(&tx_ev)?)?;
-        let rx_event = open_event(&node, &name(&rx_ev)?)?;
+        let tx_event = open_event(&node, &service_name(&tx_ev)?)?;
+        let rx_event = open_event(&node, &service_name(&rx_ev)?)?;
         let notifier = tx_event
             .notifier_builder()
             .create()
@@ -412,30 +473,15 @@ where
         })
     }
 
-    /// Server: as [`Self::send_in_place`], to the answer services of client `client` (the id
-    /// of the publisher its request came from), opened on first use.
-    pub fn reply_to<F: FnOnce(&mut Tx)>(
-        &self,
-        client: u128,
-        wake_peer: bool,
-        fill: F,
-    ) -> Result<(), TransportError>
-    where
-        Tx: Pod,
-    {
+    /// Server: opens the answer services of client `client` (the id of the publisher its
+    /// request came from) unless they are open.
+    pub fn open_answer(&self, client: u128) -> Result<(), TransportError> {
         let mut answers = self.answers.borrow_mut();
         if let std::collections::hash_map::Entry::Vacant(slot) = answers.entry(client) {
             let [r, e] = answer_service_names(&self.instance, client);
-            let name = |s: &str| -> Result<ServiceName, TransportError> {
-                s.try_into().map_err(ice("service name"))
-            };
-            let service = open_pubsub::<Tx>(&self.node, &name(&r)?)?;
-            let publisher = service
-                .publisher_builder()
-                .backpressure_strategy(BackpressureStrategy::DiscardData)
-                .create()
-                .map_err(ice("publisher"))?;
-            let event = open_event(&self.node, &name(&e)?)?;
+            let service = open_pubsub(&self.node, &service_name(&r)?)?;
+            let publisher = message_publisher(&service, protocol::MAX_RESPONSE_BYTES)?;
+            let event = open_event(&self.node, &service_name(&e)?)?;
             let notifier = event.notifier_builder().create().map_err(ice("notifier"))?;
             slot.insert(Answer {
                 _service: service,
@@ -443,17 +489,23 @@ where
                 notifier,
             });
         }
-        let a = &answers[&client];
-        let mut sample = a.publisher.loan_uninit().map_err(ice("loan"))?;
-        let payload: &mut Tx = sample.payload_mut().write(Tx::zeroed());
-        fill(payload);
-        // SAFETY: the payload was fully initialized by the `write` above.
-        let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(ice("send"))?;
-        if wake_peer {
-            a.notifier.notify().map_err(ice("notify"))?;
-        }
         Ok(())
+    }
+
+    /// Server: sends a message of `len` bytes written by `fill` to client `client` on its
+    /// answer services (opened by [`Self::open_answer`] before its request was handled).
+    pub fn reply_to(
+        &self,
+        client: u128,
+        wake_peer: bool,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<(), TransportError> {
+        let answers = self.answers.borrow();
+        let a = answers
+            .get(&client)
+            .ok_or_else(|| TransportError::Iceoryx(format!("no answer ports of {client:032x}")))?;
+        send_message(&a.publisher, &a.notifier, wake_peer, len, fill)
     }
 
     /// Server: closes the answer ports of clients whose request publisher is gone.
@@ -471,46 +523,32 @@ where
         }
     }
 
-    /// Loans a sample, lets `fill` write the fields the receiver will read directly into the
-    /// shared memory (no intermediate copy of the whole message), publishes it, and wakes the
-    /// peer if it may block.
-    pub fn send_in_place<F: FnOnce(&mut Tx)>(
+    /// Sends a message of `len` bytes written by `fill` straight into the loaned shared
+    /// memory, and wakes the peer if it may block.
+    pub fn send(
         &self,
         wake_peer: bool,
-        fill: F,
-    ) -> Result<(), TransportError>
-    where
-        Tx: Pod,
-    {
-        let mut sample = self.tx.loan_uninit().map_err(ice("loan"))?;
-        // Initialize the whole payload first (a memset of the message, no reliance on how the
-        // shared memory was created), then let `fill` write the fields of this message.
-        let payload: &mut Tx = sample.payload_mut().write(Tx::zeroed());
-        fill(payload);
-        // SAFETY: the payload was fully initialized by the `write` above.
-        let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(ice("send"))?;
-        if wake_peer {
-            self.notifier.notify().map_err(ice("notify"))?;
-        }
-        Ok(())
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<(), TransportError> {
+        send_message(&self.tx, &self.notifier, wake_peer, len, fill)
     }
 
     /// Waits for the next message accepted by `accept` (others are dropped) until `deadline`
     /// and returns it in place in shared memory; `None` on timeout, `Err(Interrupted)` on a
     /// termination request.
-    pub fn receive<F: FnMut(&Rx) -> bool>(
+    pub fn receive<F: FnMut(&[u8]) -> bool>(
         &self,
         mode: WaitMode,
         deadline: Instant,
         mut accept: F,
-    ) -> Result<Option<Sample<Ipc, Rx, ()>>, TransportError> {
+    ) -> Result<Option<Sample<Ipc, [Word], ()>>, TransportError> {
         let start = Instant::now();
         let spin_until = self.spin.budget(mode).map_or(deadline, |b| start + b);
         let mut polls: u32 = 0;
         loop {
             while let Some(sample) = self.rx.receive().map_err(ice("receive"))? {
-                if accept(sample.payload()) {
+                if accept(bytemuck::cast_slice(sample.payload())) {
                     self.spin.record(start.elapsed());
                     return Ok(Some(sample));
                 }
@@ -581,14 +619,14 @@ pub(crate) fn initial_sequence() -> u64 {
     (z ^ (z >> 31)) >> 1
 }
 
-/// The client's ports and its last response (held in shared memory until the next call).
+/// The client's ports and its last answer.
 pub struct ClientLink {
-    ports: Ports<Request, Response>,
+    ports: Ports,
     wait: WaitMode,
     timeout: Duration,
     server_blocks: bool,
     sequence: u64,
-    last: Option<Sample<Ipc, Response, ()>>,
+    response: Box<Response>,
 }
 
 impl std::fmt::Debug for ClientLink {
@@ -597,28 +635,6 @@ impl std::fmt::Debug for ClientLink {
             .field("wait", &self.wait)
             .field("timeout", &self.timeout)
             .finish_non_exhaustive()
-    }
-}
-
-/// Copies the parts of `src` a server reads for its kind into the loaned `dst`.
-pub(crate) fn copy_request(src: &Request, dst: &mut Request, sequence: u64, wait: u32) {
-    dst.header = src.header;
-    dst.header.sequence = sequence;
-    dst.dt_s = src.dt_s;
-    dst.contact_parameter = src.contact_parameter;
-    dst.n_wheels = src.n_wheels;
-    dst.coupling = src.coupling;
-    dst.contact_model = src.contact_model;
-    dst.wait = wait;
-    let n = (src.n_wheels as usize).min(protocol::MAX_WHEELS);
-    dst.wheels[..n].copy_from_slice(&src.wheels[..n]);
-    if matches!(
-        src.header.kind,
-        protocol::kind::CHECKPOINT | protocol::kind::RESTORE
-    ) {
-        dst.path = src.path;
-    } else {
-        dst.path[0] = 0;
     }
 }
 
@@ -636,7 +652,7 @@ impl ClientLink {
             // Answers come on this client's own services; the sequence still starts at a
             // random point so that a stale answer of an earlier client is never taken for one.
             sequence: initial_sequence(),
-            last: None,
+            response: Box::default(),
         })
     }
 
@@ -658,25 +674,55 @@ impl ClientLink {
         Ok(())
     }
 
-    /// Sends `request` (with a fresh sequence number) and waits for the matching response,
-    /// which is read in place in shared memory.
+    /// Whether a server subscribes to the request service now.
+    #[must_use]
+    pub fn server_ready(&self) -> bool {
+        self.ports.peer_subscribers() > 0
+    }
+
+    /// Sends `request` (with a fresh sequence number and this client's wait mode) as a message
+    /// sized to it and waits for the matching answer, read out of shared memory.
     ///
     /// # Errors
-    /// [`TransportError::Timeout`] if no answer arrives within the timeout.
+    /// [`TransportError::Timeout`] if no answer arrives within the timeout;
+    /// [`TransportError::Message`] for an answer that cannot be read.
     pub fn round_trip(&mut self, request: &Request) -> Result<&Response, TransportError> {
-        self.last = None;
         self.sequence += 1;
-        let (seq, wait) = (self.sequence, self.wait.code());
-        self.ports
-            .send_in_place(self.server_blocks, |r| copy_request(request, r, seq, wait))?;
+        let seq = self.sequence;
+        send_request(
+            &self.ports,
+            self.server_blocks,
+            request,
+            seq,
+            self.wait.code(),
+        )?;
         let deadline = Instant::now() + self.timeout;
         let sample = self
             .ports
-            .receive(self.wait, deadline, |r: &Response| r.header.sequence == seq)?
+            .receive(self.wait, deadline, |b| sequence_of(b) == Some(seq))?
             .ok_or(TransportError::Timeout(self.timeout))?;
-        self.server_blocks = sample.payload().wait != protocol::wait::BUSY;
-        Ok(self.last.insert(sample).payload())
+        decode_response(bytemuck::cast_slice(sample.payload()), &mut self.response)
+            .map_err(TransportError::Message)?;
+        self.server_blocks = self.response.wait != protocol::wait::BUSY;
+        Ok(&self.response)
     }
+}
+
+/// Sends `request` with sequence `seq` and wait mode `wait` (the rest as it is).
+fn send_request(
+    ports: &Ports,
+    wake: bool,
+    request: &Request,
+    seq: u64,
+    wait: u32,
+) -> Result<(), TransportError> {
+    let len = request_len(request);
+    ports.send(wake, len, |buf| {
+        encode_request(request, buf);
+        // The sequence and the wait mode of this link, in place.
+        buf[SEQUENCE_AT..SEQUENCE_AT + 8].copy_from_slice(&seq.to_ne_bytes());
+        buf[WAIT_AT..WAIT_AT + 4].copy_from_slice(&wait.to_ne_bytes());
+    })
 }
 
 impl super::vehicle_client::Exchange for ClientLink {
@@ -686,15 +732,85 @@ impl super::vehicle_client::Exchange for ClientLink {
     }
 }
 
-/// Server-side ports.
-pub(crate) type ServerPorts = Ports<Response, Request>;
+/// Server-side ports, with the buffers of one request and its answer.
+pub(crate) struct ServerPorts {
+    ports: Ports,
+    request: Box<Request>,
+    response: Box<Response>,
+    /// The VERSION_MISMATCH answerer of protocol-2 clients (none when their names are held
+    /// with other types).
+    legacy: Option<super::legacy::LegacyAnswerer>,
+    served: u32,
+}
+
+impl ServerPorts {
+    /// Opens the server side of `instance` (and the answerer of protocol-2 clients).
+    pub fn open(instance: &str) -> Result<Self, TransportError> {
+        let ports = Ports::open(instance, true)?;
+        let legacy = super::legacy::LegacyAnswerer::open(&ports.node, instance).ok();
+        Ok(Self {
+            ports,
+            request: Box::default(),
+            response: Box::default(),
+            legacy,
+            served: 0,
+        })
+    }
+
+    fn answer_legacy(&mut self) {
+        if let Some(l) = &mut self.legacy {
+            l.answer_waiting(&self.ports.node);
+        }
+    }
+}
+
+/// Writes into `resp` the refusal of a message that could not be read.
+pub(crate) fn refuse_message(bytes: &[u8], e: &MessageError, wait: u32, resp: &mut Response) {
+    let kind = field(bytes, KIND_AT).unwrap_or(0);
+    let seq = sequence_of(bytes).unwrap_or(0);
+    resp.header = protocol::Header {
+        version: protocol::PROTOCOL_VERSION,
+        kind,
+        sequence: seq,
+        ..protocol::Header::default()
+    };
+    resp.header.status = e.status();
+    resp.n_wheels = 0;
+    resp.n_probes = 0;
+    resp.wait = wait;
+    resp.set_message(&e.to_string());
+}
+
+/// Decodes a request message into `req` and lets `handle` answer it into `resp`, or writes the
+/// refusal of a message that cannot be read (the session never sees it). Returns the client's
+/// wait mode.
+pub(crate) fn answer_message(
+    bytes: &[u8],
+    client: u128,
+    req: &mut Request,
+    resp: &mut Response,
+    server_wait: u32,
+    handle: &mut dyn FnMut(u128, &Request, &mut Response),
+) -> u32 {
+    match decode_request(bytes, req) {
+        Ok(()) => {
+            handle(client, req, resp);
+            req.wait
+        }
+        Err(e) => {
+            refuse_message(bytes, &e, server_wait, resp);
+            field(bytes, WAIT_AT).unwrap_or(protocol::wait::BUSY)
+        }
+    }
+}
 
 /// The server side of a transport: the loop of [`super::server::serve`] and of the bench's
 /// echo peer runs over this.
 pub(crate) trait ServerTransport {
-    /// Waits until `deadline` for one request, lets `handle` write the answer (into a zeroed
-    /// response) from the id of the client that asked and its request, and sends the answer to
-    /// that client only. `Ok(false)` when nothing came.
+    /// Waits until `deadline` for one request, lets `handle` write the answer from the id of
+    /// the client that asked and its request, and sends the answer to that client only. A
+    /// message that cannot be read is refused (VERSION_MISMATCH, MALFORMED) without calling
+    /// `handle`; the refusal reports `server_wait`. `Ok(false)` when nothing came.
     ///
     /// # Errors
     /// Transport failures; [`TransportError::Interrupted`] on a termination request.
@@ -719,24 +835,51 @@ impl ServerTransport for ServerPorts {
         deadline: Instant,
         handle: &mut dyn FnMut(u128, &Request, &mut Response),
     ) -> Result<bool, TransportError> {
-        let Some(sample) = self.receive(mode, deadline, |_| true)? else {
+        self.served = self.served.wrapping_add(1);
+        if self.served.is_multiple_of(1024) {
+            self.answer_legacy();
+        }
+        let Some(sample) = self.ports.receive(mode, deadline, |_| true)? else {
             return Ok(false);
         };
-        let req: &Request = sample.payload();
+        let bytes: &[u8] = bytemuck::cast_slice(sample.payload());
         let client = sample.header().publisher_id().value();
-        self.reply_to(client, req.wait != protocol::wait::BUSY, |resp| {
-            handle(client, req, resp);
+        // A client whose answer services cannot be opened (it created them with other types or
+        // settings) is not served at all: its request reaches no session.
+        self.ports.open_answer(client).map_err(|e| match e {
+            TransportError::Iceoryx(reason) => TransportError::ClientPorts { client, reason },
+            other => other,
         })?;
+        let client_wait = answer_message(
+            bytes,
+            client,
+            &mut self.request,
+            &mut self.response,
+            mode.code(),
+            handle,
+        );
+        drop(sample);
+        let resp = &*self.response;
+        self.ports.reply_to(
+            client,
+            client_wait != protocol::wait::BUSY,
+            response_len(resp),
+            |buf| encode_response(resp, buf),
+        )?;
         Ok(true)
     }
 
     fn idle(&mut self) {
-        self.forget_gone_clients();
+        self.ports.forget_gone_clients();
+        if let Some(l) = &mut self.legacy {
+            l.forget_gone();
+        }
+        self.answer_legacy();
     }
 
     fn client_alive(&mut self, id: u128) -> bool {
-        let _ = self.node.try_cleanup_dead_nodes();
-        self.has_publisher(id)
+        let _ = self.ports.node.try_cleanup_dead_nodes();
+        self.ports.has_publisher(id)
     }
 }
 

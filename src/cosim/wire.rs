@@ -118,8 +118,9 @@ pub fn wheel_step(w: &super::protocol::WheelInput) -> WheelStep {
 }
 
 /// Reads a (successful) answer into the typed `out` (sized to its wheel and probe counts;
-/// `prepared` when the request asked for the next step).
-pub fn read_answer(resp: &Response, prepared: bool, out: &mut StepOutput) {
+/// `prepared` when it carries the next step's values).
+pub fn read_answer(resp: &Response, out: &mut StepOutput) {
+    let prepared = resp.prepared();
     let n = (resp.n_wheels as usize).min(MAX_WHEELS);
     out.step_index = resp.header.step_index;
     out.prepared = prepared;
@@ -171,6 +172,9 @@ pub fn write_answer(o: &StepOutput, out: &mut Response) {
     out.compliance[..n * n].copy_from_slice(&o.compliance);
     if o.prepared {
         out.next_compliance[..n * n].copy_from_slice(&o.next_compliance);
+        out.header.flags |= flags::PREPARE_NEXT;
+    } else {
+        out.header.flags &= !flags::PREPARE_NEXT;
     }
     write_probes(o, out);
 }

@@ -22,8 +22,9 @@ use crate::track::{Coupling, StepOutput};
 
 /// Version of the C ABI (`RAILTRACK_ABI_VERSION` of the header). 2: the step outputs carry
 /// every answer (penetration, rail velocity and acceleration, rail irregularities, probes),
-/// `railtrack_start` prepares step 0, `railtrack_integrator`, `railtrack_release`.
-pub const ABI_VERSION: u32 = 2;
+/// `railtrack_start` prepares step 0, `railtrack_integrator`, `railtrack_release`. 3:
+/// `railtrack_integrator_info` carries generalized-α's `alpha_m`, `alpha_f`.
+pub const ABI_VERSION: u32 = 3;
 
 /// Success.
 pub const RAILTRACK_OK: c_int = 0;
@@ -206,8 +207,8 @@ pub unsafe extern "C" fn railtrack_open_embedded(
     })
 }
 
-/// Opens a client of `railtrack serve --instance <instance>` (busy-polling waits, `timeout_s`
-/// for the server and every answer). Δt, θ and the track length are known after the start.
+/// Opens a client of `railtrack serve --instance <instance>` (the adaptive hybrid wait,
+/// `spin`; `timeout_s` for the server and every answer). Δt, θ and the track length are known after the start.
 #[no_mangle]
 pub unsafe extern "C" fn railtrack_open_client(
     instance: *const c_char,
@@ -222,7 +223,7 @@ pub unsafe extern "C" fn railtrack_open_client(
         let h = TrackHandle::client(
             name,
             &TransportConfig::iceoryx2(),
-            WaitMode::Busy,
+            WaitMode::Spin,
             timeout_s,
         )
         .map_err(code_of)?;
@@ -335,7 +336,7 @@ pub unsafe extern "C" fn railtrack_info(
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
 pub struct IntegratorInfo {
-    /// 1 Wilson-θ, 2 Newmark average acceleration, 3 HHT-α.
+    /// 1 Wilson-θ, 2 Newmark average acceleration, 3 HHT-α, 4 generalized-α.
     pub kind: u32,
     /// Zero.
     pub reserved: u32,
@@ -347,10 +348,14 @@ pub struct IntegratorInfo {
     pub gamma: f64,
     /// HHT α (0 for the other schemes).
     pub alpha: f64,
+    /// Generalized-α `α_m`, Chung–Hulbert form (0 for the other schemes).
+    pub alpha_m: f64,
+    /// Generalized-α `α_f` (HHT-α: −α; 0 for Wilson-θ and Newmark).
+    pub alpha_f: f64,
 }
 
-/// The track's integrator scheme and coefficients (embedded handles; client handles:
-/// `RAILTRACK_ERR_UNSUPPORTED` until the protocol carries them).
+/// The track's integrator scheme and coefficients (client handles: the server's, from the
+/// answer to their last handshake; before it `RAILTRACK_ERR_REFUSED`).
 #[no_mangle]
 pub unsafe extern "C" fn railtrack_integrator(h: *mut Handle, info: *mut IntegratorInfo) -> c_int {
     unsafe {
@@ -367,6 +372,8 @@ pub unsafe extern "C" fn railtrack_integrator(h: *mut Handle, info: *mut Integra
                 beta: i.beta,
                 gamma: i.gamma,
                 alpha: i.alpha,
+                alpha_m: i.alpha_m,
+                alpha_f: i.alpha_f,
             };
             Ok(())
         })

@@ -111,6 +111,33 @@ impl TrackHandle {
         wait: WaitMode,
         timeout_s: f64,
     ) -> Result<Self, HandleError> {
+        let c = Self::builder(instance, transport, wait, timeout_s)?.connect()?;
+        Ok(Self::with(Backend::Client(Box::new(c))))
+    }
+
+    /// As [`Self::client`], calling `idle(pause)` while it waits for the server instead of
+    /// sleeping (a host releases its locks there, e.g. Python's GIL); `idle` returns `false` to
+    /// give up.
+    ///
+    /// # Errors
+    /// As [`Self::client`].
+    pub fn client_with_idle(
+        instance: &str,
+        transport: &TransportConfig,
+        wait: WaitMode,
+        timeout_s: f64,
+        idle: &mut dyn FnMut(Duration) -> bool,
+    ) -> Result<Self, HandleError> {
+        let c = Self::builder(instance, transport, wait, timeout_s)?.connect_with_idle(idle)?;
+        Ok(Self::with(Backend::Client(Box::new(c))))
+    }
+
+    fn builder(
+        instance: &str,
+        transport: &TransportConfig,
+        wait: WaitMode,
+        timeout_s: f64,
+    ) -> Result<crate::cosim::ClientBuilder, HandleError> {
         if !(timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= 3600.0) {
             return fail(
                 HandleErrorKind::Argument,
@@ -122,14 +149,12 @@ impl TrackHandle {
             message: e.to_string(),
         })?;
         let t = Duration::from_secs_f64(timeout_s);
-        let c = Client::builder()
+        Ok(Client::builder()
             .instance(instance)
             .transport(transport.clone())
             .wait(wait)
             .timeout(t)
-            .connect_timeout(t)
-            .connect()?;
-        Ok(Self::with(Backend::Client(Box::new(c))))
+            .connect_timeout(t))
     }
 
     fn with(backend: Backend) -> Self {
@@ -162,15 +187,17 @@ impl TrackHandle {
     /// The track's integrator, its scheme and coefficients.
     ///
     /// # Errors
-    /// Client handles: the protocol's handshake does not carry the scheme yet.
+    /// Client handles before their first start (the server names its scheme in the handshake
+    /// answer).
     pub fn integrator(&self) -> Result<IntegratorInfo, HandleError> {
         match &self.backend {
             Backend::Embedded(s) => Ok(s.integrator()),
-            Backend::Client(_) => fail(
-                HandleErrorKind::Unsupported,
-                "the integrator of a server is not in its handshake answer (protocol 2); \
-                 read it from the server's scenario (solver.integrator)",
-            ),
+            Backend::Client(c) => c.integrator().ok_or_else(|| HandleError {
+                kind: HandleErrorKind::Refused,
+                message: "integrator: a client handle knows the server's scheme after its first \
+                          start (the handshake answer carries it)"
+                    .to_string(),
+            }),
         }
     }
 

@@ -149,27 +149,8 @@ impl Integrator for Newmark {
     }
 
     fn coefficients(&self, dt: f64) -> StepCoefficients {
-        let (b, g) = (self.beta, self.gamma);
-        let a0 = 1.0 / (b * dt * dt);
-        let a1 = g / (b * dt);
-        let a2 = 1.0 / (b * dt);
-        let a3 = 1.0 / (2.0 * b) - 1.0;
-        let a4 = g / b - 1.0;
-        let a5 = dt / 2.0 * (g / b - 2.0);
-        StepCoefficients {
-            dt_s: dt,
-            collocation: 1.0,
-            k_mass: a0,
-            k_damp: a1,
-            p: [a0, a2, a3],
-            q: [a1, a4, a5],
-            b: [a0, -a2, -a3],
-            c: [dt * (1.0 - g), dt * g],
-            e0: 1.0,
-            d: [0.0, 0.0, 0.0],
-            hht_kappa: 0.0,
-            vq: [a1, a4, a5],
-        }
+        // The α-family with α_m = α_f = 0 (every factor 1 or 0: Newmark's own numbers).
+        alpha_coefficients(dt, 0.0, 0.0, self.beta, self.gamma)
     }
 }
 
@@ -205,27 +186,90 @@ impl Integrator for Hht {
         }
         let al = self.alpha;
         let (b, g) = ((1.0 - al) * (1.0 - al) / 4.0, (1.0 - 2.0 * al) / 2.0);
-        let a0 = 1.0 / (b * dt * dt);
-        let a1 = g / (b * dt);
-        let a2 = 1.0 / (b * dt);
-        let a3 = 1.0 / (2.0 * b) - 1.0;
-        let a4 = g / b - 1.0;
-        let a5 = dt / 2.0 * (g / b - 2.0);
-        let s = 1.0 + al;
-        let kappa = al / s;
-        StepCoefficients {
-            dt_s: dt,
-            collocation: 1.0,
-            k_mass: a0 / s,
-            k_damp: a1,
-            p: [a0 * (1.0 - kappa) / s, a2 / s, a3 / s],
-            q: [a1 * (1.0 - kappa), a4 + kappa, a5],
-            b: [a0, -a2, -a3],
-            c: [dt * (1.0 - g), dt * g],
-            e0: 1.0,
-            d: [0.0, 0.0, 0.0],
-            hht_kappa: kappa,
-            vq: [a1, a4, a5],
-        }
+        alpha_coefficients(dt, 0.0, -al, b, g)
+    }
+}
+
+/// The step constants of the α-family in the Chung–Hulbert form
+///
+/// ```text
+/// M [(1 − α_m) ü₁ + α_m ü₀] + (1 − α_f)(C u̇₁ + K u₁) + α_f (C u̇₀ + K u₀) = (1 − α_f) F₁ + α_f F₀
+/// ```
+///
+/// with Newmark's relations of β, γ. Divided by `s = 1 − α_f` it is one solve with
+/// `K̂ = K + a₀(1 − α_m)/s M + a₁ C` and the history terms
+///
+/// ```text
+/// M [(1 − α_m)(a₀ u₀ + a₂ u̇₀ + a₃ ü₀) − α_m ü₀]/s + C (a₁ u₀ + a₄ u̇₀ + a₅ ü₀)
+///   + κ (C u̇₀ + K u₀) − κ F₀,    κ = −α_f/(1 − α_f);
+/// ```
+///
+/// the `κ K u₀` term is written as `κ K̂ u₀` (added to the solution) minus its mass and damping
+/// parts. HHT-α is `α_m = 0, α_f = −α`, and with these expressions its coefficients keep their
+/// bits.
+fn alpha_coefficients(dt: f64, alpha_m: f64, alpha_f: f64, b: f64, g: f64) -> StepCoefficients {
+    let a0 = 1.0 / (b * dt * dt);
+    let a1 = g / (b * dt);
+    let a2 = 1.0 / (b * dt);
+    let a3 = 1.0 / (2.0 * b) - 1.0;
+    let a4 = g / b - 1.0;
+    let a5 = dt / 2.0 * (g / b - 2.0);
+    let s = 1.0 - alpha_f;
+    let kappa = if alpha_f == 0.0 { 0.0 } else { -alpha_f / s };
+    let m = 1.0 - alpha_m;
+    StepCoefficients {
+        dt_s: dt,
+        collocation: 1.0,
+        k_mass: a0 * m / s,
+        k_damp: a1,
+        p: [
+            a0 * m * (1.0 - kappa) / s,
+            a2 * m / s,
+            (a3 * m - alpha_m) / s,
+        ],
+        q: [a1 * (1.0 - kappa), a4 + kappa, a5],
+        b: [a0, -a2, -a3],
+        c: [dt * (1.0 - g), dt * g],
+        e0: 1.0,
+        d: [0.0, 0.0, 0.0],
+        hht_kappa: kappa,
+        vq: [a1, a4, a5],
+    }
+}
+
+/// Generalized-α (Chung & Hulbert 1993), from the spectral radius at infinity ρ∞ ∈ [0, 1]:
+/// `α_m = (2ρ∞ − 1)/(ρ∞ + 1)`, `α_f = ρ∞/(ρ∞ + 1)`, `γ = ½ − α_m + α_f`,
+/// `β = ¼ (1 − α_m + α_f)²`. Second order, unconditionally stable, with the optimal
+/// combination of high-frequency dissipation and low-frequency accuracy for its ρ∞; ρ∞ = 1 has
+/// no numerical damping. The equation of motion holds in the weighted form
+/// `M [(1 − α_m) ü₁ + α_m ü₀] + (1 − α_f)(C u̇₁ + K u₁) + α_f (C u̇₀ + K u₀) = (1 − α_f) F₁ + α_f F₀`
+/// (inertia at `t + (1 − α_m)Δt`, the rest at `t + (1 − α_f)Δt`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GeneralizedAlpha {
+    /// Spectral radius at infinite `ωΔt`, in [0, 1].
+    pub rho_infinity: f64,
+}
+
+impl GeneralizedAlpha {
+    /// `(α_m, α_f, β, γ)` of ρ∞.
+    #[must_use]
+    pub fn parameters(&self) -> (f64, f64, f64, f64) {
+        let r = self.rho_infinity;
+        let am = (2.0 * r - 1.0) / (r + 1.0);
+        let af = r / (r + 1.0);
+        let g = 0.5 - am + af;
+        let b = 0.25 * (1.0 - am + af) * (1.0 - am + af);
+        (am, af, b, g)
+    }
+}
+
+impl Integrator for GeneralizedAlpha {
+    fn name(&self) -> &'static str {
+        "generalized-alpha"
+    }
+
+    fn coefficients(&self, dt: f64) -> StepCoefficients {
+        let (am, af, b, g) = self.parameters();
+        alpha_coefficients(dt, am, af, b, g)
     }
 }

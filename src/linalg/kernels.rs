@@ -2,9 +2,32 @@
 //! AVX2 + FMA, chosen at run time ([`Kernels::detect`]). Results of the two variants differ only
 //! in rounding (fused multiply–add), never in meaning.
 //!
-//! While a step runs, [`FlushDenormals`] sets the FTZ/DAZ bits of the x86 MXCSR register: waves
-//! decaying along a long track pass through the subnormal range (< 2.2e-308), where every
-//! operation would cost ~100 cycles. Flushing them to zero changes nothing above 1e-308.
+//! Subnormal numbers (< 2.2e-308) do arise in a step: waves decaying along a long track pass
+//! through that range. Steps run in the default floating-point environment: the MXCSR register
+//! is left as the caller set it. On this project's machines subnormal operations cost nothing
+//! measurable: a 10 km track, 0.2 s at 300 km/h (`railtrack run --set track.length_m=10000 …`),
+//! took 2.18–2.47 s with flush-to-zero and 1.94–2.64 s without, three runs each, interleaved.
+//!
+//! A host on a CPU where they are slow can opt in with `RAILTRACK_FTZ=1` (read once per
+//! process): every step then runs inside a [`FlushDenormals`] guard that sets FTZ and DAZ.
+//! That is sound for this code, though LLVM compiles for the default environment (so some
+//! operations may be folded at compile time or moved across the guard's `ldmxcsr` and see the
+//! other mode):
+//!
+//! - only the two denormal bits change (FTZ, bit 15; DAZ, bit 6); rounding and exception masks
+//!   stay, so operations on normal numbers with normal results give the same bits;
+//! - an operation with a subnormal input or result changes by less than 2.3e-308 in absolute
+//!   value; through the step's sums that shows at rounding level only (the 10 km run above:
+//!   probe velocities and moments equal to 4e-15 relative after 800 steps;
+//!   `tests/fp_environment.rs` finds 1.2e-12 of the peak contact force through a flat's
+//!   impacts on a 2 km track); a test against zero (a wheel whose force is 0 adds nothing to the backward
+//!   sweep) may take a subnormal for 0, skipping a term of that size;
+//! - no floating-point value inside the guard becomes an index, a length or an offset that a
+//!   subnormal could change (element lookup divides positions in metres), so memory safety does
+//!   not depend on the mode;
+//! - the guard restores the caller's MXCSR when dropped, also on unwinding, and is not `Send`;
+//! - where an operation runs is fixed when the binary is compiled, so runs of one binary in one
+//!   mode are bit-identical (the in-process and co-simulated runs of the tests compare bits).
 
 use crate::integrate::StepCoefficients;
 
@@ -665,8 +688,9 @@ unsafe fn backward_fma<const B: usize>(us: &[f64], inv: &[f64], x: &mut [f64]) {
     backward_impl::<B, true>(us, inv, x);
 }
 
-/// Sets flush-to-zero and denormals-are-zero for the current thread while alive, and restores
-/// the previous floating-point control state when dropped (no-op off x86-64).
+/// With `RAILTRACK_FTZ=1`: sets flush-to-zero and denormals-are-zero for the current thread
+/// while alive, and restores the previous floating-point control state when dropped (the
+/// module's docs say why that is sound). Otherwise, and off x86-64, it does nothing.
 ///
 /// Not `Send`: the control register belongs to the thread that set it, so the guard must be
 /// dropped there.
@@ -678,13 +702,24 @@ pub struct FlushDenormals {
 }
 
 impl FlushDenormals {
-    /// Enables FTZ/DAZ.
+    /// Enables FTZ/DAZ with `RAILTRACK_FTZ=1`; otherwise the guard changes nothing.
     #[must_use]
     #[inline]
     pub fn new() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             let mut saved: u32 = 0;
+            if !ftz_enabled() {
+                // SAFETY: stmxcsr only reads the SSE control register of this thread; the
+                // guard then restores the value it read, i.e. changes nothing.
+                unsafe {
+                    std::arch::asm!("stmxcsr [{}]", in(reg) &mut saved, options(nostack));
+                }
+                return Self {
+                    saved,
+                    _not_send: std::marker::PhantomData,
+                };
+            }
             // SAFETY: stmxcsr/ldmxcsr only read and write the SSE control register of this
             // thread; FTZ (bit 15) and DAZ (bit 6) change only the handling of subnormals.
             unsafe {
@@ -704,6 +739,13 @@ impl FlushDenormals {
             }
         }
     }
+}
+
+/// Whether steps flush subnormals to zero (`RAILTRACK_FTZ=1`; off by default), read once.
+#[must_use]
+pub fn ftz_enabled() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("RAILTRACK_FTZ").is_ok_and(|v| v.trim() == "1"))
 }
 
 impl Default for FlushDenormals {

@@ -740,6 +740,32 @@ pub enum IntegratorKind {
     /// high frequencies.
     #[serde(rename = "hht")]
     Hht,
+    /// Generalized-α (`solver.rho_infinity`, `solver.alpha_variant`): second order with
+    /// controllable high-frequency damping, the default scheme of many multibody codes.
+    #[serde(rename = "generalized-alpha")]
+    GeneralizedAlpha,
+}
+
+/// The form of generalized-α (`solver.alpha_variant`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum AlphaVariant {
+    /// Chung & Hulbert 1993: the equation of motion weighted between the step's ends.
+    #[default]
+    #[serde(rename = "chung-hulbert")]
+    ChungHulbert,
+    /// Arnold & Brüls 2007 (the form of Exudyn's solver): the equation of motion at the step's
+    /// end, with an auxiliary acceleration. Not yet available for the track (refused with a
+    /// message).
+    #[serde(rename = "arnold-bruls")]
+    ArnoldBruls,
+}
+
+/// Default ρ∞ of generalized-α: 0.9, light damping of the highest modes (a common choice in
+/// multibody codes).
+pub const DEFAULT_RHO_INFINITY: f64 = 0.9;
+
+fn default_rho_infinity() -> f64 {
+    DEFAULT_RHO_INFINITY
 }
 
 /// Default HHT α: −0.05, light numerical damping of the highest modes (ρ∞ = 0.905), a common
@@ -761,6 +787,13 @@ pub struct Solver {
     /// HHT α in [−1/3, 0] (used by `hht` only; default −0.05).
     #[serde(default = "default_hht_alpha")]
     pub hht_alpha: f64,
+    /// Generalized-α's spectral radius at infinity ρ∞ in [0, 1] (used by `generalized-alpha`
+    /// only; default 0.9; 1: no numerical damping).
+    #[serde(default = "default_rho_infinity")]
+    pub rho_infinity: f64,
+    /// Generalized-α's form (used by `generalized-alpha` only; default `chung-hulbert`).
+    #[serde(default)]
+    pub alpha_variant: AlphaVariant,
     /// Time step Δt, s.
     pub dt_s: f64,
     /// Simulated time per speed, s.
@@ -814,4 +847,35 @@ pub struct Cosim {
     /// 16). Absent: the run's probe `run.probe_x_m`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub probes_x_m: Option<Vec<f64>>,
+}
+
+/// A number as error texts print it: plainly between 1e-4 and 1e9 (and 0), in exponent form
+/// outside (`1e308`, not 309 digits), so the value stays readable in a message of any length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if self.0 == 0.0 || !self.0.is_finite() || (1e-4..1e9).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
+#[cfg(test)]
+mod num_tests {
+    use super::Num;
+
+    #[test]
+    fn numbers_in_messages_stay_short() {
+        assert_eq!(Num(1e308).to_string(), "1e308");
+        assert_eq!(Num(-2.5e-12).to_string(), "-2.5e-12");
+        assert_eq!(Num(51.7).to_string(), "51.7");
+        assert_eq!(Num(0.0).to_string(), "0");
+        assert_eq!(Num(f64::NAN).to_string(), "NaN");
+        assert_eq!(Num(f64::INFINITY).to_string(), "inf");
+    }
 }

@@ -3,7 +3,9 @@
 
 pub mod track;
 
-pub use crate::integrate::{Hht, Integrator, Newmark, StepCoefficients, WilsonTheta};
+pub use crate::integrate::{
+    GeneralizedAlpha, Hht, Integrator, Newmark, StepCoefficients, WilsonTheta,
+};
 pub use track::{TrackError, TrackState, TrackStepper, TrackSystem};
 
 use crate::model::{IntegratorKind, Solver, DEFAULT_HHT_ALPHA};
@@ -17,6 +19,9 @@ pub fn integrator_for(kind: IntegratorKind, theta: f64) -> Box<dyn Integrator> {
         IntegratorKind::Hht => Box::new(Hht {
             alpha: DEFAULT_HHT_ALPHA,
         }),
+        IntegratorKind::GeneralizedAlpha => Box::new(GeneralizedAlpha {
+            rho_infinity: crate::model::DEFAULT_RHO_INFINITY,
+        }),
     }
 }
 
@@ -25,6 +30,9 @@ pub fn integrator_for(kind: IntegratorKind, theta: f64) -> Box<dyn Integrator> {
 pub fn integrator_of(s: &Solver) -> Box<dyn Integrator> {
     match s.integrator {
         IntegratorKind::Hht => Box::new(Hht { alpha: s.hht_alpha }),
+        IntegratorKind::GeneralizedAlpha => Box::new(GeneralizedAlpha {
+            rho_infinity: s.rho_infinity,
+        }),
         k => integrator_for(k, s.theta),
     }
 }

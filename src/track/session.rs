@@ -17,6 +17,7 @@ use crate::contact::{ContactLaw, ContactSolver};
 use crate::integrate::StepCoefficients;
 use crate::irregularity::Irregularities;
 use crate::model::IntegratorKind;
+use crate::model::Num;
 use crate::scenario::Scenario;
 use crate::solver::{integrator_of, TrackError, TrackState};
 
@@ -42,55 +43,106 @@ pub struct IntegratorInfo {
     /// Collocation fraction θ: loads and contact at `t + θΔt` (Wilson-θ's θ; 1 otherwise).
     pub theta: f64,
     /// Newmark β of the step (Wilson-θ: 1/6, linear acceleration over θΔt; Newmark: 1/4;
-    /// HHT-α: (1 − α)²/4).
+    /// HHT-α: (1 − α)²/4; generalized-α: ¼ (1 − α_m + α_f)²).
     pub beta: f64,
-    /// Newmark γ (1/2; HHT-α: (1 − 2α)/2).
+    /// Newmark γ (1/2; HHT-α: (1 − 2α)/2; generalized-α: ½ − α_m + α_f).
     pub gamma: f64,
     /// HHT α (`solver.hht_alpha`, in [−1/3, 0]; 0 for the other schemes): the equation of
     /// motion is enforced as `M a_{n+1} + (1 + α)(C v_{n+1} + K u_{n+1}) − α (C v_n + K u_n) =
     /// (1 + α) F_{n+1} − α F_n`.
     pub alpha: f64,
+    /// Generalized-α `α_m` in the Chung–Hulbert form (0 for the other schemes):
+    /// `M [(1 − α_m) a_{n+1} + α_m a_n] + (1 − α_f)(C v_{n+1} + K u_{n+1}) + α_f (C v_n + K u_n)
+    /// = (1 − α_f) F_{n+1} + α_f F_n`.
+    pub alpha_m: f64,
+    /// Generalized-α `α_f` in that form (HHT-α: −α; 0 for Wilson-θ and Newmark).
+    pub alpha_f: f64,
 }
 
 impl IntegratorInfo {
     /// The scheme of `solver` settings.
     #[must_use]
     pub fn of(solver: &crate::model::Solver) -> Self {
+        let plain = |theta: f64, beta: f64| Self {
+            kind: solver.integrator,
+            theta,
+            beta,
+            gamma: 0.5,
+            alpha: 0.0,
+            alpha_m: 0.0,
+            alpha_f: 0.0,
+        };
         match solver.integrator {
-            IntegratorKind::WilsonTheta => Self {
-                kind: solver.integrator,
-                theta: solver.theta,
-                beta: 1.0 / 6.0,
-                gamma: 0.5,
-                alpha: 0.0,
-            },
-            IntegratorKind::Newmark => Self {
-                kind: solver.integrator,
-                theta: 1.0,
-                beta: 0.25,
-                gamma: 0.5,
-                alpha: 0.0,
-            },
+            IntegratorKind::WilsonTheta => plain(solver.theta, 1.0 / 6.0),
+            IntegratorKind::Newmark => plain(1.0, 0.25),
             IntegratorKind::Hht => {
                 let a = solver.hht_alpha;
                 Self {
-                    kind: solver.integrator,
-                    theta: 1.0,
                     beta: (1.0 - a) * (1.0 - a) / 4.0,
                     gamma: (1.0 - 2.0 * a) / 2.0,
                     alpha: a,
+                    alpha_f: -a,
+                    ..plain(1.0, 0.0)
+                }
+            }
+            IntegratorKind::GeneralizedAlpha => {
+                let (am, af, b, g) = crate::integrate::GeneralizedAlpha {
+                    rho_infinity: solver.rho_infinity,
+                }
+                .parameters();
+                Self {
+                    beta: b,
+                    gamma: g,
+                    alpha_m: am,
+                    alpha_f: af,
+                    ..plain(1.0, 0.0)
                 }
             }
         }
     }
 
-    /// The scheme's code in the C ABI and the protocol: 1 Wilson-θ, 2 Newmark, 3 HHT-α.
+    /// The scheme of a code ([`Self::code`]) and its coefficients as a handshake answer
+    /// carries them; `None` for an unknown code.
+    #[must_use]
+    pub fn from_code(
+        code: u32,
+        theta: f64,
+        beta: f64,
+        gamma: f64,
+        alpha_m: f64,
+        alpha_f: f64,
+    ) -> Option<Self> {
+        let kind = match code {
+            1 => IntegratorKind::WilsonTheta,
+            2 => IntegratorKind::Newmark,
+            3 => IntegratorKind::Hht,
+            4 => IntegratorKind::GeneralizedAlpha,
+            _ => return None,
+        };
+        Some(Self {
+            kind,
+            theta,
+            beta,
+            gamma,
+            alpha: if kind == IntegratorKind::Hht {
+                -alpha_f
+            } else {
+                0.0
+            },
+            alpha_m,
+            alpha_f,
+        })
+    }
+
+    /// The scheme's code in the C ABI and the protocol: 1 Wilson-θ, 2 Newmark, 3 HHT-α,
+    /// 4 generalized-α.
     #[must_use]
     pub fn code(&self) -> u32 {
         match self.kind {
             IntegratorKind::WilsonTheta => 1,
             IntegratorKind::Newmark => 2,
             IntegratorKind::Hht => 3,
+            IntegratorKind::GeneralizedAlpha => 4,
         }
     }
 }
@@ -290,8 +342,10 @@ struct Checkpoint {
     initial: TrackState,
 }
 
-/// Version of the checkpoint format.
-const CHECKPOINT_FORMAT: u32 = 3;
+/// Version of the checkpoint format (4: sealed with a CRC-32C, `codec::seal`).
+const CHECKPOINT_FORMAT: u32 = 4;
+/// The first bytes of a checkpoint.
+const CHECKPOINT_MAGIC: [u8; 4] = *b"RTCK";
 
 fn track_json(t: &crate::model::Track) -> String {
     serde_json::to_string(t).unwrap_or_default()
@@ -332,7 +386,7 @@ fn finite(what: &str, j: usize, v: f64) -> Result<(), StepError> {
     } else {
         refuse(
             StepErrorKind::InvalidValue,
-            format!("wheels[{j}].{what} = {v}: must be finite"),
+            format!("wheels[{j}].{what} = {}: must be finite", Num(v)),
         )
     }
 }
@@ -474,7 +528,10 @@ impl TrackSession {
         if !(0.0..=len).contains(&x) {
             return refuse(
                 StepErrorKind::OffTrack,
-                format!("wheels[{j}].{what} = {x} m: outside the track [0, {len}] m"),
+                format!(
+                    "wheels[{j}].{what} = {} m: outside the track [0, {len}] m",
+                    Num(x)
+                ),
             );
         }
         Ok(())
@@ -516,7 +573,7 @@ impl TrackSession {
                     StepErrorKind::InvalidValue,
                     format!(
                         "wheels[{j}].static_load_n = {}: must be finite and ≥ 0",
-                        w.static_load_n
+                        Num(w.static_load_n)
                     ),
                 );
             }
@@ -525,7 +582,7 @@ impl TrackSession {
                     StepErrorKind::InvalidValue,
                     format!(
                         "wheels[{j}].radius_m = {}: must be finite and > 0",
-                        w.radius_m
+                        Num(w.radius_m)
                     ),
                 );
             }
@@ -954,7 +1011,11 @@ impl TrackSession {
             state: self.track.state(),
             initial: self.track.initial_state(),
         };
-        crate::codec::encode(&cp)
+        Ok(crate::codec::seal(
+            CHECKPOINT_MAGIC,
+            CHECKPOINT_FORMAT,
+            &crate::codec::encode(&cp)?,
+        ))
     }
 
     /// Restores a state written by [`Self::checkpoint_bytes`]. The checkpoint must belong to
@@ -965,7 +1026,10 @@ impl TrackSession {
     /// # Errors
     /// Bytes that do not decode, or a checkpoint of another track, step or integrator.
     pub fn restore_bytes(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let cp: Checkpoint = crate::codec::decode(bytes)?;
+        let payload =
+            crate::codec::unseal("checkpoint", CHECKPOINT_MAGIC, CHECKPOINT_FORMAT, bytes)?;
+        let cp: Checkpoint = crate::codec::decode(payload)
+            .map_err(|e| format!("checkpoint: its content does not decode ({e})"))?;
         let n = self.track.n_dof();
         let here = self.track.line();
         if cp.format != CHECKPOINT_FORMAT {

@@ -87,3 +87,16 @@ impl Drop for LoggedChild {
         self.kill9();
     }
 }
+
+/// The bits of every value (bit-identity checks: `0.0` and `-0.0` differ, a NaN equals itself).
+pub fn bits<'a>(values: impl IntoIterator<Item = &'a f64>) -> Vec<u64> {
+    values.into_iter().map(|v| v.to_bits()).collect()
+}
+
+/// The bits of every value of every history row.
+pub fn history_bits(h: &[railtrack::sim::HistoryRow]) -> Vec<u64> {
+    h.iter()
+        .flat_map(|r| r.values())
+        .map(f64::to_bits)
+        .collect()
+}

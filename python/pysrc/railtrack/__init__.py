@@ -304,7 +304,8 @@ class _Handle:
 
     def integrator(self) -> dict:
         """The track's integrator: `{"kind": "wilson-theta" | "newmark" | "hht", "code",
-        "theta", "beta", "gamma", "alpha"}` (embedded tracks)."""
+        "theta", "beta", "gamma", "alpha", "alpha_m", "alpha_f"}` (`kind` also "generalized-alpha";
+        a client: the server's, known after its first start)."""
         return _wrap(self._h.integrator)
 
     def step(self, x_m, x_end_m, input, irregularity_m=None, next_x_m=None,
@@ -355,9 +356,10 @@ class Track(_Handle):
 class Client(_Handle):
     """A client of `railtrack serve --instance <instance>` over iceoryx2."""
 
-    def __init__(self, instance: str = "railtrack", timeout_s: float = 5.0, wait: str = "busy"):
-        """`wait`: "busy" (lowest latency, one core busy), "spin" (spin, then block) or
-        "block"."""
+    def __init__(self, instance: str = "railtrack", timeout_s: float = 5.0, wait: str = "spin"):
+        """`wait`: "spin" (the default: busy-polls up to 50 µs, adapting to the server, then
+        blocks), "busy" (lowest latency, one core busy) or "block". Other Python threads run
+        while it waits for the server."""
         codes = {"busy": 0, "spin": 1, "block": 2}
         if wait not in codes:
             raise ValueError(f"wait = {wait!r}: expected 'busy', 'spin' or 'block'")

@@ -409,6 +409,11 @@ pub struct FmuState {
     mode: Mode,
 }
 
+/// The first bytes of a serialized FMU state.
+const FMU_STATE_MAGIC: [u8; 4] = *b"RTFS";
+/// Version of the serialized FMU state (2: sealed with a CRC-32C, `codec::seal`).
+const FMU_STATE_FORMAT: u32 = 2;
+
 /// The part of the state a serialized FMU state carries besides the session.
 #[derive(Serialize, Deserialize)]
 struct Saved {
@@ -902,7 +907,11 @@ impl Model {
             start_time_s: self.start_time_s,
             mode: self.mode,
         };
-        crate::codec::encode(&saved)
+        Ok(crate::codec::seal(
+            FMU_STATE_MAGIC,
+            FMU_STATE_FORMAT,
+            &crate::codec::encode(&saved)?,
+        ))
     }
 
     /// A copy of this model with the state of `bytes` (from [`Self::to_bytes`] of an instance
@@ -911,7 +920,9 @@ impl Model {
     /// # Errors
     /// Bytes that do not decode or belong to another FMU or track.
     pub fn from_bytes(&self, bytes: &[u8]) -> Result<Self, String> {
-        let s: Saved = crate::codec::decode(bytes)?;
+        let payload = crate::codec::unseal("FMU state", FMU_STATE_MAGIC, FMU_STATE_FORMAT, bytes)?;
+        let s: Saved = crate::codec::decode(payload)
+            .map_err(|e| format!("FMU state: its content does not decode ({e})"))?;
         let n = self.layout.n;
         if s.vals.len() != self.vals.len() || s.x_prev.len() != n || s.inp_prev.len() != n {
             return Err(format!(
