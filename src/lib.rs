@@ -62,5 +62,6 @@ pub mod scenario;
 pub mod sim;
 pub mod solver;
 pub mod stats;
+pub mod study;
 pub mod track;
 pub mod vehicle;

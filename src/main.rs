@@ -29,6 +29,9 @@ struct Cli {
 enum Command {
     /// Run a scenario in-process (the scenario's vehicle on its track) for each of its speeds.
     Run(cli::analysis::RunArgs),
+    /// Run a study: a scenario over axes of scenario keys (speeds, seeds, parameters) on all
+    /// local cores, with per-case results, statistics over the seeds and plots.
+    Sweep(cli::sweep::SweepArgs),
     /// Point receptance of the track near mid-track, in the frequency domain.
     Receptance(cli::analysis::ReceptanceArgs),
     /// Write the rail's vertical profile (random, measured, joints, corrugation) as CSV.
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
     railtrack::cosim::quiet_middleware_logs();
     let result = match cli.command {
         Command::Run(a) => a.run(),
+        Command::Sweep(a) => a.run(),
         Command::Static(a) => a.run(),
         Command::Fmu(a) => a.run(),
         Command::Irregularity(a) => a.run(),

@@ -73,6 +73,19 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
     }
     assert!(v["end_to_end"]["in_process_s"].as_f64().unwrap() > 0.0);
     assert!(v["end_to_end"]["cosim_s"].as_f64().unwrap() > 0.0);
+    for key in ["cases_per_s_1_worker", "cases_per_s_all_cores", "speedup"] {
+        assert!(v["study"][key].as_f64().unwrap() > 0.0, "study.{key}");
+    }
+    // The Dask row is null where python3 lacks the package or Dask; CI has both.
+    if std::env::var_os("RAILTRACK_REQUIRE_DASK").is_some() {
+        assert!(
+            v["study"]["dask"]["overhead_ms_per_case"]
+                .as_f64()
+                .is_some(),
+            "{}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+    }
     assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -32,7 +32,7 @@ fn python_package_tests_pass_against_this_build() {
         return;
     }
     let out = Command::new("python3")
-        .args(["-m", "pytest", "-q", "-s", "-p", "no:cacheprovider"])
+        .args(["-m", "pytest", "-q", "-s", "-rs", "-p", "no:cacheprovider"])
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/python/tests"))
         .env("RAILTRACK_BIN", env!("CARGO_BIN_EXE_railtrack"))
         .output()

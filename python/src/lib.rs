@@ -12,7 +12,9 @@ use pyo3::types::{PyBytes, PyDict};
 use railtrack::cosim::{TransportConfig, WaitMode};
 use railtrack::ffi::{HandleError, HandleErrorKind, TrackHandle};
 use railtrack::scenario::Scenario;
+use railtrack::study::{CaseRecord, Study, StudySource};
 use railtrack::track::{Coupling, StepOutput, WheelAnswer};
+use std::sync::{Arc, Mutex, OnceLock};
 
 fn scenario(text: Option<&str>, name: &str, sets: &[String]) -> PyResult<Scenario> {
     Scenario::from_toml_layers(text, name, sets).map_err(|e| PyValueError::new_err(e.to_string()))
@@ -447,11 +449,136 @@ impl Handle {
     }
 }
 
+// ---- Studies (`railtrack.sweep`) ----
+
+/// The study last built in this process, by its source JSON: a worker runs many cases of one
+/// study, and building it checks every case's scenario once.
+fn study_of(source_json: &str) -> PyResult<Arc<Study>> {
+    static CACHE: OnceLock<Mutex<Option<(String, Arc<Study>)>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(None));
+    let mut slot = cache
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some((key, s)) = slot.as_ref() {
+        if key == source_json {
+            return Ok(Arc::clone(s));
+        }
+    }
+    let src: StudySource = serde_json::from_str(source_json)
+        .map_err(|e| PyValueError::new_err(format!("not a study source: {e}")))?;
+    let s = Arc::new(Study::from_source(&src).map_err(|e| PyValueError::new_err(e.0))?);
+    *slot = Some((source_json.to_string(), Arc::clone(&s)));
+    Ok(s)
+}
+
+/// Reads a study file (and its scenario file): `(source_json, n_cases, fingerprint)`.
+#[pyfunction]
+fn study_source(py: Python<'_>, path: &str, sets: Vec<String>) -> PyResult<(String, usize, u32)> {
+    let src = StudySource::read(std::path::Path::new(path), &sets)
+        .map_err(|e| PyValueError::new_err(e.0))?;
+    let json = serde_json::to_string(&src).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let s = py.detach(|| study_of(&json))?;
+    Ok((json, s.n_cases(), s.fingerprint()))
+}
+
+/// Runs the missing cases on local threads (GIL released): `(ran, resumed, failures,
+/// wall_time_s)`.
+#[pyfunction]
+fn study_run_local(
+    py: Python<'_>,
+    source_json: &str,
+    out: &str,
+    workers: usize,
+    resume: bool,
+) -> PyResult<(usize, usize, Vec<(usize, String)>, f64)> {
+    let s = study_of(source_json)?;
+    let opts = railtrack::study::RunOptions { workers, resume };
+    let r = py
+        .detach(|| {
+            railtrack::study::run_study(&s, std::path::Path::new(out), &opts, &mut |_, _| {})
+        })
+        .map_err(|e| PyRuntimeError::new_err(e.0))?;
+    Ok((r.ran, r.resumed, r.failures, r.wall_time_s))
+}
+
+/// Opens the output directory (refused with cases but without `resume`): the missing cases.
+#[pyfunction]
+fn study_pending(source_json: &str, out: &str, resume: bool) -> PyResult<Vec<usize>> {
+    let s = study_of(source_json)?;
+    let done = railtrack::study::open_dir(&s, std::path::Path::new(out), resume)
+        .map_err(|e| PyRuntimeError::new_err(e.0))?;
+    Ok((0..s.n_cases()).filter(|i| !done.contains_key(i)).collect())
+}
+
+/// Runs cases one after the other (what a cluster worker does, GIL released): per case, in
+/// the order given, `(true, record JSON)` or `(false, the case's error)`.
+#[pyfunction]
+fn study_run_cases(
+    py: Python<'_>,
+    source_json: &str,
+    case_ids: Vec<usize>,
+) -> PyResult<Vec<(bool, String)>> {
+    py.detach(|| {
+        let s = study_of(source_json)?;
+        Ok(case_ids
+            .iter()
+            .map(|&id| {
+                if id >= s.n_cases() {
+                    return (
+                        false,
+                        format!("case_id = {id}: the study has cases 0..{}", s.n_cases()),
+                    );
+                }
+                match railtrack::study::run_case(&s, &s.case(id)) {
+                    Ok((rec, _)) => match serde_json::to_string(&rec) {
+                        Ok(j) => (true, j),
+                        Err(e) => (false, e.to_string()),
+                    },
+                    Err(e) => (false, e.0),
+                }
+            })
+            .collect())
+    })
+}
+
+/// Writes a case record (JSON) into the study directory, atomically.
+#[pyfunction]
+fn study_write_case(source_json: &str, out: &str, record_json: &str) -> PyResult<()> {
+    let s = study_of(source_json)?;
+    let rec: CaseRecord = serde_json::from_str(record_json)
+        .map_err(|e| PyValueError::new_err(format!("not a case record: {e}")))?;
+    railtrack::study::write_case(&s, std::path::Path::new(out), &rec)
+        .map_err(|e| PyRuntimeError::new_err(e.0))
+}
+
+/// Rebuilds `cases.csv`, `statistics.json` and (with `plots`) the plots from the case files:
+/// the number of finished cases.
+#[pyfunction]
+fn study_finish(py: Python<'_>, source_json: &str, out: &str, plots: bool) -> PyResult<usize> {
+    let s = study_of(source_json)?;
+    py.detach(|| {
+        let out = std::path::Path::new(out);
+        let recs =
+            railtrack::study::finish_study(&s, out).map_err(|e| PyRuntimeError::new_err(e.0))?;
+        if plots && !recs.is_empty() {
+            railtrack::study::plot::write_study_plots(&s, &recs, out)
+                .map_err(PyRuntimeError::new_err)?;
+        }
+        Ok(recs.len())
+    })
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     railtrack::cosim::quiet_middleware_logs();
     m.add_function(wrap_pyfunction!(resolve, m)?)?;
+    m.add_function(wrap_pyfunction!(study_source, m)?)?;
+    m.add_function(wrap_pyfunction!(study_run_local, m)?)?;
+    m.add_function(wrap_pyfunction!(study_pending, m)?)?;
+    m.add_function(wrap_pyfunction!(study_run_cases, m)?)?;
+    m.add_function(wrap_pyfunction!(study_write_case, m)?)?;
+    m.add_function(wrap_pyfunction!(study_finish, m)?)?;
     m.add_function(wrap_pyfunction!(default_toml, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;

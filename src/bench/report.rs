@@ -1,6 +1,7 @@
 //! The whole `railtrack bench` run: solver cases, whole coupled steps, the end-to-end run and
 //! the transport round trips, printed as it goes and returned as JSON with the latency curves.
 
+use std::path::Path;
 use std::process::Child;
 
 use super::{coupled_case, end_to_end, latency, solver_case, transport_case_cpu, Transport};
@@ -47,7 +48,7 @@ fn record(
 pub struct BenchReport {
     /// `bench.json`.
     pub json: serde_json::Value,
-    /// Cumulative distributions of the 1-wheel round trips (log10 µs, fraction), per transport.
+    /// Cumulative distributions of the 1-wheel round trips (µs, fraction), per transport.
     pub curves: Vec<Series>,
 }
 
@@ -175,6 +176,7 @@ pub fn run(
     let (inp, cos, steps_run) = end_to_end(launcher)?;
     let simulated = steps_run as f64 * 1e-4;
     say!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
+    let studies = study_section(quick, print)?;
     let mut transport = serde_json::Map::new();
     let mut transport16 = serde_json::Map::new();
     let mut curves = Vec::new();
@@ -212,7 +214,7 @@ pub fn run(
                 let pts: Vec<(f64, f64)> = (0..=400)
                     .map(|i| {
                         let q = i as f64 / 400.0 * 0.9999;
-                        ((h.value_at_quantile(q) as f64 / 1e3).log10(), q)
+                        (h.value_at_quantile(q) as f64 / 1e3, q)
                     })
                     .collect();
                 curves.push(Series {
@@ -231,6 +233,7 @@ pub fn run(
         "solver": solver,
         "transport": transport,
         "transport_16_wheels": transport16,
+        "study": studies,
         "end_to_end": {
             "in_process_s": inp,
             "cosim_s": cos,
@@ -240,6 +243,118 @@ pub fn run(
         },
     });
     Ok(BenchReport { json, curves })
+}
+
+/// The study of [`study_section`]: the seed scenario over a German low-disturbance rail at
+/// 300 km/h, one case per seed (`DURATION` s of travel each, `CASES` seeds).
+const BENCH_STUDY: &str = r#"
+[set]
+"solver.duration_s" = DURATION
+"irregularity.wheel_flat.length_m" = 0.0
+"irregularity.track.psd" = "german-low"
+"run.speeds_kmh" = [300]
+[[axis]]
+key = "irregularity.track.seed"
+range = { from = 1, to = CASES }
+"#;
+
+/// Study throughput of [`run`]: the same study on one worker and on every core, cases per
+/// second and the speed-up.
+fn study_section(quick: bool, print: &mut dyn FnMut(&str)) -> Result<serde_json::Value, String> {
+    use crate::study::{run_study, RunOptions, Study};
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let (duration, cases) = if quick {
+        (0.3, 4 * cores)
+    } else {
+        (1.2, 8 * cores)
+    };
+    let text = BENCH_STUDY
+        .replace("DURATION", &format!("{duration:?}"))
+        .replace("CASES", &cases.to_string());
+    let study = Study::from_toml(&text, "bench study", Path::new("."), &[]).map_err(|e| e.0)?;
+    print(&format!(
+        "\nstudy: {cases} cases of {duration} s (seed scenario, German low rail, 300 km/h), railtrack sweep's runner"
+    ));
+    let mut rates = Vec::new();
+    for workers in [1, cores] {
+        let dir = std::env::temp_dir().join(format!(
+            "railtrack-bench-study-{}-{workers}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        let r = run_study(
+            &study,
+            &dir,
+            &RunOptions {
+                workers,
+                resume: false,
+            },
+            &mut |_, _| {},
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        let r = r.map_err(|e| e.0)?;
+        let rate = r.ran as f64 / r.wall_time_s;
+        print(&format!(
+            "{workers} worker(s): {:.2} s, {rate:.2} cases/s",
+            r.wall_time_s
+        ));
+        rates.push(rate);
+    }
+    let speedup = rates[1] / rates[0];
+    print(&format!("speed-up on {cores} cores: {speedup:.2}×"));
+    let dask = dask_overhead(quick, cores);
+    match &dask {
+        Ok(v) => print(&format!(
+            "Dask on loopback ({cores} single-thread workers): {:.1} ms per case over local threads, {:.1} % of a {:.0} ms case",
+            v["overhead_ms_per_case"].as_f64().unwrap_or(f64::NAN),
+            v["overhead_percent"].as_f64().unwrap_or(f64::NAN),
+            v["case_ms"].as_f64().unwrap_or(f64::NAN)
+        )),
+        Err(e) => print(&format!("Dask: skipped ({e})")),
+    }
+    Ok(serde_json::json!({
+        "cases": cases,
+        "duration_s": duration,
+        "cores": cores,
+        "cases_per_s_1_worker": rates[0],
+        "cases_per_s_all_cores": rates[1],
+        "speedup": speedup,
+        "dask": dask.unwrap_or(serde_json::Value::Null),
+    }))
+}
+
+/// `examples/studies/dask_overhead.py`, run by the bench when python3 has the `railtrack`
+/// package and `dask.distributed`.
+const DASK_SCRIPT: &str = include_str!("../../examples/studies/dask_overhead.py");
+
+/// The Dask overhead per case (a scheduler and `cores` workers on loopback), or why not.
+fn dask_overhead(quick: bool, cores: usize) -> Result<serde_json::Value, String> {
+    use std::process::Command;
+    let ok = Command::new("python3")
+        .args(["-c", "import railtrack, dask.distributed"])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        return Err("python3 lacks the railtrack package or dask.distributed".into());
+    }
+    let cases = if quick { 8 * cores } else { 24 * cores };
+    let out = Command::new("python3")
+        .args(["-c", DASK_SCRIPT, "--json", "--cases"])
+        .arg(cases.to_string())
+        .arg("--workers")
+        .arg(cores.to_string())
+        .output()
+        .map_err(|e| e.to_string())?;
+    if !out.status.success() {
+        return Err(format!(
+            "the Dask measurement failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or_default();
+    serde_json::from_str(line).map_err(|e| format!("unreadable Dask result {line:?}: {e}"))
 }
 
 /// The solver table of [`run`]: the step cases and the coupled cases.

@@ -106,12 +106,16 @@ fn cmd_bench(
         out!("wrote {}", p.display());
     }
     if let Some(p) = plot_path {
-        plot::line_plot(
+        plot::line_plot_axes(
             p,
             "Round trip of one step message (1 wheel), cumulative distribution",
-            "log10 round trip (µs)",
+            "round trip (µs, logarithmic)",
             "fraction of round trips",
             &report.curves,
+            plot::Axes {
+                x_log: true,
+                y_log: false,
+            },
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
         out!("wrote {}", p.display());

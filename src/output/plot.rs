@@ -31,17 +31,31 @@ pub struct Series {
 }
 
 #[cfg(feature = "plots")]
-const COLORS: [RGBColor; 6] = [
+/// Ten distinguishable colours (matplotlib's tab10), in order.
+pub(crate) const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
+/// Linear or logarithmic axes of a [`line_plot_axes`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Axes {
+    /// Logarithmic x axis (the points' x must be > 0).
+    pub x_log: bool,
+    /// Logarithmic y axis (the points' y must be > 0).
+    pub y_log: bool,
+}
+
 #[cfg(feature = "plots")]
-/// Draws the series into a 1000 × 600 PNG at `path`.
+/// Draws the series into a PNG at `path` with linear axes ([`line_plot_axes`]).
 ///
 /// # Errors
 /// Font registration or drawing/encoding errors, as text.
@@ -52,18 +66,37 @@ pub fn line_plot(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), String> {
-    let mut font_err = None;
-    REGISTER.call_once(|| {
-        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
-            font_err = Some("cannot load the embedded font".to_string());
-        }
-    });
-    if let Some(e) = font_err {
-        return Err(e);
-    }
+    line_plot_axes(path, title, x_label, y_label, series, Axes::default())
+}
+
+#[cfg(feature = "plots")]
+/// Width of a legend panel for these labels, px.
+fn legend_width(labels: impl Iterator<Item = usize>) -> u32 {
+    let chars = labels.max().unwrap_or(8) as u32;
+    (chars * 9 + 70).clamp(150, 420)
+}
+
+#[cfg(feature = "plots")]
+/// Draws the series into a PNG at `path`: the chart on the left, the legend in a panel of its
+/// own on the right, so it never covers data. Logarithmic axes leave out points ≤ 0.
+///
+/// # Errors
+/// Font registration or drawing/encoding errors, as text.
+pub fn line_plot_axes(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    axes: Axes,
+) -> Result<(), String> {
+    register_font()?;
+    let keep = |&(x, y): &(f64, f64)| {
+        x.is_finite() && y.is_finite() && (!axes.x_log || x > 0.0) && (!axes.y_log || y > 0.0)
+    };
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for s in series {
-        for &(x, y) in &s.points {
+        for &(x, y) in s.points.iter().filter(|p| keep(p)) {
             x0 = x0.min(x);
             x1 = x1.max(x);
             y0 = y0.min(y);
@@ -74,59 +107,177 @@ pub fn line_plot(
         return Err("nothing to plot".to_string());
     }
     if x1 <= x0 {
-        x1 = x0 + 1.0;
+        x1 = if axes.x_log { x0 * 10.0 } else { x0 + 1.0 };
     }
-    if y1 <= y0 {
-        let h = y0.abs().max(1.0) * 1e-3;
-        y0 -= h;
-        y1 += h;
+    if axes.x_log {
+        // From a power of ten, so the axis has a labelled tick at its left end.
+        x0 = 10f64.powf(x0.log10().floor());
     }
-    let pad = 0.05 * (y1 - y0);
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    if axes.y_log {
+        if y1 <= y0 {
+            y1 = y0 * 10.0;
+        }
+        let f = (y1 / y0).powf(0.05);
+        (y0, y1) = (y0 / f, y1 * f);
+    } else {
+        if y1 <= y0 {
+            let h = y0.abs().max(1.0) * 1e-3;
+            y0 -= h;
+            y1 += h;
+        }
+        let pad = 0.05 * (y1 - y0);
+        (y0, y1) = (y0 - pad, y1 + pad);
+    }
+    let keys: Vec<LegendKey> = series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| LegendKey::Line(COLORS[i % COLORS.len()], s.label.clone()))
+        .collect();
+    let lw = legend_width(series.iter().map(|s| s.label.chars().count()));
+    let size = (1000 + lw, 600);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .y_label_formatter(&|v| format_tick(*v))
-        .draw()
-        .map_err(|e| e.to_string())?;
-    for (i, s) in series.iter().enumerate() {
-        let color = COLORS[i % COLORS.len()];
-        chart
-            .draw_series(LineSeries::new(
-                s.points.iter().copied(),
-                color.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?
-            .label(s.label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-            });
+    let (left, right) = root.split_horizontally(1000);
+    // One body for the four combinations of axis scales (their coordinate types differ).
+    macro_rules! draw {
+        ($xr:expr, $yr:expr) => {{
+            let mut chart = ChartBuilder::on(&left)
+                .caption(title, ("sans-serif", 24))
+                .margin(15)
+                .x_label_area_size(45)
+                .y_label_area_size(90)
+                .build_cartesian_2d($xr, $yr)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc(y_label)
+                .label_style(("sans-serif", 16))
+                .axis_desc_style(("sans-serif", 18))
+                .x_label_formatter(&|v| format_tick(*v))
+                .y_label_formatter(&|v| format_tick(*v))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, s) in series.iter().enumerate() {
+                let color = COLORS[i % COLORS.len()];
+                chart
+                    .draw_series(LineSeries::new(
+                        s.points.iter().copied().filter(|p| keep(p)),
+                        color.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?;
+            }
+        }};
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    match (axes.x_log, axes.y_log) {
+        (false, false) => draw!(x0..x1, y0..y1),
+        (true, false) => draw!((x0..x1).log_scale(), y0..y1),
+        (false, true) => draw!(x0..x1, (y0..y1).log_scale()),
+        (true, true) => draw!((x0..x1).log_scale(), (y0..y1).log_scale()),
+    }
+    draw_legend(&right, "", &keys, size.1)?;
     root.present().map_err(|e| e.to_string())?;
     Ok(())
 }
 
 #[cfg(feature = "plots")]
-fn format_tick(v: f64) -> String {
+/// A legend entry: its colour, how it is drawn and its text.
+pub(crate) enum LegendKey {
+    /// A line with a dot.
+    Line(RGBColor, String),
+    /// A shaded band.
+    Band(RGBColor, String),
+    /// A dashed line.
+    Dashed(RGBColor, String),
+    /// A cross marker.
+    Cross(RGBColor, String),
+    /// Text alone (a second line of the entry above).
+    Text(String),
+}
+
+#[cfg(feature = "plots")]
+/// Draws a legend (a title, then one row per key) into a panel beside the chart.
+pub(crate) fn draw_legend(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    keys: &[LegendKey],
+    height: u32,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let font = ("sans-serif", 15).into_font();
+    if !title.is_empty() {
+        area.draw(&Text::new(
+            title.to_string(),
+            (10, 60),
+            ("sans-serif", 16).into_font(),
+        ))
+        .map_err(e)?;
+    }
+    let max_rows = (height.saturating_sub(110) / 22) as usize;
+    for (i, k) in keys.iter().take(max_rows).enumerate() {
+        let y = 90 + 22 * i as i32;
+        let (x0, x1) = (12, 42);
+        let text = match k {
+            LegendKey::Line(c, t) => {
+                area.draw(&PathElement::new(vec![(x0, y), (x1, y)], c.stroke_width(3)))
+                    .map_err(e)?;
+                t
+            }
+            LegendKey::Band(c, t) => {
+                area.draw(&Rectangle::new(
+                    [(x0, y - 7), (x1, y + 7)],
+                    c.mix(0.25).filled(),
+                ))
+                .map_err(e)?;
+                t
+            }
+            LegendKey::Dashed(c, t) => {
+                for s in 0..3 {
+                    let a = x0 + 11 * s;
+                    area.draw(&PathElement::new(
+                        vec![(a, y), (a + 7, y)],
+                        c.stroke_width(2),
+                    ))
+                    .map_err(e)?;
+                }
+                t
+            }
+            LegendKey::Cross(c, t) => {
+                area.draw(&Cross::new((27, y), 5, c.stroke_width(2)))
+                    .map_err(e)?;
+                t
+            }
+            LegendKey::Text(t) => t,
+        };
+        area.draw(&Text::new(text.clone(), (50, y - 8), font.clone()))
+            .map_err(e)?;
+    }
+    if keys.len() > max_rows {
+        let y = 90 + 22 * max_rows as i32;
+        area.draw(&Text::new(
+            format!("… and {} more", keys.len() - max_rows),
+            (50, y - 8),
+            font,
+        ))
+        .map_err(e)?;
+    }
+    Ok(())
+}
+
+#[cfg(feature = "plots")]
+/// Registers the embedded font as `sans-serif` (once per process).
+pub(crate) fn register_font() -> Result<(), String> {
+    let mut font_err = None;
+    REGISTER.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            font_err = Some("cannot load the embedded font".to_string());
+        }
+    });
+    font_err.map_or(Ok(()), Err)
+}
+
+#[cfg(feature = "plots")]
+pub(crate) fn format_tick(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         "0".to_string()
@@ -197,8 +348,13 @@ pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Re
                 .collect();
             (pts.len() >= 2).then_some(pts)
         };
-        // Around the flat impact when every run reaches it, else the whole runs.
-        let windows: Option<Vec<_>> = runs.iter().map(window).collect();
+        // Around the flat impact when there is a flat and every run reaches it, else the
+        // whole runs.
+        let windows: Option<Vec<_>> = if scenario.irregularity.wheel_flat.length_m > 0.0 {
+            runs.iter().map(window).collect()
+        } else {
+            None
+        };
         let (points, x_label, what): (Vec<Vec<(f64, f64)>>, &str, String) = match windows {
             Some(w) => (
                 w,
@@ -233,19 +389,30 @@ pub fn write_run_plots(scenario: &Scenario, runs: &[SpeedRun], out: &Path) -> Re
     write_wheel_forces_plot(runs, out)
 }
 
-/// `contact_force_wheels.png`: a vehicle on several wheels, every wheel's contact force over
-/// the run at the highest speed (nothing for one wheel).
+/// Vehicles with up to this many wheels get one line per wheel in `contact_force_wheels.png`;
+/// more get the envelope over the wheels against position.
+pub const MAX_WHEEL_LINES: usize = 8;
+
+/// `contact_force_wheels.png` for a vehicle on several wheels, at the highest speed: up to
+/// [`MAX_WHEEL_LINES`] wheels one line per wheel over time, more the envelope (min, mean and max
+/// over the wheels) against position along the line with the worst wheel named; with more than
+/// two wheels also `contact_force_wheels_map.png`, the wheel × position map of the force.
 #[cfg(feature = "plots")]
 fn write_wheel_forces_plot(runs: &[SpeedRun], out: &Path) -> Result<(), String> {
-    if let Some(run) = runs
+    let Some(run) = runs
         .iter()
         .filter(|r| r.n_wheels > 1)
         .max_by(|a, b| a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh))
-    {
-        let m = run.n_wheels;
+    else {
+        return Ok(());
+    };
+    let m = run.n_wheels;
+    let path = out.join("contact_force_wheels.png");
+    let on_path = |e: String| format!("cannot write {}: {e}", path.display());
+    if m <= MAX_WHEEL_LINES {
         let series: Vec<Series> = (0..m)
             .map(|j| Series {
-                label: format!("wheel {j}"),
+                label: wheel_name(run, j),
                 points: run
                     .history
                     .iter()
@@ -254,7 +421,6 @@ fn write_wheel_forces_plot(runs: &[SpeedRun], out: &Path) -> Result<(), String> 
                     .collect(),
             })
             .collect();
-        let path = out.join("contact_force_wheels.png");
         line_plot(
             &path,
             &format!(
@@ -265,9 +431,310 @@ fn write_wheel_forces_plot(runs: &[SpeedRun], out: &Path) -> Result<(), String> 
             "contact force (kN)",
             &series,
         )
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        .map_err(on_path)?;
+    } else {
+        write_wheel_envelope_plot(run, &path).map_err(on_path)?;
+    }
+    if m > 2 {
+        let map = out.join("contact_force_wheels_map.png");
+        write_wheel_force_map(run, &map)
+            .map_err(|e| format!("cannot write {}: {e}", map.display()))?;
     }
     Ok(())
+}
+
+/// `wheel 13 (rail 1, 41.9 m behind the leading wheel)`.
+#[cfg(feature = "plots")]
+fn wheel_name(run: &SpeedRun, j: usize) -> String {
+    let off = run.wheel_offsets_m.get(j).copied().unwrap_or(0.0);
+    let rail = run.wheel_rails.get(j).copied().unwrap_or(0);
+    let two = run.wheel_rails.contains(&1);
+    match (two, j) {
+        (false, 0) => "wheel 0 (leading)".to_string(),
+        (true, 0) => format!("wheel 0 (rail {rail}, leading)"),
+        (false, _) => format!("wheel {j} ({:.1} m behind)", -off),
+        (true, _) => format!("wheel {j} (rail {rail}, {:.1} m behind)", -off),
+    }
+}
+
+/// The forces of a run binned by position along the line: per bin the min, the sum and the
+/// count over every wheel's samples, and per (wheel, bin) the sum and count.
+#[cfg(feature = "plots")]
+struct PositionBins {
+    x0: f64,
+    dx: f64,
+    min: Vec<f64>,
+    max: Vec<f64>,
+    sum: Vec<f64>,
+    count: Vec<u32>,
+    cell_sum: Vec<f64>,
+    cell_count: Vec<u32>,
+    /// (wheel, position, force in kN) of the largest force.
+    worst: (usize, f64, f64),
+}
+
+#[cfg(feature = "plots")]
+impl PositionBins {
+    fn new(run: &SpeedRun, max_bins: usize) -> Option<Self> {
+        let m = run.n_wheels;
+        let off = |j: usize| run.wheel_offsets_m.get(j).copied().unwrap_or(0.0);
+        let (first, last) = (run.history.first()?, run.history.last()?);
+        let lo = (0..m)
+            .map(|j| first.wheel_x_m + off(j))
+            .fold(f64::MAX, f64::min);
+        let hi = (0..m)
+            .map(|j| last.wheel_x_m + off(j))
+            .fold(f64::MIN, f64::max);
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let dx = ((hi - lo) / max_bins as f64).max(0.05);
+        let n = ((hi - lo) / dx).ceil() as usize + 1;
+        let mut b = Self {
+            x0: lo,
+            dx,
+            min: vec![f64::INFINITY; n],
+            max: vec![f64::NEG_INFINITY; n],
+            sum: vec![0.0; n],
+            count: vec![0; n],
+            cell_sum: vec![0.0; n * m],
+            cell_count: vec![0; n * m],
+            worst: (0, lo, f64::NEG_INFINITY),
+        };
+        for (i, r) in run.history.iter().enumerate() {
+            for j in 0..m {
+                let x = r.wheel_x_m + off(j);
+                let k = (((x - lo) / dx) as usize).min(n - 1);
+                let f = run.wheel_forces_n[i * m + j] * 1e-3;
+                b.min[k] = b.min[k].min(f);
+                b.max[k] = b.max[k].max(f);
+                b.sum[k] += f;
+                b.count[k] += 1;
+                b.cell_sum[j * n + k] += f;
+                b.cell_count[j * n + k] += 1;
+                if f > b.worst.2 {
+                    b.worst = (j, x, f);
+                }
+            }
+        }
+        Some(b)
+    }
+
+    fn centre(&self, k: usize) -> f64 {
+        self.x0 + (k as f64 + 0.5) * self.dx
+    }
+}
+
+/// The envelope of a many-wheel run against position along the line.
+#[cfg(feature = "plots")]
+fn write_wheel_envelope_plot(run: &SpeedRun, path: &Path) -> Result<(), String> {
+    register_font()?;
+    let b = PositionBins::new(run, 1500).ok_or("nothing to plot")?;
+    let used: Vec<usize> = (0..b.count.len()).filter(|&k| b.count[k] > 0).collect();
+    let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+    for &k in &used {
+        y0 = y0.min(b.min[k]);
+        y1 = y1.max(b.max[k]);
+    }
+    let pad = (0.06 * (y1 - y0)).max(1.0);
+    let (x0, x1) = (b.x0, b.centre(b.count.len() - 1) + b.dx);
+    let (worst_j, worst_x, worst_f) = b.worst;
+    let keys = vec![
+        LegendKey::Band(COLORS[0], "min to max over the wheels".into()),
+        LegendKey::Line(COLORS[0], "mean over the wheels".into()),
+        LegendKey::Cross(
+            COLORS[3],
+            format!("largest: {worst_f:.1} kN at x = {worst_x:.1} m"),
+        ),
+        LegendKey::Text(format!("by {}", wheel_name(run, worst_j))),
+    ];
+    let lw = 360;
+    let size = (1000 + lw, 600);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (left, right) = root.split_horizontally(1000);
+    let mut chart = ChartBuilder::on(&left)
+        .caption(
+            format!(
+                "Contact force of {} wheels at {} km/h along the line",
+                run.n_wheels, run.summary.speed_kmh
+            ),
+            ("sans-serif", 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("position of the wheel along the line (m)")
+        .y_desc("contact force (kN)")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .x_label_formatter(&|v| format_tick(*v))
+        .y_label_formatter(&|v| format_tick(*v))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    // The band, drawn per run of consecutive bins that some wheel passed.
+    let mut start = 0;
+    while start < used.len() {
+        let mut end = start;
+        while end + 1 < used.len() && used[end + 1] == used[end] + 1 {
+            end += 1;
+        }
+        let run_bins = &used[start..=end];
+        let mut poly: Vec<(f64, f64)> = run_bins.iter().map(|&k| (b.centre(k), b.max[k])).collect();
+        poly.extend(run_bins.iter().rev().map(|&k| (b.centre(k), b.min[k])));
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                poly,
+                COLORS[0].mix(0.25).filled(),
+            )))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(
+                run_bins
+                    .iter()
+                    .map(|&k| (b.centre(k), b.sum[k] / f64::from(b.count[k]))),
+                COLORS[0].stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?;
+        start = end + 1;
+    }
+    chart
+        .draw_series(std::iter::once(Cross::new(
+            (worst_x, worst_f),
+            7,
+            COLORS[3].stroke_width(3),
+        )))
+        .map_err(|e| e.to_string())?;
+    draw_legend(&right, "over every wheel at each position:", &keys, size.1)?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// A colour of the viridis map for `t` in [0, 1].
+#[cfg(feature = "plots")]
+fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let k = (t.floor() as usize).min(3);
+    let f = t - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let mix = |p: f64, q: f64| (p + f * (q - p)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// The wheel × position map of the contact force (the mean over each cell's samples).
+#[cfg(feature = "plots")]
+fn write_wheel_force_map(run: &SpeedRun, path: &Path) -> Result<(), String> {
+    register_font()?;
+    let b = PositionBins::new(run, 400).ok_or("nothing to plot")?;
+    let m = run.n_wheels;
+    let n = b.count.len();
+    let mean = |j: usize, k: usize| {
+        let c = b.cell_count[j * n + k];
+        (c > 0).then(|| b.cell_sum[j * n + k] / f64::from(c))
+    };
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    for j in 0..m {
+        for k in 0..n {
+            if let Some(v) = mean(j, k) {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+    }
+    if lo > hi {
+        return Err("nothing to plot".into());
+    }
+    if hi <= lo {
+        hi = lo + 1.0;
+    }
+    let size = (1180, 640);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (left, right) = root.split_horizontally(1020);
+    let (x0, x1) = (b.x0, b.x0 + b.dx * n as f64);
+    let mut chart = ChartBuilder::on(&left)
+        .caption(
+            format!(
+                "Contact force of every wheel along the line at {} km/h",
+                run.summary.speed_kmh
+            ),
+            ("sans-serif", 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (m as f64 - 0.5)..-0.5)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("position of the wheel along the line (m)")
+        .y_desc("wheel (0 = leading)")
+        .y_labels(m.min(17))
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 18))
+        .x_label_formatter(&|v| format_tick(*v))
+        .y_label_formatter(&|v| format!("{}", v.round() as i64))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let cells = (0..m).flat_map(|j| (0..n).map(move |k| (j, k)));
+    chart
+        .draw_series(cells.filter_map(|(j, k)| {
+            let v = mean(j, k)?;
+            let xa = b.x0 + b.dx * k as f64;
+            Some(Rectangle::new(
+                [(xa, j as f64 - 0.5), (xa + b.dx, j as f64 + 0.5)],
+                viridis((v - lo) / (hi - lo)).filled(),
+            ))
+        }))
+        .map_err(|e| e.to_string())?;
+    // The colour bar.
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let (top, bottom, bx) = (70_i32, size.1 as i32 - 80, 30_i32);
+    right
+        .draw(&Text::new(
+            "contact force (kN)",
+            (10, 40),
+            ("sans-serif", 16).into_font(),
+        ))
+        .map_err(e)?;
+    for py in top..=bottom {
+        let t = f64::from(bottom - py) / f64::from(bottom - top);
+        right
+            .draw(&PathElement::new(
+                vec![(bx, py), (bx + 24, py)],
+                viridis(t).stroke_width(1),
+            ))
+            .map_err(e)?;
+    }
+    for i in 0..=5 {
+        let t = f64::from(i) / 5.0;
+        let py = bottom - (t * f64::from(bottom - top)).round() as i32;
+        right
+            .draw(&PathElement::new(
+                vec![(bx + 24, py), (bx + 30, py)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(e)?;
+        right
+            .draw(&Text::new(
+                format!("{:.1}", lo + t * (hi - lo)),
+                (bx + 34, py - 8),
+                ("sans-serif", 15).into_font(),
+            ))
+            .map_err(e)?;
+    }
+    root.present().map_err(|e| e.to_string())
 }
 
 #[cfg(feature = "plots")]
@@ -282,20 +749,21 @@ pub fn write_receptance_plot(
     type Pick = fn(&crate::analysis::receptance::ReceptanceRow) -> f64;
     let series = |label: &str, f: Pick| Series {
         label: label.to_string(),
-        points: rows
-            .iter()
-            .map(|r| (r.frequency_hz.log10(), f(r).log10()))
-            .collect(),
+        points: rows.iter().map(|r| (r.frequency_hz, f(r))).collect(),
     };
-    line_plot(
+    line_plot_axes(
         path,
         "Track point receptance",
-        "log10 frequency (Hz)",
-        "log10 receptance (m/N)",
+        "frequency (Hz)",
+        "receptance (m/N)",
         &[
             series("rail, mid-span", |r| r.rail_mid_span_m_n),
             series("rail, over sleeper", |r| r.rail_over_sleeper_m_n),
             series("sleeper", |r| r.sleeper_m_n),
         ],
+        Axes {
+            x_log: true,
+            y_log: true,
+        },
     )
 }

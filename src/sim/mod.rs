@@ -739,6 +739,10 @@ pub struct SpeedRun {
     pub n_wheels: usize,
     /// Contact force of every wheel at every row, N, row-major `history.len() × n_wheels`.
     pub wheel_forces_n: Vec<f64>,
+    /// Position of every wheel relative to the leading wheel, m (0, then negative behind).
+    pub wheel_offsets_m: Vec<f64>,
+    /// Rail of every wheel (0 or 1), leading wheel first.
+    pub wheel_rails: Vec<u8>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
 }
@@ -834,11 +838,19 @@ pub fn run_speed(
         m,
         started.elapsed().as_secs_f64(),
     );
+    let v = sim.vehicle();
+    let wheel_rails = if v.wheel_rails.len() == m {
+        v.wheel_rails.clone()
+    } else {
+        vec![0; m]
+    };
     Ok(SpeedRun {
         summary,
         history,
         n_wheels: m,
         wheel_forces_n: forces,
+        wheel_offsets_m: v.wheel_offsets_m.clone(),
+        wheel_rails,
         warning,
     })
 }

@@ -13,6 +13,8 @@ Wilson-theta, Newmark or HHT-alpha; the same solver as the `railtrack` command l
   columns of `history.csv` as numpy arrays and the summary of `summary.json`.
 - `Scenario`: load a TOML file or text over the embedded default, override keys, show it.
 - `static(...)`, `receptance(...)`: as `railtrack static` and `railtrack receptance`.
+- `sweep(study, client=None, out=None)`: a study file as `railtrack sweep` runs it, on local
+  threads or on a `dask.distributed` cluster (`python -m railtrack.sweep`).
 - `Track` (embedded) and `Client` (a running `railtrack serve`): the C ABI's calls for a
   vehicle written in Python, with the same semantics, so one line switches between them.
 
@@ -30,11 +32,13 @@ from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Uni
 import numpy as np
 
 from . import _native
+from . import sweep  # the module is callable: railtrack.sweep(study, client=None, out=None)
 
 __all__ = [
     "Scenario",
     "SpeedResult",
     "run",
+    "sweep",
     "static",
     "receptance",
     "Track",
