@@ -73,6 +73,21 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
     }
     assert!(v["end_to_end"]["in_process_s"].as_f64().unwrap() > 0.0);
     assert!(v["end_to_end"]["cosim_s"].as_f64().unwrap() > 0.0);
+    let cells = v["wait_matrix_client_work_50us"]["cells"]
+        .as_array()
+        .unwrap();
+    assert_eq!(cells.len(), 9, "every server × client wait");
+    for c in cells {
+        // The client works 50 µs before each step: no step can be shorter.
+        assert!(c["step_us"].as_f64().unwrap() >= 50.0, "{c}");
+        assert!(c["exchange_us_p50"].as_f64().unwrap() > 0.0, "{c}");
+    }
+    assert!(
+        v["wait_matrix_client_work_50us"]["default_over_best"]
+            .as_f64()
+            .unwrap()
+            >= 1.0
+    );
     for key in ["cases_per_s_1_worker", "cases_per_s_all_cores", "speedup"] {
         assert!(v["study"][key].as_f64().unwrap() > 0.0, "study.{key}");
     }

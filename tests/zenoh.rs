@@ -639,9 +639,21 @@ impl railtrack::bench::report::Launcher for TestLauncher {
             .spawn()
     }
 
-    fn server(&self, instance: &str, sets: &[String]) -> std::io::Result<Child> {
+    fn server(
+        &self,
+        instance: &str,
+        sets: &[String],
+        wait: railtrack::cosim::WaitMode,
+    ) -> std::io::Result<Child> {
         let mut c = Command::new(env!("CARGO_BIN_EXE_railtrack"));
-        c.args(["serve", "--quiet", "--instance", instance]);
+        c.args([
+            "serve",
+            "--quiet",
+            "--instance",
+            instance,
+            "--wait",
+            wait.name(),
+        ]);
         for s in sets {
             c.args(["--set", s]);
         }

@@ -5,6 +5,7 @@
 pub mod peer;
 pub mod report;
 pub mod soak;
+pub mod waits;
 
 use std::process::Child;
 use std::time::{Duration, Instant};
@@ -278,7 +279,7 @@ pub fn end_to_end(launcher: &dyn report::Launcher) -> Result<(f64, f64, usize), 
     let in_process = t.elapsed().as_secs_f64();
     let instance = format!("bench-e2e-{}", std::process::id());
     let child = launcher
-        .server(&instance, &[])
+        .server(&instance, &[], WaitMode::Spin)
         .map_err(|e| format!("cannot start the server: {e}"))?;
     let _guard = Guard(child);
     let mut link = ClientLink::open(&instance, WaitMode::Busy, Duration::from_secs(10))

@@ -18,11 +18,17 @@ pub trait Launcher {
     /// The process could not be started.
     fn bench_peer(&self, transport: Transport, endpoint: &str) -> std::io::Result<Child>;
     /// A process that serves the embedded scenario with the `KEY=VALUE` overrides `sets` over
-    /// iceoryx2 on `instance` ([`crate::cosim::server::serve`]).
+    /// iceoryx2 on `instance`, waiting for requests with `wait`
+    /// ([`crate::cosim::server::serve`]).
     ///
     /// # Errors
     /// The process could not be started.
-    fn server(&self, instance: &str, sets: &[String]) -> std::io::Result<Child>;
+    fn server(
+        &self,
+        instance: &str,
+        sets: &[String],
+        wait: crate::cosim::WaitMode,
+    ) -> std::io::Result<Child>;
 }
 
 /// Prints one solver case as a table row and adds it to the JSON map.
@@ -227,9 +233,11 @@ pub fn run(
         }
     }
     let slow = slow_peer_section(quick, launcher, print)?;
+    let waits = waits_section(quick, launcher, print)?;
     let json = serde_json::json!({
         "samples": samples,
         "wait_slow_peer_1ms": slow,
+        "wait_matrix_client_work_50us": waits,
         "solver": solver,
         "transport": transport,
         "transport_16_wheels": transport16,
@@ -445,4 +453,70 @@ fn slow_peer_section(
         slow.insert(t.name().to_string(), v);
     }
     Ok(slow)
+}
+
+/// The wait matrix of [`run`]: every server × client wait, the client working 50 µs per step.
+fn waits_section(
+    quick: bool,
+    launcher: &dyn Launcher,
+    print: &mut dyn FnMut(&str),
+) -> Result<serde_json::Value, String> {
+    use super::waits::{wait_matrix, MODES};
+    let (steps, work_us) = (if quick { 2_000 } else { 10_000 }, 50);
+    print(&format!(
+        "\nwait modes: server × client, the seed scenario exactly coupled at 300 km/h, the client working {work_us} µs before each step, {steps} steps"
+    ));
+    print(&format!(
+        "{:<8} {:<8} {:>10} {:>12} {:>12} {:>12} {:>12}",
+        "server", "client", "µs/step", "exch p50 µs", "exch p99 µs", "client cpu", "server cpu"
+    ));
+    let cells = wait_matrix(launcher, steps, work_us)?;
+    for c in &cells {
+        print(&format!(
+            "{:<8} {:<8} {:>10.1} {:>12.1} {:>12.1} {:>12.1} {:>12.1}",
+            c.server.name(),
+            c.client.name(),
+            c.step_us,
+            c.exchange_us_p50,
+            c.exchange_us_p99,
+            c.client_cpu_us,
+            c.server_cpu_us
+        ));
+    }
+    let best = cells
+        .iter()
+        .min_by(|a, b| a.step_us.total_cmp(&b.step_us))
+        .ok_or("no wait case ran")?;
+    let default = cells
+        .iter()
+        .find(|c| c.server == MODES[1] && c.client == MODES[1])
+        .ok_or("the default wait case did not run")?;
+    let ratio = default.step_us / best.step_us;
+    print(&format!(
+        "default (server spin × client spin): {:.1} µs per step, {ratio:.2}× the best ({} × {}, {:.1} µs)",
+        default.step_us,
+        best.server.name(),
+        best.client.name(),
+        best.step_us
+    ));
+    let rows: Vec<serde_json::Value> = cells
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "server": c.server.name(),
+                "client": c.client.name(),
+                "step_us": c.step_us,
+                "exchange_us_p50": c.exchange_us_p50,
+                "exchange_us_p99": c.exchange_us_p99,
+                "client_cpu_us_per_step": c.client_cpu_us,
+                "server_cpu_us_per_step": c.server_cpu_us,
+            })
+        })
+        .collect();
+    Ok(serde_json::json!({
+        "work_us": work_us,
+        "steps": steps,
+        "cells": rows,
+        "default_over_best": ratio,
+    }))
 }

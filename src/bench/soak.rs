@@ -52,7 +52,7 @@ pub fn run(
     let s = Scenario::load(None, &sets).map_err(|e| e.to_string())?;
     let instance = format!("soak-{}", std::process::id());
     let mut child = launcher
-        .server(&instance, &sets)
+        .server(&instance, &sets, WaitMode::Spin)
         .map_err(|e| format!("cannot start the server: {e}"))?;
     let server_pid = child.id();
     let result = (|| {

@@ -139,9 +139,21 @@ impl railtrack::bench::report::Launcher for SelfLauncher {
             .spawn()
     }
 
-    fn server(&self, instance: &str, sets: &[String]) -> std::io::Result<std::process::Child> {
+    fn server(
+        &self,
+        instance: &str,
+        sets: &[String],
+        wait: railtrack::cosim::WaitMode,
+    ) -> std::io::Result<std::process::Child> {
         let mut c = std::process::Command::new(&self.0);
-        c.args(["serve", "--quiet", "--instance", instance]);
+        c.args([
+            "serve",
+            "--quiet",
+            "--instance",
+            instance,
+            "--wait",
+            wait.name(),
+        ]);
         for s in sets {
             c.args(["--set", s]);
         }
