@@ -153,6 +153,7 @@ impl Scenario {
         for s in sets {
             apply_set(&mut root, s)?;
         }
+        apply_vehicle_preset(&mut root)?;
         let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(root))
             .map_err(|e| ScenarioError::Key {
                 key: e.path().to_string(),
@@ -990,6 +991,38 @@ fn parse_table(text: &str, source_name: &str) -> Result<toml::Table, ScenarioErr
 }
 
 /// Deep merge: tables merge key by key, everything else is replaced.
+/// Fills the `[vehicle.full_car]` and `[vehicle.half_car]` keys that no layer gave from the
+/// preset `vehicle.preset` names ([`crate::model::VehiclePreset`]).
+fn apply_vehicle_preset(root: &mut toml::Table) -> Result<(), ScenarioError> {
+    use crate::model::VehiclePreset;
+    let Some(vehicle) = root.get_mut("vehicle").and_then(toml::Value::as_table_mut) else {
+        return Ok(());
+    };
+    let Some(p) = vehicle.get("preset") else {
+        return Ok(());
+    };
+    let preset = p
+        .as_str()
+        .and_then(VehiclePreset::by_name)
+        .ok_or_else(|| ScenarioError::Key {
+            key: "vehicle.preset".into(),
+            reason: format!("{p}: must be one of {}", VehiclePreset::names()),
+        })?;
+    let half = preset.half_car();
+    for (table, values) in [("full_car", preset.full_car), ("half_car", half.as_slice())] {
+        let entry = vehicle
+            .entry(table)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        // A non-table here is refused when the scenario is read, naming the key.
+        if let Some(t) = entry.as_table_mut() {
+            for &(k, v) in values {
+                t.entry(k).or_insert(toml::Value::Float(v));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (base.get_mut(&k), v) {

@@ -300,3 +300,79 @@ fn bad_vehicle_matrices_are_named() {
         .to_string();
     assert!(e.contains("needs the table [vehicle.linear]"), "{e}");
 }
+
+#[test]
+#[allow(clippy::approx_constant)] // 6.28 Hz is the source's bogie frequency, not 2π
+fn presets_reproduce_their_sources_fundamental_frequencies() {
+    // Shock and Vibration 2014, article 304219, Table 1: the fundamental frequencies it gives
+    // for its trailer and motor car (car body bounce and pitch, bogie bounce and pitch), Hz,
+    // to two decimals. They are the estimates of each body alone (the car body on the primary
+    // and secondary in series); the coupled modes of the half car with the wheelsets held
+    // differ from them by < 0.7 % here, so 1 % is the tolerance. For the motor car the table's
+    // bogie bounce and pitch are swapped (4.78 Hz is √(2 k_p l_t² / J_t) / 2π, its pitch); the
+    // test takes the bogie pair as a set.
+    for (name, body, bogie) in [
+        ("high-speed-trailer", [0.75, 0.84], [6.00, 7.10]),
+        ("high-speed-motor", [0.84, 0.97], [4.78, 6.28]),
+    ] {
+        let s = scenario(&[
+            "vehicle.kind=half-car",
+            &format!("vehicle.preset={name}"),
+            "run.start_x_m=30",
+        ]);
+        let h = &s.vehicle.half_car;
+        let f = half_car_train(h, 1, 24.275, 0.0, 0.0, 0.46)
+            .natural_frequencies_hz()
+            .unwrap();
+        assert_eq!(f.len(), 6, "{name}: {f:?}");
+        eprintln!("{name}: natural frequencies with the wheelsets held {f:?} Hz");
+        // Sorted: body bounce, body pitch, then the bogie modes (the two bogie pitches are one
+        // frequency twice, the antisymmetric and symmetric bogie bounce are close).
+        assert!(
+            rel(f[0], body[0]) < 0.01,
+            "{name}: bounce {} vs {}",
+            f[0],
+            body[0]
+        );
+        assert!(
+            rel(f[1], body[1]) < 0.01,
+            "{name}: pitch {} vs {}",
+            f[1],
+            body[1]
+        );
+        for want in bogie {
+            assert!(
+                f[2..].iter().any(|&g| rel(g, want) < 0.01),
+                "{name}: no bogie mode near {want} Hz in {f:?}"
+            );
+        }
+        // The full car of the preset has the published masses; a key the user gives wins.
+        assert_eq!(
+            s.vehicle.full_car.car_body_mass_kg,
+            if name.ends_with("trailer") {
+                44.0e3
+            } else {
+                48.0e3
+            }
+        );
+        assert_eq!(
+            2.0 * h.car_body_mass_kg,
+            s.vehicle.full_car.car_body_mass_kg
+        );
+        let own = scenario(&[
+            "vehicle.kind=half-car",
+            &format!("vehicle.preset={name}"),
+            "vehicle.half_car.car_body_mass_kg=30000",
+            "run.start_x_m=30",
+        ]);
+        assert_eq!(own.vehicle.half_car.car_body_mass_kg, 30_000.0);
+        assert_eq!(own.vehicle.half_car.bogie_mass_kg, h.bogie_mass_kg);
+    }
+    let e = railtrack::scenario::Scenario::load(None, &["vehicle.preset=tgv".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("vehicle.preset") && e.contains("\"high-speed-trailer\""),
+        "{e}"
+    );
+}

@@ -384,6 +384,121 @@ impl Default for FullCar {
     }
 }
 
+/// A published parameter set of a car, `vehicle.preset = NAME`: it fills every
+/// `[vehicle.full_car]` and `[vehicle.half_car]` key that no layer of the scenario gives (a key
+/// the user sets wins). The half car takes half of every mass and inertia (one rail's share),
+/// the same spring per axle box and per bogie side, and the same geometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehiclePreset {
+    /// Its name in `vehicle.preset`.
+    pub name: &'static str,
+    /// What it is and where its values come from.
+    pub source: &'static str,
+    /// Full-car values by `[vehicle.full_car]` key, SI units.
+    pub full_car: &'static [(&'static str, f64)],
+}
+
+/// The trailer and motor car of a high-speed EMU: Shock and Vibration (2014), article 304219,
+/// "Numerical simulation of vertical random vibration of train–slab track–bridge interaction
+/// system by PEM", Table 1. Its suspensions are given per bogie (secondary) and per wheelset
+/// (primary) of the vertical plane model; here they are halved per bogie side and per axle box,
+/// which reproduces the table's own fundamental frequencies (`tests/vehicles.rs`). Not in the
+/// table, and assumed: the roll inertias (the default's ratios to the mass, after Huo & Dai
+/// 2019) and the lateral spacings (the default's).
+pub const VEHICLE_PRESETS: [VehiclePreset; 2] = [
+    VehiclePreset {
+        name: "high-speed-trailer",
+        source: "high-speed EMU trailer car: Shock and Vibration 2014, article 304219, Table 1",
+        full_car: &[
+            ("car_body_mass_kg", 44.0e3),
+            ("car_body_pitch_inertia_kg_m2", 2.7e6),
+            ("car_body_roll_inertia_kg_m2", 44.0e3 * 124_304.0 / 34_500.0),
+            ("bogie_mass_kg", 2.4e3),
+            ("bogie_pitch_inertia_kg_m2", 2.2e3),
+            ("bogie_roll_inertia_kg_m2", 2.4e3 * 2_522.0 / 3_500.0),
+            ("wheelset_mass_kg", 2.4e3),
+            ("wheelset_roll_inertia_kg_m2", 2.4e3 * 730.0 / 2_200.0),
+            ("primary_stiffness_n_m", 1.4e6 / 2.0),
+            ("primary_damping_ns_m", 8.0e4 / 2.0),
+            ("secondary_stiffness_n_m", 6.0e5 / 2.0),
+            ("secondary_damping_ns_m", 8.0e4 / 2.0),
+            ("bogie_pivot_half_distance_m", 8.6875),
+            ("wheelbase_m", 2.5),
+        ],
+    },
+    VehiclePreset {
+        name: "high-speed-motor",
+        source: "high-speed EMU motor car: Shock and Vibration 2014, article 304219, Table 1",
+        full_car: &[
+            ("car_body_mass_kg", 48.0e3),
+            ("car_body_pitch_inertia_kg_m2", 2.7e6),
+            ("car_body_roll_inertia_kg_m2", 48.0e3 * 124_304.0 / 34_500.0),
+            ("bogie_mass_kg", 3.2e3),
+            ("bogie_pitch_inertia_kg_m2", 7.2e3),
+            ("bogie_roll_inertia_kg_m2", 3.2e3 * 2_522.0 / 3_500.0),
+            ("wheelset_mass_kg", 2.4e3),
+            ("wheelset_roll_inertia_kg_m2", 2.4e3 * 730.0 / 2_200.0),
+            ("primary_stiffness_n_m", 2.08e6 / 2.0),
+            ("primary_damping_ns_m", 6.0e4 / 2.0),
+            ("secondary_stiffness_n_m", 8.0e5 / 2.0),
+            ("secondary_damping_ns_m", 9.0e4 / 2.0),
+            ("bogie_pivot_half_distance_m", 8.6875),
+            ("wheelbase_m", 2.5),
+        ],
+    },
+];
+
+impl VehiclePreset {
+    /// The preset of `name`.
+    #[must_use]
+    pub fn by_name(name: &str) -> Option<&'static Self> {
+        VEHICLE_PRESETS.iter().find(|p| p.name == name)
+    }
+
+    /// The names, quoted and comma-separated (for messages).
+    #[must_use]
+    pub fn names() -> String {
+        VEHICLE_PRESETS
+            .iter()
+            .map(|p| format!("\"{}\"", p.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Its `[vehicle.half_car]` values: masses and inertias halved, springs, dampers and
+    /// geometry as for the full car.
+    #[must_use]
+    pub fn half_car(&self) -> Vec<(&'static str, f64)> {
+        const HALF: [&str; 5] = [
+            "car_body_mass_kg",
+            "car_body_pitch_inertia_kg_m2",
+            "bogie_mass_kg",
+            "bogie_pitch_inertia_kg_m2",
+            "wheelset_mass_kg",
+        ];
+        const SAME: [&str; 6] = [
+            "primary_stiffness_n_m",
+            "primary_damping_ns_m",
+            "secondary_stiffness_n_m",
+            "secondary_damping_ns_m",
+            "bogie_pivot_half_distance_m",
+            "wheelbase_m",
+        ];
+        self.full_car
+            .iter()
+            .filter_map(|&(k, v)| {
+                if HALF.contains(&k) {
+                    Some((k, v / 2.0))
+                } else if SAME.contains(&k) {
+                    Some((k, v))
+                } else {
+                    None
+                }
+            })
+            .collect()
+    }
+}
+
 /// A user-defined linear vehicle (`[vehicle.linear]`): `M z̈ + C ż + K z = loads − Σ_j e_{w_j} Q_j`,
 /// downward positive, the contact forces `Q_j` acting upward on the wheel DOFs.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -477,6 +592,10 @@ pub struct Vehicle {
     /// Which model (default `"2dof"`).
     #[serde(default)]
     pub kind: VehicleKind,
+    /// A published car ([`VEHICLE_PRESETS`]) whose values fill the `[vehicle.full_car]` and
+    /// `[vehicle.half_car]` keys not given (default: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
     /// 2-DOF: sprung mass (car body share) per wheel, kg.
     pub sprung_mass_kg: f64,
     /// 2-DOF: unsprung mass (wheel plus bogie share) per wheel, kg.
