@@ -448,6 +448,21 @@ fn refused_calls_name_the_variable_and_change_nothing() {
         "{}",
         fmu.last_log()
     );
+    // A jump of 50 m in one step, and a move back, are refused at doStep.
+    let t1 = dt;
+    let x1 = fmu.get(Var::WheelX, 1)[0];
+    for (x, want) in [(x1 + 50.0, "a move of 5e1 m"), (x1 - 0.01, "a move of -1")] {
+        assert_eq!(fmu.set(Var::WheelX, &[x]), OK);
+        assert_eq!(fmu.step(t1, dt), ERROR, "{x}");
+        let log = fmu.last_log();
+        assert!(
+            log.contains("wheel_x_m[1] = ")
+                && log.contains(want)
+                && log.contains("must move forward by 0 to 2e-2 m"),
+            "{log}"
+        );
+    }
+    assert_eq!(fmu.set(Var::WheelX, &[x1]), OK);
     assert_eq!(fmu.set(Var::WheelX, &[1e6]), ERROR);
     assert!(
         fmu.last_log()

@@ -48,6 +48,10 @@ use crate::track::{
     SessionSetup, StepInput, TrackSession, TrackSessionSnapshot, WheelSetup, WheelStep,
 };
 
+/// Fastest a wheel may move between two communication points, m/s (720 km/h, above every
+/// rail speed record): `wheel_x_m` that moves back or faster is refused.
+pub const MAX_WHEEL_SPEED_M_S: f64 = 200.0;
+
 /// Name of the FMU's configuration file under `resources/`.
 pub const CONFIG_FILE: &str = "railtrack_fmu.json";
 /// Name of the resolved scenario under `resources/`.
@@ -773,6 +777,22 @@ impl Model {
         let m = m as usize;
         let n = self.layout.n;
         let l = self.layout.clone();
+        // A wheel rolls forward, no faster than MAX_WHEEL_SPEED_M_S: a jump or a move back is
+        // a master's error, not a motion the track can follow.
+        for j in 0..n {
+            let (x0, x1) = (self.x_prev[j], self.vals[l.range(Var::WheelX).start + j]);
+            let dx = x1 - x0;
+            if !(0.0..=MAX_WHEEL_SPEED_M_S * h).contains(&dx) {
+                return Err(format!(
+                    "wheel_x_m[{}] = {x1} m: the wheel was at {x0} m at t = {t} s, a move of {dx:e} m \
+                     in h = {h:e} s; must move forward by 0 to {:e} m (at most {MAX_WHEEL_SPEED_M_S} \
+                     m/s, {} km/h)",
+                    j + 1,
+                    MAX_WHEEL_SPEED_M_S * h,
+                    MAX_WHEEL_SPEED_M_S * 3.6
+                ));
+            }
+        }
         let dt = self.dt_s;
         let th = self.theta;
         let force = self.config.coupling == Coupling::Force;
