@@ -91,6 +91,21 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
     for key in ["cases_per_s_1_worker", "cases_per_s_all_cores", "speedup"] {
         assert!(v["study"][key].as_f64().unwrap() > 0.0, "study.{key}");
     }
+    // The Python rows are null where python3 lacks the package; CI has it.
+    if std::env::var_os("RAILTRACK_REQUIRE_PYPKG").is_some() {
+        for key in [
+            "embedded_step_us",
+            "embedded_step_fast_us",
+            "client_step_us",
+            "client_step_fast_us",
+        ] {
+            assert!(
+                v["python_handles"][key].as_f64().is_some(),
+                "python_handles.{key}: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+        }
+    }
     // The Dask row is null where python3 lacks the package or Dask; CI has both.
     if std::env::var_os("RAILTRACK_REQUIRE_DASK").is_some() {
         assert!(

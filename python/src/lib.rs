@@ -207,6 +207,11 @@ struct Handle {
     h: Option<TrackHandle>,
 }
 
+/// Per-wheel fields of `step_raw`'s answer, each a block of n values: contact force,
+/// penetration, rail at the contact at collocation, rail displacement, velocity and
+/// acceleration, `w_free`, rail irregularity, next `w_free`, next rail irregularity.
+const FAST_FIELDS: usize = 10;
+
 fn py_err(e: HandleError) -> PyErr {
     match e.kind {
         HandleErrorKind::Argument | HandleErrorKind::Scenario => PyValueError::new_err(e.message),
@@ -410,6 +415,104 @@ impl Handle {
             )
             .map_err(py_err)?;
         answer(py, o)
+    }
+
+    /// One step on numpy memory, allocating nothing (`_Handle.step_fast`): reads `x_m`,
+    /// `x_end_m`, `input`, `irregularity_m` and `next_x_m` (n values each) from the float64
+    /// array at address `inp` (`inp_len = 5 n` values) and writes the answer into the float64
+    /// array at address `out` (`out_len` values, [`FAST_FIELDS`] per wheel, then the two
+    /// compliances, then 8 values per probe). Returns whether the next step was prepared.
+    ///
+    /// The caller (the package's Python layer, which owns both arrays and keeps them alive)
+    /// passes the addresses of C-contiguous, aligned float64 arrays of these lengths.
+    #[pyo3(signature = (inp, inp_len, out, out_len, with_irregularity, with_next, tentative))]
+    fn step_raw(
+        &mut self,
+        inp: usize,
+        inp_len: usize,
+        out: usize,
+        out_len: usize,
+        with_irregularity: bool,
+        with_next: bool,
+        tentative: bool,
+    ) -> PyResult<bool> {
+        let align = std::mem::align_of::<f64>();
+        if inp == 0
+            || out == 0
+            || !inp.is_multiple_of(align)
+            || !out.is_multiple_of(align)
+            || !inp_len.is_multiple_of(5)
+        {
+            return Err(PyValueError::new_err(
+                "step_raw: the buffers are not aligned float64 arrays of 5 n values",
+            ));
+        }
+        let n = inp_len / 5;
+        // SAFETY: the Python layer passes the data pointers and lengths of two distinct,
+        // C-contiguous float64 numpy arrays that it owns for the duration of this call
+        // (checked non-null and aligned above); nothing else accesses them meanwhile.
+        let inp = unsafe { std::slice::from_raw_parts(inp as *const f64, inp_len) };
+        let out = unsafe { std::slice::from_raw_parts_mut(out as *mut f64, out_len) };
+        let (x, rest) = inp.split_at(n);
+        let (xe, rest) = rest.split_at(n);
+        let (q, rest) = rest.split_at(n);
+        let (irr, next) = rest.split_at(n);
+        let o = self
+            .get()?
+            .step_arrays(
+                x,
+                xe,
+                q,
+                with_irregularity.then_some(irr),
+                with_next.then_some(next),
+                tentative,
+            )
+            .map_err(py_err)?;
+        let need = FAST_FIELDS * n + 2 * n * n + 8 * o.probes.len();
+        if out_len != need || o.wheels.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "step_raw: out has {out_len} values; this step needs {need}"
+            )));
+        }
+        for (j, w) in o.wheels.iter().enumerate() {
+            let v = [
+                w.contact_force_n,
+                w.penetration_m,
+                w.rail_disp_colloc_m,
+                w.rail_disp_m,
+                w.rail_vel_m_s,
+                w.rail_acc_m_s2,
+                w.w_free_m,
+                w.rail_irregularity_m,
+                w.next_w_free_m,
+                w.next_rail_irregularity_m,
+            ];
+            for (f, x) in v.iter().enumerate() {
+                out[f * n + j] = *x;
+            }
+        }
+        let c0 = FAST_FIELDS * n;
+        let nn = n * n;
+        if let Some(c) = o.compliance.get(..nn) {
+            out[c0..c0 + nn].copy_from_slice(c);
+        }
+        if let Some(c) = o.next_compliance.get(..nn).filter(|_| o.prepared) {
+            out[c0 + nn..c0 + 2 * nn].copy_from_slice(c);
+        }
+        for (k, p) in o.probes.iter().enumerate() {
+            let b = c0 + 2 * n * n + 8 * k;
+            out[b..b + 8].copy_from_slice(&[
+                p.x_m,
+                p.rail_disp_m,
+                p.rail_vel_m_s,
+                p.rail_acc_m_s2,
+                p.sleeper_disp_m,
+                p.sleeper_vel_m_s,
+                p.sleeper_acc_m_s2,
+                f64::from(p.rail),
+            ]);
+        }
+        Ok(o.prepared)
     }
 
     /// The complete state (embedded handles).

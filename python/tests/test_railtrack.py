@@ -258,3 +258,38 @@ def test_opening_a_client_releases_the_gil_while_it_waits_for_the_server():
         t.join()
     # Holding the GIL for the 0.3 s wait would leave the counter where it was.
     assert during > 100_000, during
+
+
+def test_step_fast_gives_the_numbers_of_step_bit_for_bit():
+    """Two embedded tracks driven alike, one by `step`, one by `step_fast`: every answer equal
+    to the bit, on two wheels with a prepared next step, and the views overwritten in place."""
+    sc = railtrack.Scenario.default().override(SHORT)
+    a, b = railtrack.Track(sc), railtrack.Track(sc)
+    x = np.array([40.0, 37.0])
+    loads = [84e3, 84e3]
+    for t in (a, b):
+        t.start(x, loads, coupling=railtrack.COUPLING_FORCE, next_x_m=x + 0.00833)
+    keep = None
+    for k in range(50):
+        xc = x + 0.00833
+        q = np.array([84e3 + 300.0 * k, 83e3 - 100.0 * k])
+        nxt = xc + 0.00833
+        ra = a.step(xc, xc, q, next_x_m=nxt)
+        rb = b.step_fast(xc, xc, q, next_x_m=nxt)
+        for name in ("contact_force_n", "rail_disp_m", "w_free_m", "compliance", "next_w_free_m",
+                     "next_compliance", "penetration_m", "rail_disp_colloc_m", "rail_vel_m_s",
+                     "rail_acc_m_s2", "rail_irregularity_m", "next_rail_irregularity_m", "probes"):
+            va, vb = getattr(ra, name), getattr(rb, name)
+            assert va.shape == vb.shape, name
+            assert np.array_equal(va.view(np.uint64), vb.view(np.uint64)), (k, name, va, vb)
+        if k == 0:
+            keep = rb.rail_disp_m
+            first = rb.rail_disp_m.copy()
+        x = xc
+    # The same StepResult, its arrays views updated in place.
+    assert rb is b.step_fast(x, x, q)
+    assert rb.next_w_free_m is None
+    assert not np.array_equal(keep, first)
+    # A step without a session is refused.
+    with pytest.raises(railtrack.RailtrackError, match="start one first"):
+        railtrack.Track(sc).step_fast([40.0], [40.0], [84e3])

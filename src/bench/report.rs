@@ -182,6 +182,19 @@ pub fn run(
     let (inp, cos, steps_run) = end_to_end(launcher)?;
     let simulated = steps_run as f64 * 1e-4;
     say!("in-process {inp:.3} s ({:.1}× real time); co-simulated over iceoryx2 {cos:.3} s ({:.1}× real time)", simulated / inp, simulated / cos);
+    let native_step_us = inp / steps_run.max(1) as f64 * 1e6;
+    let python = python_step_cost(quick, launcher, native_step_us);
+    match &python {
+        Ok(v) => say!(
+            "Python handles, µs per step (force coupling, next step prepared): embedded step {:.1}, step_fast {:.1}; client of railtrack serve step {:.1}, step_fast {:.1}; native in-process coupled step {native_step_us:.1} (embedded step_fast {:.2}× it)",
+            v["embedded_step_us"].as_f64().unwrap_or(f64::NAN),
+            v["embedded_step_fast_us"].as_f64().unwrap_or(f64::NAN),
+            v["client_step_us"].as_f64().unwrap_or(f64::NAN),
+            v["client_step_fast_us"].as_f64().unwrap_or(f64::NAN),
+            v["embedded_step_fast_us"].as_f64().unwrap_or(f64::NAN) / native_step_us
+        ),
+        Err(e) => say!("Python handles: skipped ({e})"),
+    }
     let studies = study_section(quick, print)?;
     let mut transport = serde_json::Map::new();
     let mut transport16 = serde_json::Map::new();
@@ -248,7 +261,9 @@ pub fn run(
             "simulated_s": simulated,
             "in_process_real_time_factor": simulated / inp,
             "cosim_real_time_factor": simulated / cos,
+            "native_step_us": native_step_us,
         },
+        "python_handles": python.unwrap_or(serde_json::Value::Null),
     });
     Ok(BenchReport { json, curves })
 }
@@ -329,6 +344,58 @@ fn study_section(quick: bool, print: &mut dyn FnMut(&str)) -> Result<serde_json:
         "speedup": speedup,
         "dask": dask.unwrap_or(serde_json::Value::Null),
     }))
+}
+
+/// `examples/python/step_cost.py`, run by the bench when python3 has the `railtrack` package.
+const PYTHON_STEP_SCRIPT: &str = include_str!("../../examples/python/step_cost.py");
+
+/// The Python handles' cost per step, embedded and as a client of a server, or why not.
+fn python_step_cost(
+    quick: bool,
+    launcher: &dyn Launcher,
+    native_step_us: f64,
+) -> Result<serde_json::Value, String> {
+    use std::process::Command;
+    let ok = Command::new("python3")
+        .args(["-c", "import railtrack, numpy"])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        return Err("python3 lacks the railtrack package".into());
+    }
+    let instance = format!("bench-python-{}", std::process::id());
+    let child = launcher
+        .server(&instance, &[], crate::cosim::WaitMode::Spin)
+        .map_err(|e| format!("cannot start the server: {e}"))?;
+    let _guard = super::Guard(child);
+    let steps = if quick { 2_000 } else { 5_000 };
+    let out = Command::new("python3")
+        .args([
+            "-c",
+            PYTHON_STEP_SCRIPT,
+            "--json",
+            "--instance",
+            &instance,
+            "--steps",
+        ])
+        .arg(steps.to_string())
+        .output()
+        .map_err(|e| e.to_string())?;
+    if !out.status.success() {
+        return Err(format!(
+            "the Python measurement failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or_default();
+    let mut v: serde_json::Value =
+        serde_json::from_str(line).map_err(|e| format!("unreadable result {line:?}: {e}"))?;
+    if let Some(f) = v["embedded_step_fast_us"].as_f64() {
+        v["embedded_step_fast_over_native"] = serde_json::json!(f / native_step_us);
+    }
+    Ok(v)
 }
 
 /// `examples/studies/dask_overhead.py`, run by the bench when python3 has the `railtrack`

@@ -247,6 +247,30 @@ def _result(d: dict) -> StepResult:
         probes=np.asarray(d["probes"], dtype=float).reshape(-1, len(PROBE_COLUMNS)))
 
 
+class _FastStep:
+    """The arrays of `step_fast`: inputs (x_m, x_end_m, input, irregularity_m, next_x_m) and the
+    answer (10 per-wheel blocks, the two compliances, the probes), with the views of one
+    `StepResult` into them."""
+
+    FIELDS = 10
+
+    def __init__(self, n: int, n_probes: int):
+        self.n = n
+        self.inp = np.zeros(5 * n)
+        self.inp_addr = self.inp.ctypes.data
+        c0 = self.FIELDS * n
+        self.out_len = c0 + 2 * n * n + len(PROBE_COLUMNS) * n_probes
+        o = self.out = np.zeros(self.out_len)
+        self.out_addr = o.ctypes.data
+        v = lambda k: o[k * n:(k + 1) * n]  # noqa: E731
+        self.result = StepResult(
+            contact_force_n=v(0), penetration_m=v(1), rail_disp_colloc_m=v(2), rail_disp_m=v(3),
+            rail_vel_m_s=v(4), rail_acc_m_s2=v(5), w_free_m=v(6), rail_irregularity_m=v(7),
+            compliance=o[c0:c0 + n * n].reshape(n, n),
+            probes=o[c0 + 2 * n * n:].reshape(n_probes, len(PROBE_COLUMNS)))
+        self.next = (v(8), o[c0 + n * n:c0 + 2 * n * n].reshape(n, n), v(9))
+
+
 def _wrap(f, *args, **kw):
     try:
         return f(*args, **kw)
@@ -259,6 +283,8 @@ class _Handle:
 
     def __init__(self, native):
         self._h = native
+        self._shape = None  # (wheels, probes) of the running session
+        self._fast = None
 
     def __enter__(self):
         return self
@@ -294,8 +320,11 @@ class _Handle:
             if math.isnan(dt_s):
                 raise ValueError("dt_s: a client must give the server's Δt (railtrack scenario show)")
         f = lambda v: None if v is None else [float(x) for x in np.atleast_1d(v)]  # noqa: E731
-        return _result(_wrap(self._h.start, int(coupling), float(dt_s), f(x_m), f(static_load_n),
-                             float(wheel_radius_m), f(next_x_m)))
+        r = _result(_wrap(self._h.start, int(coupling), float(dt_s), f(x_m), f(static_load_n),
+                          float(wheel_radius_m), f(next_x_m)))
+        self._shape = (len(r.contact_force_n), r.probes.shape[0])
+        self._fast = None
+        return r
 
     def handshake(self, x_m: Sequence[float], static_load_n: Sequence[float], *,
                   coupling: int = COUPLING_DISPLACEMENT, dt_s: Optional[float] = None,
@@ -322,6 +351,38 @@ class _Handle:
         f = lambda v: None if v is None else [float(x) for x in np.atleast_1d(v)]  # noqa: E731
         return _result(_wrap(self._h.step, f(x_m), f(x_end_m), f(input), f(irregularity_m),
                              f(next_x_m), bool(tentative)))
+
+    def step_fast(self, x_m, x_end_m, input, irregularity_m=None, next_x_m=None,
+                  tentative: bool = False) -> StepResult:
+        """`step` without allocating: the inputs are copied into arrays of this handle and the
+        answer is written into one `StepResult` of this handle, whose arrays are views that the
+        next `step_fast` overwrites — copy what you keep (`r.contact_force_n.copy()`). The
+        same numbers as `step`, bit for bit; for vehicles that step in lockstep in Python."""
+        f = self._fast
+        if f is None:
+            if self._shape is None:
+                raise RailtrackError("step_fast: no session: start one first")
+            f = self._fast = _FastStep(*self._shape)
+        n, inp = f.n, f.inp
+        inp[0:n] = x_m
+        inp[n:2 * n] = x_end_m
+        inp[2 * n:3 * n] = input
+        if irregularity_m is not None:
+            inp[3 * n:4 * n] = irregularity_m
+        if next_x_m is not None:
+            inp[4 * n:5 * n] = next_x_m
+        try:
+            prepared = self._h.step_raw(f.inp_addr, 5 * n, f.out_addr, f.out_len,
+                                        irregularity_m is not None, next_x_m is not None,
+                                        bool(tentative))
+        except RuntimeError as e:
+            raise RailtrackError(str(e)) from None
+        r = f.result
+        if prepared:
+            r.next_w_free_m, r.next_compliance, r.next_rail_irregularity_m = f.next
+        else:
+            r.next_w_free_m = r.next_compliance = r.next_rail_irregularity_m = None
+        return r
 
     def release(self) -> None:
         """Ends the session (a server keeps serving for another client)."""
