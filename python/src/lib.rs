@@ -231,6 +231,20 @@ fn coupling(code: u32) -> PyResult<Coupling> {
 
 /// Every answer of a start or a step, by name: per-wheel lists, the compliances (n × n,
 /// row-major), the probe rows (`PROBE_COLUMNS`) and whether `next_*` were prepared.
+/// A probe's answer in the order of `PROBE_COLUMNS`.
+fn probe_row(p: &railtrack::track::ProbeAnswer) -> [f64; 8] {
+    [
+        p.x_m,
+        p.rail_disp_m,
+        p.rail_vel_m_s,
+        p.rail_acc_m_s2,
+        p.sleeper_disp_m,
+        p.sleeper_vel_m_s,
+        p.sleeper_acc_m_s2,
+        f64::from(p.rail),
+    ]
+}
+
 fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let per = |f: fn(&WheelAnswer) -> f64| o.wheels.iter().map(f).collect::<Vec<f64>>();
@@ -252,22 +266,7 @@ fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> 
         )?;
         d.set_item("next_compliance", o.next_compliance.clone())?;
     }
-    let probes: Vec<[f64; 8]> = o
-        .probes
-        .iter()
-        .map(|p| {
-            [
-                p.x_m,
-                p.rail_disp_m,
-                p.rail_vel_m_s,
-                p.rail_acc_m_s2,
-                p.sleeper_disp_m,
-                p.sleeper_vel_m_s,
-                p.sleeper_acc_m_s2,
-                f64::from(p.rail),
-            ]
-        })
-        .collect();
+    let probes: Vec<[f64; 8]> = o.probes.iter().map(probe_row).collect();
     d.set_item("probes", probes)?;
     Ok(d)
 }
@@ -501,16 +500,7 @@ impl Handle {
         }
         for (k, p) in o.probes.iter().enumerate() {
             let b = c0 + 2 * n * n + 8 * k;
-            out[b..b + 8].copy_from_slice(&[
-                p.x_m,
-                p.rail_disp_m,
-                p.rail_vel_m_s,
-                p.rail_acc_m_s2,
-                p.sleeper_disp_m,
-                p.sleeper_vel_m_s,
-                p.sleeper_acc_m_s2,
-                f64::from(p.rail),
-            ]);
+            out[b..b + 8].copy_from_slice(&probe_row(p));
         }
         Ok(o.prepared)
     }

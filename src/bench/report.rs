@@ -355,43 +355,26 @@ fn python_step_cost(
     launcher: &dyn Launcher,
     native_step_us: f64,
 ) -> Result<serde_json::Value, String> {
-    use std::process::Command;
-    let ok = Command::new("python3")
-        .args(["-c", "import railtrack, numpy"])
-        .stderr(std::process::Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        return Err("python3 lacks the railtrack package".into());
-    }
     let instance = format!("bench-python-{}", std::process::id());
     let child = launcher
         .server(&instance, &[], crate::cosim::WaitMode::Spin)
         .map_err(|e| format!("cannot start the server: {e}"))?;
     let _guard = super::Guard(child);
     let steps = if quick { 2_000 } else { 5_000 };
-    let out = Command::new("python3")
-        .args([
-            "-c",
-            PYTHON_STEP_SCRIPT,
-            "--json",
-            "--instance",
-            &instance,
-            "--steps",
-        ])
-        .arg(steps.to_string())
-        .output()
-        .map_err(|e| e.to_string())?;
-    if !out.status.success() {
-        return Err(format!(
-            "the Python measurement failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ));
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or_default();
-    let mut v: serde_json::Value =
-        serde_json::from_str(line).map_err(|e| format!("unreadable result {line:?}: {e}"))?;
+    let args = [
+        "--json",
+        "--instance",
+        &instance,
+        "--steps",
+        &steps.to_string(),
+    ]
+    .map(String::from);
+    let mut v = python_json(
+        "railtrack, numpy",
+        PYTHON_STEP_SCRIPT,
+        &args,
+        "Python measurement",
+    )?;
     if let Some(f) = v["embedded_step_fast_us"].as_f64() {
         v["embedded_step_fast_over_native"] = serde_json::json!(f / native_step_us);
     }
@@ -404,32 +387,53 @@ const DASK_SCRIPT: &str = include_str!("../../examples/studies/dask_overhead.py"
 
 /// The Dask overhead per case (a scheduler and `cores` workers on loopback), or why not.
 fn dask_overhead(quick: bool, cores: usize) -> Result<serde_json::Value, String> {
+    let cases = if quick { 8 * cores } else { 24 * cores };
+    let args = [
+        "--json".to_string(),
+        "--cases".to_string(),
+        cases.to_string(),
+        "--workers".to_string(),
+        cores.to_string(),
+    ];
+    python_json(
+        "railtrack, dask.distributed",
+        DASK_SCRIPT,
+        &args,
+        "Dask measurement",
+    )
+}
+
+/// Runs `script` with `python3 -c` and `args` when python3 can import `imports`; its last
+/// line of output as JSON, or why not (`what` names it in messages).
+fn python_json(
+    imports: &str,
+    script: &str,
+    args: &[String],
+    what: &str,
+) -> Result<serde_json::Value, String> {
     use std::process::Command;
     let ok = Command::new("python3")
-        .args(["-c", "import railtrack, dask.distributed"])
+        .args(["-c", &format!("import {imports}")])
         .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        return Err("python3 lacks the railtrack package or dask.distributed".into());
+        return Err(format!("python3 cannot import {imports}"));
     }
-    let cases = if quick { 8 * cores } else { 24 * cores };
     let out = Command::new("python3")
-        .args(["-c", DASK_SCRIPT, "--json", "--cases"])
-        .arg(cases.to_string())
-        .arg("--workers")
-        .arg(cores.to_string())
+        .args(["-c", script])
+        .args(args)
         .output()
         .map_err(|e| e.to_string())?;
     if !out.status.success() {
         return Err(format!(
-            "the Dask measurement failed: {}",
+            "the {what} failed: {}",
             String::from_utf8_lossy(&out.stderr).trim()
         ));
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or_default();
-    serde_json::from_str(line).map_err(|e| format!("unreadable Dask result {line:?}: {e}"))
+    serde_json::from_str(line).map_err(|e| format!("unreadable {what} result {line:?}: {e}"))
 }
 
 /// The solver table of [`run`]: the step cases and the coupled cases.
