@@ -24,18 +24,28 @@ fn study(text: &str) -> Result<Study, String> {
     Study::from_toml(text, "study.toml", Path::new("."), &[]).map_err(|e| e.to_string())
 }
 
-/// Short rough-rail cases: German low-disturbance spectrum, 50 ms of travel each.
-const SHORT: &str = r#"
+/// A study of rough-rail cases (German low-disturbance spectrum) at 200 and 300 km/h, seeds
+/// 1 to `seeds`, `duration_s` of travel each.
+fn rough_study(duration_s: f64, seeds: u32) -> String {
+    format!(
+        r#"
 [set]
-"solver.duration_s" = 0.05
+"solver.duration_s" = {duration_s:?}
 "irregularity.track.psd" = "german-low"
 [[axis]]
 key = "run.speeds_kmh"
 values = [200, 300]
 [[axis]]
 key = "irregularity.track.seed"
-range = { from = 1, to = 3 }
-"#;
+range = {{ from = 1, to = {seeds} }}
+"#
+    )
+}
+
+/// Six short cases: 50 ms of travel each.
+fn short() -> String {
+    rough_study(0.05, 3)
+}
 
 #[test]
 fn percentiles_and_moments_match_their_definitions() {
@@ -60,7 +70,7 @@ fn percentiles_and_moments_match_their_definitions() {
 
 #[test]
 fn grid_zip_and_implicit_speeds_expand_in_order() {
-    let s = study(SHORT).unwrap();
+    let s = study(&short()).unwrap();
     assert_eq!(s.n_cases(), 6);
     let d: Vec<String> = s.cases().iter().map(|c| s.describe(c)).collect();
     assert_eq!(d[0], "run.speeds_kmh = 200, irregularity.track.seed = 1");
@@ -133,7 +143,7 @@ fn bad_study_files_name_the_key_and_what_is_allowed() {
         assert!(e.contains(want), "{text}\n→ {e}\nwanted: {want}");
     }
     let e = Study::from_toml(
-        SHORT,
+        &short(),
         "s.toml",
         Path::new("."),
         &["run.speeds_kmh=[250]".into()],
@@ -166,7 +176,7 @@ fn col(head: &[String], name: &str) -> usize {
 fn every_case_equals_railtrack_run_bit_for_bit() {
     let dir = tmp_dir("bits");
     let file = dir.join("study.toml");
-    std::fs::write(&file, format!("keep_histories = true\n{SHORT}")).unwrap();
+    std::fs::write(&file, format!("keep_histories = true\n{}", short())).unwrap();
     let out = dir.join("out");
     let st = Command::new(bin())
         .args([
@@ -254,21 +264,7 @@ fn a_killed_study_resumes_with_exactly_the_missing_cases() {
     let dir = tmp_dir("resume");
     let file = dir.join("study.toml");
     // Sixteen cases of 0.3 s of travel each, on one worker.
-    std::fs::write(
-        &file,
-        r#"
-[set]
-"solver.duration_s" = 0.3
-"irregularity.track.psd" = "german-low"
-[[axis]]
-key = "run.speeds_kmh"
-values = [200, 300]
-[[axis]]
-key = "irregularity.track.seed"
-range = { from = 1, to = 8 }
-"#,
-    )
-    .unwrap();
+    std::fs::write(&file, rough_study(0.3, 8)).unwrap();
     let out = dir.join("out");
     let cases = out.join("cases");
     let mut child = Command::new(bin())
