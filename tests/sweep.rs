@@ -13,6 +13,13 @@ fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_railtrack")
 }
 
+/// `railtrack sweep FILE --out OUT` with `extra` arguments.
+fn sweep(file: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("sweep").arg(file).arg("--out").arg(out).args(extra);
+    c
+}
+
 fn tmp_dir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("railtrack-sweep-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -178,16 +185,7 @@ fn every_case_equals_railtrack_run_bit_for_bit() {
     let file = dir.join("study.toml");
     std::fs::write(&file, format!("keep_histories = true\n{}", short())).unwrap();
     let out = dir.join("out");
-    let st = Command::new(bin())
-        .args([
-            "sweep",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--workers",
-            "2",
-            "--quiet",
-        ])
+    let st = sweep(&file, &out, &["--workers", "2", "--quiet"])
         .status()
         .unwrap();
     assert!(st.success());
@@ -267,17 +265,7 @@ fn a_killed_study_resumes_with_exactly_the_missing_cases() {
     std::fs::write(&file, rough_study(0.3, 8)).unwrap();
     let out = dir.join("out");
     let cases = out.join("cases");
-    let mut child = Command::new(bin())
-        .args([
-            "sweep",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--workers",
-            "1",
-            "--quiet",
-            "--no-plots",
-        ])
+    let mut child = sweep(&file, &out, &["--workers", "1", "--quiet", "--no-plots"])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -300,32 +288,16 @@ fn a_killed_study_resumes_with_exactly_the_missing_cases() {
         "{partial} cases before the kill"
     );
     // Without --resume the directory is refused.
-    let o = Command::new(bin())
-        .args([
-            "sweep",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let o = sweep(&file, &out, &["--quiet"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
-    let o = Command::new(bin())
-        .args([
-            "sweep",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--workers",
-            "2",
-            "--resume",
-            "--quiet",
-            "--no-plots",
-        ])
-        .output()
-        .unwrap();
+    let o = sweep(
+        &file,
+        &out,
+        &["--workers", "2", "--resume", "--quiet", "--no-plots"],
+    )
+    .output()
+    .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
