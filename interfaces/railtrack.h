@@ -59,7 +59,8 @@ extern "C" {
 #define RAILTRACK_WILSON_THETA 1u
 #define RAILTRACK_NEWMARK 2u
 #define RAILTRACK_HHT 3u
-#define RAILTRACK_GENERALIZED_ALPHA 4u
+#define RAILTRACK_GENERALIZED_ALPHA 4u     /* Chung–Hulbert */
+#define RAILTRACK_GENERALIZED_ALPHA_AB 5u  /* Arnold–Brüls: same u, v, forces; accelerations at the step's end */
 
 typedef struct railtrack_t railtrack_t;
 
@@ -71,7 +72,7 @@ typedef struct railtrack_t railtrack_t;
  * (HHT-α is α_m = 0, α_f = −α).
  * Wilson-θ: linear acceleration (β = 1/6, γ = 1/2) over θΔt, equilibrium at t + θΔt. */
 typedef struct railtrack_integrator_info {
-    uint32_t kind;     /* RAILTRACK_WILSON_THETA, _NEWMARK, _HHT or _GENERALIZED_ALPHA */
+    uint32_t kind;     /* RAILTRACK_WILSON_THETA, _NEWMARK, _HHT, _GENERALIZED_ALPHA or _GENERALIZED_ALPHA_AB */
     uint32_t reserved; /* 0 */
     double theta;      /* collocation fraction θ (1 but for Wilson-θ) */
     double beta;       /* Newmark β */

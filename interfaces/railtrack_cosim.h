@@ -114,7 +114,8 @@
 #define RAILTRACK_INTEGRATOR_WILSON_THETA 1u
 #define RAILTRACK_INTEGRATOR_NEWMARK 2u
 #define RAILTRACK_INTEGRATOR_HHT 3u
-#define RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA 4u
+#define RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA 4u    /* Chung-Hulbert */
+#define RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA_AB 5u /* Arnold-Bruls: same u, v, forces; accelerations at the step's end */
 
 /* The first 64 bytes of every message. */
 typedef struct railtrack_message_header {

@@ -382,23 +382,14 @@ impl Scenario {
                     .to_string(),
             ));
         }
-        if s.integrator == crate::model::IntegratorKind::GeneralizedAlpha {
-            if !(s.rho_infinity.is_finite() && (0.0..=1.0).contains(&s.rho_infinity)) {
-                return Err(range(
-                    "solver.rho_infinity",
-                    s.rho_infinity,
-                    "must be in [0, 1] (generalized-α's spectral radius at infinity)".to_string(),
-                ));
-            }
-            if s.alpha_variant == crate::model::AlphaVariant::ArnoldBruls {
-                return Err(range(
-                    "solver.alpha_variant",
-                    "\"arnold-bruls\"",
-                    "must be \"chung-hulbert\": the Arnold–Brüls form is not yet available for \
-                     the track"
-                        .to_string(),
-                ));
-            }
+        if s.integrator == crate::model::IntegratorKind::GeneralizedAlpha
+            && !(s.rho_infinity.is_finite() && (0.0..=1.0).contains(&s.rho_infinity))
+        {
+            return Err(range(
+                "solver.rho_infinity",
+                s.rho_infinity,
+                "must be in [0, 1] (generalized-α's spectral radius at infinity)".to_string(),
+            ));
         }
         positive("solver.dt_s", s.dt_s)?;
         positive("solver.duration_s", s.duration_s)?;

@@ -441,7 +441,7 @@ fn ga_definition(rho: f64, k: f64, c: f64) -> Matrix3<f64> {
 /// The same matrix from the crate's coefficients.
 fn ga_crate(rho: f64, k: f64, c: f64) -> Matrix3<f64> {
     amplification(
-        &GeneralizedAlpha { rho_infinity: rho }.coefficients(1.0),
+        &GeneralizedAlpha::chung_hulbert(rho).coefficients(1.0),
         k,
         c,
     )
@@ -507,7 +507,7 @@ fn generalized_alpha_is_second_order_on_the_track_mode() {
     for rho in [0.5, 0.9] {
         let e: Vec<f64> = [200.0, 400.0, 800.0]
             .iter()
-            .map(|n| modal_error(&GeneralizedAlpha { rho_infinity: rho }, period / n))
+            .map(|n| modal_error(&GeneralizedAlpha::chung_hulbert(rho), period / n))
             .collect();
         for w in e.windows(2) {
             let order = (w[0] / w[1]).log2();

@@ -73,6 +73,10 @@ fn c_header_matches_the_rust_types() {
             "RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA",
             integrator::GENERALIZED_ALPHA.to_string(),
         ),
+        (
+            "RAILTRACK_INTEGRATOR_GENERALIZED_ALPHA_AB",
+            integrator::GENERALIZED_ALPHA_AB.to_string(),
+        ),
         ("RAILTRACK_KIND_HANDSHAKE", kind::HANDSHAKE.to_string()),
         ("RAILTRACK_KIND_STEP", kind::STEP.to_string()),
         ("RAILTRACK_KIND_RESET", kind::RESET.to_string()),

@@ -354,16 +354,18 @@ fn message_errors_name_the_version() {
 fn a_client_learns_the_servers_scheme_from_the_handshake_answer() {
     use railtrack::cosim::{Client, WaitMode};
     use railtrack::track::{Coupling, IntegratorInfo, SessionSetup, WheelSetup};
-    for (integrator, alpha) in [
-        ("newmark", 0.0_f64),
-        ("hht", -0.1),
-        ("generalized-alpha", 0.7),
+    for (integrator, alpha, variant, code) in [
+        ("newmark", 0.0_f64, "chung-hulbert", 2),
+        ("hht", -0.1, "chung-hulbert", 3),
+        ("generalized-alpha", 0.7, "chung-hulbert", 4),
+        ("generalized-alpha", 0.7, "arnold-bruls", 5),
     ] {
-        let name = instance(&format!("v3-scheme-{integrator}"));
+        let name = instance(&format!("v3-scheme-{integrator}-{variant}"));
         let sets = [
             format!("solver.integrator=\"{integrator}\""),
             format!("solver.hht_alpha={}", alpha.min(0.0)),
             format!("solver.rho_infinity={}", alpha.max(0.0)),
+            format!("solver.alpha_variant=\"{variant}\""),
         ];
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
         cmd.args(["serve", "--instance", &name]);
@@ -402,6 +404,8 @@ fn a_client_learns_the_servers_scheme_from_the_handshake_answer() {
             .integrator()
             .expect("the scheme of the handshake answer");
         assert_eq!(got.kind, expected.kind);
+        assert_eq!(got.code(), code, "{integrator} {variant}");
+        assert_eq!(got.arnold_bruls, variant == "arnold-bruls");
         for (a, b) in [
             (got.theta, expected.theta),
             (got.beta, expected.beta),

@@ -293,9 +293,10 @@ fn zone_and_vehicle_errors_name_the_zone_or_key() {
         (
             vec![
                 "solver.integrator=generalized-alpha",
-                "solver.alpha_variant=arnold-bruls",
+                "solver.alpha_variant=hulbert",
             ],
-            "solver.alpha_variant = \"arnold-bruls\": must be \"chung-hulbert\"",
+            "solver.alpha_variant: unknown variant `hulbert`, expected `chung-hulbert` or \
+             `arnold-bruls`",
         ),
         (vec!["vehicle.cars=2"], "vehicle.cars = 2: a train needs"),
         (vec![hc, start, "vehicle.cars=0"], "vehicle.cars = 0"),

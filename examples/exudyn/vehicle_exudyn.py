@@ -9,8 +9,9 @@ exchange per step, exact through the compliance, with Exudyn's generalized-α.
         --set track.rails=2 --set run.start_x_m=30 --out exudyn.csv --shutdown
 
 (The car's last wheelset is 17 m behind its first: `run.start_x_m` must leave it on the track.
-`solver.integrator = "generalized-alpha"` is set here for the embedded track; a server must be
-started with it.)
+`solver.integrator = "generalized-alpha"` and `solver.alpha_variant = "arnold-bruls"` are set
+here for the embedded track; a server must be started with the first, and the second makes its
+reported rail accelerations those of Exudyn's form.)
 
 The car is the scenario's `vehicle.kind`:
 - `half-car` (one rail): car body bounce and pitch, two bogies' bounce and pitch, four
@@ -28,7 +29,7 @@ answer, `next_w_free_m` and `next_compliance`), it solves the contact law of eve
 together, `Q_j = f(u_j − w_j − r_j)`, inside Exudyn's Newton iteration. After each step the
 forces go to the track (force coupling), whose answer prepares the next step. Exudyn's
 generalized-α (Arnold & Brüls) and railtrack's `solver.integrator = "generalized-alpha"` with
-the same ρ∞ move displacements and forces identically, so the coupled run is the in-process
+the same ρ∞ (either `solver.alpha_variant`) move displacements and forces identically, so the coupled run is the in-process
 run of the built-in car up to round-off and the small-angle terms of the rigid bodies.
 
 The car starts in static equilibrium on the statically deflected track, as railtrack's own run:
@@ -376,7 +377,7 @@ def main():
     ap.add_argument("--shutdown", action="store_true", help="stop the server afterwards")
     args = ap.parse_args()
     sc = railtrack.Scenario.load(args.scenario) if args.scenario else railtrack.Scenario.default()
-    sets = {"solver.integrator": "generalized-alpha"}
+    sets = {"solver.integrator": "generalized-alpha", "solver.alpha_variant": "arnold-bruls"}
     sets.update(kv.split("=", 1) for kv in args.set)
     sc = sc.override({k: _parse(v) for k, v in sets.items()})
     track = railtrack.Client(args.instance) if args.instance else railtrack.Track(sc)

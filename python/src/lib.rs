@@ -337,7 +337,7 @@ impl Handle {
     }
 
     /// The track's integrator: `{"kind", "code", "theta", "beta", "gamma", "alpha", "alpha_m",
-    /// "alpha_f"}`.
+    /// "alpha_f"}`, with `"variant"` for generalized-α.
     fn integrator<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let i = self.get()?.integrator().map_err(py_err)?;
         let d = PyDict::new(py);
@@ -348,6 +348,14 @@ impl Handle {
             railtrack::model::IntegratorKind::GeneralizedAlpha => "generalized-alpha",
         };
         d.set_item("kind", kind)?;
+        if i.kind == railtrack::model::IntegratorKind::GeneralizedAlpha {
+            let variant = if i.arnold_bruls {
+                "arnold-bruls"
+            } else {
+                "chung-hulbert"
+            };
+            d.set_item("variant", variant)?;
+        }
         d.set_item("code", i.code())?;
         d.set_item("theta", i.theta)?;
         d.set_item("beta", i.beta)?;

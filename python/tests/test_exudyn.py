@@ -47,7 +47,8 @@ def cli():
 # Short runs of the seed's flat impact (the flat meets the rail at 0.5 m after the start at
 # 300 km/h), with Exudyn's default spectral radius.
 BASE = {"run.speeds_kmh": [300], "run.start_x_m": 30.0, "solver.duration_s": 0.04,
-        "solver.integrator": "generalized-alpha", "solver.rho_infinity": 0.9,
+        "solver.integrator": "generalized-alpha", "solver.alpha_variant": "arnold-bruls",
+        "solver.rho_infinity": 0.9,
         "irregularity.wheel_flat.impact_x_m": 31.0}
 FULL = {**BASE, "vehicle.kind": "full-car", "track.rails": 2}
 
@@ -79,6 +80,7 @@ def test_exudyn_half_car_on_one_rail_equals_the_built_in_car():
 
     sc = railtrack.Scenario.default().override({**BASE, "vehicle.kind": "half-car"})
     with railtrack.Track(sc) as track:
+        assert track.integrator()["variant"] == "arnold-bruls"
         _, forces, cost = vehicle_exudyn.run(track, sc)
     ref = in_process(sc)
     err = error(forces, ref)

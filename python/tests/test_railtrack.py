@@ -217,6 +217,10 @@ def test_every_answer_of_a_step_on_two_rough_rails():
     t = railtrack.Track(sc)
     i = t.integrator()
     assert i["kind"] == "newmark" and i["beta"] == 0.25 and i["gamma"] == 0.5 and i["theta"] == 1.0
+    for variant, code in (("chung-hulbert", 4), ("arnold-bruls", 5)):
+        g = railtrack.Track(sc.override({"solver.integrator": "generalized-alpha",
+                                         "solver.alpha_variant": variant})).integrator()
+        assert (g["kind"], g["variant"], g["code"]) == ("generalized-alpha", variant, code)
     x = [88.0, 88.0]
     s = t.start(x, [84e3, 84e3], coupling=railtrack.COUPLING_FORCE, rails=[0, 1],
                 next_x_m=[88.05, 88.05])

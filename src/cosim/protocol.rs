@@ -168,6 +168,10 @@ pub mod integrator {
     pub const HHT: u32 = 3;
     /// Generalized-α, Chung–Hulbert form (`alpha_m`, `alpha_f` of ρ∞).
     pub const GENERALIZED_ALPHA: u32 = 4;
+    /// Generalized-α, Arnold–Brüls form (Exudyn's): the same coefficients, displacements,
+    /// velocities and forces as [`GENERALIZED_ALPHA`]; the rail accelerations reported are
+    /// those at the step's end.
+    pub const GENERALIZED_ALPHA_AB: u32 = 5;
 }
 
 /// The element of every message: 8 bytes (a message is a slice `[Word]`, 8-byte aligned, of

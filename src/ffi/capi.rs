@@ -336,7 +336,9 @@ pub unsafe extern "C" fn railtrack_info(
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
 pub struct IntegratorInfo {
-    /// 1 Wilson-θ, 2 Newmark average acceleration, 3 HHT-α, 4 generalized-α.
+    /// 1 Wilson-θ, 2 Newmark average acceleration, 3 HHT-α, 4 generalized-α (Chung–Hulbert),
+    /// 5 generalized-α (Arnold–Brüls: the same displacements and forces, accelerations at the
+    /// step's end).
     pub kind: u32,
     /// Zero.
     pub reserved: u32,

@@ -53,6 +53,12 @@ pub struct StepCoefficients {
     /// HHT-α, whose `q` also carries the `κ C u̇₀` history term).
     #[serde(default)]
     pub vq: [f64; 3],
+    /// Generalized-α in the Arnold–Brüls form: the weights `(w₁, ŵ₀, w₀)` of the acceleration
+    /// that satisfies the equation of motion at the step's end, `a₁ = w₁ ü₁ + ŵ₀ ü₀ + w₀ a₀`,
+    /// from the scheme's auxiliary acceleration `ü` (`None` for the other schemes, whose `ü` is
+    /// the acceleration). Displacements and velocities do not depend on it.
+    #[serde(default)]
+    pub end_acceleration: Option<[f64; 3]>,
 }
 
 impl StepCoefficients {
@@ -118,6 +124,7 @@ impl Integrator for WilsonTheta {
             d: [dt, dt * dt / 3.0, dt * dt / 6.0],
             hht_kappa: 0.0,
             vq: [a1, 2.0, a3],
+            end_acceleration: None,
         }
     }
 }
@@ -234,23 +241,56 @@ fn alpha_coefficients(dt: f64, alpha_m: f64, alpha_f: f64, b: f64, g: f64) -> St
         d: [0.0, 0.0, 0.0],
         hht_kappa: kappa,
         vq: [a1, a4, a5],
+        end_acceleration: None,
     }
 }
 
-/// Generalized-α (Chung & Hulbert 1993), from the spectral radius at infinity ρ∞ ∈ [0, 1]:
+/// Generalized-α from the spectral radius at infinity ρ∞ ∈ [0, 1]:
 /// `α_m = (2ρ∞ − 1)/(ρ∞ + 1)`, `α_f = ρ∞/(ρ∞ + 1)`, `γ = ½ − α_m + α_f`,
 /// `β = ¼ (1 − α_m + α_f)²`. Second order, unconditionally stable, with the optimal
 /// combination of high-frequency dissipation and low-frequency accuracy for its ρ∞; ρ∞ = 1 has
-/// no numerical damping. The equation of motion holds in the weighted form
+/// no numerical damping.
+///
+/// Chung & Hulbert (1993) enforce the equation of motion in the weighted form
 /// `M [(1 − α_m) ü₁ + α_m ü₀] + (1 − α_f)(C u̇₁ + K u₁) + α_f (C u̇₀ + K u₀) = (1 − α_f) F₁ + α_f F₀`
-/// (inertia at `t + (1 − α_m)Δt`, the rest at `t + (1 − α_f)Δt`).
+/// (inertia at `t + (1 − α_m)Δt`, the rest at `t + (1 − α_f)Δt`), with Newmark's relations
+/// between `u, u̇, ü`. Arnold & Brüls (2007; Exudyn's solver) enforce it at the step's end,
+/// `M a₁ + C u̇₁ + K u₁ = F₁`, and take Newmark's relations in an auxiliary acceleration `ü`
+/// with `(1 − α_m) ü₁ + α_m ü₀ = (1 − α_f) a₁ + α_f a₀` and `ü₀ = a₀` at the start. Multiplied
+/// by `M` and with `M a = F − C u̇ − K u` at both ends this is the Chung–Hulbert equation in `ü`:
+/// the two forms give the same displacements and velocities, for any forces that depend on
+/// the state at the step's ends (a contact law among them). They differ in the acceleration
+/// they report: Arnold–Brüls's `a₁ = [(1 − α_m) ü₁ + α_m ü₀ − α_f a₀]/(1 − α_f)` satisfies the
+/// equation of motion at `t + Δt` ([`StepCoefficients::end_acceleration`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GeneralizedAlpha {
     /// Spectral radius at infinite `ωΔt`, in [0, 1].
     pub rho_infinity: f64,
+    /// The Arnold–Brüls form (report the acceleration at the step's end); `false`:
+    /// Chung–Hulbert.
+    #[serde(default)]
+    pub arnold_bruls: bool,
 }
 
 impl GeneralizedAlpha {
+    /// The Chung–Hulbert form of ρ∞.
+    #[must_use]
+    pub fn chung_hulbert(rho_infinity: f64) -> Self {
+        Self {
+            rho_infinity,
+            arnold_bruls: false,
+        }
+    }
+
+    /// The Arnold–Brüls form of ρ∞.
+    #[must_use]
+    pub fn arnold_bruls(rho_infinity: f64) -> Self {
+        Self {
+            rho_infinity,
+            arnold_bruls: true,
+        }
+    }
+
     /// `(α_m, α_f, β, γ)` of ρ∞.
     #[must_use]
     pub fn parameters(&self) -> (f64, f64, f64, f64) {
@@ -270,6 +310,11 @@ impl Integrator for GeneralizedAlpha {
 
     fn coefficients(&self, dt: f64) -> StepCoefficients {
         let (am, af, b, g) = self.parameters();
-        alpha_coefficients(dt, am, af, b, g)
+        let mut c = alpha_coefficients(dt, am, af, b, g);
+        if self.arnold_bruls {
+            let s = 1.0 - af;
+            c.end_acceleration = Some([(1.0 - am) / s, am / s, -af / s]);
+        }
+        c
     }
 }

@@ -873,8 +873,9 @@ pub enum AlphaVariant {
     #[serde(rename = "chung-hulbert")]
     ChungHulbert,
     /// Arnold & Brüls 2007 (the form of Exudyn's solver): the equation of motion at the step's
-    /// end, with an auxiliary acceleration. Not yet available for the track (refused with a
-    /// message).
+    /// end, Newmark's relations in an auxiliary acceleration. The same displacements,
+    /// velocities and forces as Chung–Hulbert; the reported accelerations (rail and sleeper at
+    /// the probes, the rail under the wheels) satisfy the equation of motion at the step's end.
     #[serde(rename = "arnold-bruls")]
     ArnoldBruls,
 }

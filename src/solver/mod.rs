@@ -19,9 +19,9 @@ pub fn integrator_for(kind: IntegratorKind, theta: f64) -> Box<dyn Integrator> {
         IntegratorKind::Hht => Box::new(Hht {
             alpha: DEFAULT_HHT_ALPHA,
         }),
-        IntegratorKind::GeneralizedAlpha => Box::new(GeneralizedAlpha {
-            rho_infinity: crate::model::DEFAULT_RHO_INFINITY,
-        }),
+        IntegratorKind::GeneralizedAlpha => Box::new(GeneralizedAlpha::chung_hulbert(
+            crate::model::DEFAULT_RHO_INFINITY,
+        )),
     }
 }
 
@@ -32,6 +32,7 @@ pub fn integrator_of(s: &Solver) -> Box<dyn Integrator> {
         IntegratorKind::Hht => Box::new(Hht { alpha: s.hht_alpha }),
         IntegratorKind::GeneralizedAlpha => Box::new(GeneralizedAlpha {
             rho_infinity: s.rho_infinity,
+            arnold_bruls: s.alpha_variant == crate::model::AlphaVariant::ArnoldBruls,
         }),
         k => integrator_for(k, s.theta),
     }

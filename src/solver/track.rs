@@ -153,8 +153,14 @@ pub struct TrackState {
     pub u: Vec<f64>,
     /// Velocities `u̇`.
     pub v: Vec<f64>,
-    /// Accelerations `ü`.
+    /// Accelerations `ü` (generalized-α in the Arnold–Brüls form: its auxiliary acceleration).
     pub a: Vec<f64>,
+    /// Generalized-α in the Arnold–Brüls form: the accelerations that satisfy the equation of
+    /// motion in this state ([`crate::integrate::StepCoefficients::end_acceleration`]); empty
+    /// for the other schemes and for a state at rest, where they are [`Self::a`]. See
+    /// [`Self::acceleration`].
+    #[serde(default)]
+    pub acc: Vec<f64>,
     /// Positions of the point loads applied in the step that produced this state (the static
     /// loads of a static state), m; with [`Self::load_n`] the history term `F₀` of HHT-α.
     #[serde(default)]
@@ -180,10 +186,22 @@ impl TrackState {
             u: vec![0.0; n],
             v: vec![0.0; n],
             a: vec![0.0; n],
+            acc: Vec::new(),
             load_x_m: Vec::new(),
             load_n: Vec::new(),
             support_n: Vec::new(),
             origin_sleepers: 0,
+        }
+    }
+
+    /// The accelerations of this state: [`Self::acc`] where the scheme keeps them apart from
+    /// its auxiliary ones, else [`Self::a`].
+    #[must_use]
+    pub fn acceleration(&self) -> &[f64] {
+        if self.acc.is_empty() {
+            &self.a
+        } else {
+            &self.acc
         }
     }
 }
@@ -642,6 +660,16 @@ impl TrackStepper {
             [&mut next.u, &mut next.v, &mut next.a],
             [&mut self.p, &mut self.q],
         );
+        if let Some([w1, wh0, w0]) = self.coeffs.end_acceleration {
+            // Capacity reserved once: a state stepped into keeps its vector.
+            next.acc.resize(n, 0.0);
+            let a0 = state.acceleration();
+            for (((a1, &h1), &h0), &a0) in next.acc.iter_mut().zip(&next.a).zip(&state.a).zip(a0) {
+                *a1 = w1 * h1 + wh0 * h0 + w0 * a0;
+            }
+        } else {
+            next.acc.clear();
+        }
         self.continuing = true;
     }
 }

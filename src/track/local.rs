@@ -66,10 +66,10 @@ impl Probe {
             x_m: self.x_m,
             rail_disp_m: self.rail.interpolate(&s.u),
             rail_vel_m_s: self.rail.interpolate(&s.v),
-            rail_acc_m_s2: self.rail.interpolate(&s.a),
+            rail_acc_m_s2: self.rail.interpolate(s.acceleration()),
             sleeper_disp_m: zs,
             sleeper_vel_m_s: vs,
-            sleeper_acc_m_s2: s.a[self.sleeper_dof],
+            sleeper_acc_m_s2: s.acceleration()[self.sleeper_dof],
             pad_force_n: self.pad_k * (wr - zs) + self.pad_c * (vr - vs),
             ballast_force_n: if self.ballast_gap > 0.0 {
                 // A hanging sleeper: the unilateral support's law (static form of the ramp).
@@ -362,7 +362,11 @@ impl ModalTrack {
     ) -> Result<(), TrackError> {
         let n = self.system.n_dof();
         for s in [state, initial] {
-            if s.u.len() != n || s.v.len() != n || s.a.len() != n {
+            if s.u.len() != n
+                || s.v.len() != n
+                || s.a.len() != n
+                || !(s.acc.is_empty() || s.acc.len() == n)
+            {
                 return Err(TrackError::StateSize {
                     got: s.u.len(),
                     expected: n,
@@ -467,7 +471,7 @@ impl ModalTrack {
             let d = (k.unsigned_abs() as usize) * w.dofs_per_bay;
             let ds = k as f64 * self.line.sleeper_spacing_m;
             let st = &mut self.state;
-            for v in [&mut st.u, &mut st.v, &mut st.a] {
+            for v in [&mut st.u, &mut st.v, &mut st.a, &mut st.acc] {
                 let n = v.len();
                 if d >= n {
                     v.fill(0.0);
@@ -614,7 +618,7 @@ impl ModalTrack {
         Ok((
             pt.interpolate(&s.u),
             pt.interpolate(&s.v),
-            pt.interpolate(&s.a),
+            pt.interpolate(s.acceleration()),
         ))
     }
 
@@ -798,6 +802,11 @@ impl LocalTrack {
             u: cat(&a.u, &b.u),
             v: cat(&a.v, &b.v),
             a: cat(&a.a, &b.a),
+            acc: if a.acc.is_empty() && b.acc.is_empty() {
+                Vec::new()
+            } else {
+                cat(a.acceleration(), b.acceleration())
+            },
             load_x_m: cat(&a.load_x_m, &b.load_x_m),
             load_n: cat(&a.load_n, &b.load_n),
             support_n: cat(&a.support_n, &b.support_n),
@@ -824,7 +833,11 @@ impl LocalTrack {
         }
         let n0 = self.modes[0].system().n_dof();
         let n = self.n_dof();
-        if s.u.len() != n || s.v.len() != n || s.a.len() != n {
+        if s.u.len() != n
+            || s.v.len() != n
+            || s.a.len() != n
+            || !(s.acc.is_empty() || s.acc.len() == n)
+        {
             return Err(TrackError::StateSize {
                 got: s.u.len(),
                 expected: n,
@@ -842,6 +855,11 @@ impl LocalTrack {
             u: s.u[lo..hi].to_vec(),
             v: s.v[lo..hi].to_vec(),
             a: s.a[lo..hi].to_vec(),
+            acc: if s.acc.is_empty() {
+                Vec::new()
+            } else {
+                s.acc[lo..hi].to_vec()
+            },
             load_x_m: half(&s.load_x_m, first),
             load_n: half(&s.load_n, first),
             support_n: half(&s.support_n, first),

@@ -57,6 +57,10 @@ pub struct IntegratorInfo {
     pub alpha_m: f64,
     /// Generalized-α `α_f` in that form (HHT-α: −α; 0 for Wilson-θ and Newmark).
     pub alpha_f: f64,
+    /// Generalized-α in the Arnold–Brüls form (`solver.alpha_variant = "arnold-bruls"`): the
+    /// same displacements, velocities and forces, accelerations at the step's end.
+    #[serde(default)]
+    pub arnold_bruls: bool,
 }
 
 impl IntegratorInfo {
@@ -71,6 +75,7 @@ impl IntegratorInfo {
             alpha: 0.0,
             alpha_m: 0.0,
             alpha_f: 0.0,
+            arnold_bruls: false,
         };
         match solver.integrator {
             IntegratorKind::WilsonTheta => plain(solver.theta, 1.0 / 6.0),
@@ -86,15 +91,15 @@ impl IntegratorInfo {
                 }
             }
             IntegratorKind::GeneralizedAlpha => {
-                let (am, af, b, g) = crate::integrate::GeneralizedAlpha {
-                    rho_infinity: solver.rho_infinity,
-                }
-                .parameters();
+                let (am, af, b, g) =
+                    crate::integrate::GeneralizedAlpha::chung_hulbert(solver.rho_infinity)
+                        .parameters();
                 Self {
                     beta: b,
                     gamma: g,
                     alpha_m: am,
                     alpha_f: af,
+                    arnold_bruls: solver.alpha_variant == crate::model::AlphaVariant::ArnoldBruls,
                     ..plain(1.0, 0.0)
                 }
             }
@@ -116,7 +121,7 @@ impl IntegratorInfo {
             1 => IntegratorKind::WilsonTheta,
             2 => IntegratorKind::Newmark,
             3 => IntegratorKind::Hht,
-            4 => IntegratorKind::GeneralizedAlpha,
+            4 | 5 => IntegratorKind::GeneralizedAlpha,
             _ => return None,
         };
         Some(Self {
@@ -131,17 +136,19 @@ impl IntegratorInfo {
             },
             alpha_m,
             alpha_f,
+            arnold_bruls: code == 5,
         })
     }
 
     /// The scheme's code in the C ABI and the protocol: 1 Wilson-θ, 2 Newmark, 3 HHT-α,
-    /// 4 generalized-α.
+    /// 4 generalized-α (Chung–Hulbert), 5 generalized-α (Arnold–Brüls).
     #[must_use]
     pub fn code(&self) -> u32 {
         match self.kind {
             IntegratorKind::WilsonTheta => 1,
             IntegratorKind::Newmark => 2,
             IntegratorKind::Hht => 3,
+            IntegratorKind::GeneralizedAlpha if self.arnold_bruls => 5,
             IntegratorKind::GeneralizedAlpha => 4,
         }
     }
@@ -342,8 +349,9 @@ struct Checkpoint {
     initial: TrackState,
 }
 
-/// Version of the checkpoint format (4: sealed with a CRC-32C, `codec::seal`).
-const CHECKPOINT_FORMAT: u32 = 4;
+/// Version of the checkpoint format (4: sealed with a CRC-32C, `codec::seal`; 5: the track
+/// states carry the end-of-step accelerations of generalized-α's Arnold–Brüls form).
+const CHECKPOINT_FORMAT: u32 = 5;
 /// The first bytes of a checkpoint.
 const CHECKPOINT_MAGIC: [u8; 4] = *b"RTCK";
 
@@ -1057,9 +1065,12 @@ impl TrackSession {
             ));
         }
         let h = self.track.support_laws().len();
-        let sizes_ok = [&cp.state, &cp.initial]
-            .iter()
-            .all(|s| s.u.len() == n && s.v.len() == n && s.a.len() == n);
+        let sizes_ok = [&cp.state, &cp.initial].iter().all(|s| {
+            s.u.len() == n
+                && s.v.len() == n
+                && s.a.len() == n
+                && (s.acc.is_empty() || s.acc.len() == n)
+        });
         if !sizes_ok
             || cp.n_wheels == 0
             || cp.n_wheels > self.max_wheels

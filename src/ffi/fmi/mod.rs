@@ -415,8 +415,9 @@ pub struct FmuState {
 
 /// The first bytes of a serialized FMU state.
 const FMU_STATE_MAGIC: [u8; 4] = *b"RTFS";
-/// Version of the serialized FMU state (2: sealed with a CRC-32C, `codec::seal`).
-const FMU_STATE_FORMAT: u32 = 2;
+/// Version of the serialized FMU state (2: sealed with a CRC-32C, `codec::seal`; 3: the track
+/// states carry the end-of-step accelerations of generalized-α's Arnold–Brüls form).
+const FMU_STATE_FORMAT: u32 = 3;
 
 /// The part of the state a serialized FMU state carries besides the session.
 #[derive(Serialize, Deserialize)]
