@@ -57,7 +57,7 @@
 #define RAILTRACK_SERVICE_FORMAT_RESPONSE "railtrack/%s/v3/response/%016llx%016llx"
 #define RAILTRACK_SERVICE_FORMAT_REQUEST_EVENT "railtrack/%s/v3/request_event"
 #define RAILTRACK_SERVICE_FORMAT_RESPONSE_EVENT "railtrack/%s/v3/response_event/%016llx%016llx"
-#define RAILTRACK_MAX_CLIENTS 16
+#define RAILTRACK_MAX_CLIENTS 16 /* places of the request service; a server admits at most 15 (--max-clients) */
 
 /* Over zenoh (`railtrack serve --transport zenoh`): the same message bytes under the key
  * expressions railtrack/<instance>/v3/request (the attachment: the client id, 16 bytes little

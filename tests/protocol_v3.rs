@@ -563,3 +563,108 @@ fn a_killed_owner_frees_the_session_while_another_client_keeps_pinging() {
     bye.header.kind = kind::SHUTDOWN;
     other.send_request(&bye);
 }
+
+#[test]
+fn clients_beyond_the_servers_limit_are_refused_with_busy_until_one_closes() {
+    use railtrack::cosim::{Client, ClientError, WaitMode};
+    let name = instance("v3-max-clients");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+    cmd.args(["serve", "--instance", &name, "--max-clients", "2"]);
+    let _server = common::LoggedChild::spawn(cmd);
+    let connect = || {
+        Client::builder()
+            .instance(&name)
+            .wait(WaitMode::Block)
+            .timeout(Duration::from_secs(10))
+            .connect_timeout(Duration::from_secs(20))
+            .connect()
+            .unwrap()
+    };
+    let mut a = connect();
+    let mut b = connect();
+    a.ping().unwrap();
+    b.ping().unwrap();
+    let mut c = connect();
+    match c.ping() {
+        Err(ClientError::Refused { status, message }) => {
+            assert_eq!(status, status::BUSY);
+            assert!(
+                message.contains("at most 2 client(s)") && message.contains("--max-clients"),
+                "{message}"
+            );
+        }
+        other => panic!("a third client was not refused: {other:?}"),
+    }
+    // The admitted ones are served as before; once one closes, the third gets in (the first
+    // retry may still find the departed client counted: it is dropped then).
+    a.ping().unwrap();
+    drop(b);
+    let t0 = Instant::now();
+    let mut tries = 0;
+    while c.ping().is_err() {
+        tries += 1;
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "still refused after {tries} retries"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(tries <= 1, "{tries} refusals after a client closed");
+    a.ping().unwrap();
+}
+
+#[test]
+fn a_server_refuses_a_client_limit_out_of_range_by_name() {
+    for bad in ["0", "16"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+            .args([
+                "serve",
+                "--instance",
+                &instance("v3-bad-limit"),
+                "--max-clients",
+                bad,
+            ])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("--max-clients {bad}: must be in [1, 15]")),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn the_client_after_the_last_place_gets_a_clear_error_not_a_transport_code() {
+    use railtrack::cosim::transport::{TransportError, MAX_CLIENTS};
+    use railtrack::cosim::{Client, ClientError, WaitMode};
+    let name = instance("v3-no-room");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
+    cmd.args(["serve", "--instance", &name]);
+    let _server = common::LoggedChild::spawn(cmd);
+    let connect = || {
+        Client::builder()
+            .instance(&name)
+            .wait(WaitMode::Block)
+            .timeout(Duration::from_secs(10))
+            .connect_timeout(Duration::from_secs(20))
+            .connect()
+    };
+    // The default admits MAX_CLIENTS − 1; the next is refused with BUSY by the server.
+    let mut clients: Vec<Client> = (0..MAX_CLIENTS).map(|_| connect().unwrap()).collect();
+    for c in &mut clients[..MAX_CLIENTS - 1] {
+        c.ping().unwrap();
+    }
+    match clients[MAX_CLIENTS - 1].ping() {
+        Err(ClientError::Refused { status, .. }) => assert_eq!(status, status::BUSY),
+        other => panic!("client {MAX_CLIENTS} was not refused: {other:?}"),
+    }
+    match connect() {
+        Err(ClientError::Transport(e @ TransportError::NoRoom(_))) => {
+            let text = e.to_string();
+            assert!(text.contains("no room for another client") && !text.contains("Exceeds"));
+        }
+        other => panic!("client {} got {other:?}", MAX_CLIENTS + 1),
+    }
+}

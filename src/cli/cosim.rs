@@ -28,6 +28,10 @@ pub struct ServeArgs {
     /// Override a scenario key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// How many clients may have the instance open at once, 1–15 (default 15); the next one
+    /// is answered BUSY, saying when to retry.
+    #[arg(long, default_value_t = railtrack::cosim::server::DEFAULT_MAX_CLIENTS)]
+    pub max_clients: usize,
     /// No session log on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -39,12 +43,22 @@ impl ServeArgs {
     /// # Errors
     /// Its error message, printed by `main`.
     pub fn run(self) -> Result<(), String> {
+        let max = railtrack::cosim::server::MAX_ADMITTED_CLIENTS;
+        if !(1..=max).contains(&self.max_clients) {
+            return Err(format!(
+                "--max-clients {}: must be in [1, {max}] (the services have room for {} clients, \
+                 one kept to refuse the next)",
+                self.max_clients,
+                max + 1
+            ));
+        }
         cmd_serve(
             self.scenario.as_deref(),
             &self.instance,
             self.wait,
             &self.transport,
             &self.sets,
+            self.max_clients,
             self.quiet,
         )
     }
@@ -224,11 +238,13 @@ fn cmd_serve(
     wait: WaitArg,
     transport: &TransportArgs,
     sets: &[String],
+    max_clients: usize,
     quiet: bool,
 ) -> Result<(), String> {
     let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
     let mut opts = ServeOptions::new(instance);
     opts.wait = wait.mode();
+    opts.max_clients = max_clients;
     opts.transport = transport.config()?;
     if !quiet {
         eprintln!(

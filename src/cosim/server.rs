@@ -22,7 +22,19 @@ pub struct ServeOptions {
     pub liveness_check: Duration,
     /// The transport (default iceoryx2).
     pub transport: TransportConfig,
+    /// How many clients may have the instance open at once (1 ..= [`MAX_ADMITTED_CLIENTS`],
+    /// default [`DEFAULT_MAX_CLIENTS`]): every request of one more is answered `BUSY`, saying
+    /// how many are admitted and when to retry.
+    pub max_clients: usize,
 }
+
+/// Most clients a server admits at once: the request service has room for
+/// [`super::transport::MAX_CLIENTS`] publishers, and one is kept so that the next client
+/// still reaches the server and gets its refusal.
+pub const MAX_ADMITTED_CLIENTS: usize = super::transport::MAX_CLIENTS - 1;
+
+/// Clients a server admits by default (`railtrack serve --max-clients`): all it can.
+pub const DEFAULT_MAX_CLIENTS: usize = MAX_ADMITTED_CLIENTS;
 
 impl ServeOptions {
     /// Server of `instance` with the adaptive hybrid wait ([`WaitMode::Spin`]) and a 200 ms
@@ -34,6 +46,7 @@ impl ServeOptions {
             wait: WaitMode::Spin,
             liveness_check: Duration::from_millis(200),
             transport: TransportConfig::default(),
+            max_clients: DEFAULT_MAX_CLIENTS,
         }
     }
 }
@@ -59,6 +72,9 @@ pub enum ServeError {
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// An option out of its range (the message names it, its value and the range).
+    #[error("{0}")]
+    Options(String),
 }
 
 /// Serves `scenario`'s track until a shutdown request or a termination signal. `log` receives
@@ -74,8 +90,20 @@ pub fn serve(
 ) -> Result<ServeStats, ServeError> {
     let mut session = Session::new(scenario, opts.wait.code())?;
     session.set_instance_name(&opts.instance);
+    if !(1..=MAX_ADMITTED_CLIENTS).contains(&opts.max_clients) {
+        return Err(ServeError::Options(format!(
+            "max_clients = {}: must be in [1, {MAX_ADMITTED_CLIENTS}] (the services have room \
+             for {} clients, one kept to refuse the next)",
+            opts.max_clients,
+            super::transport::MAX_CLIENTS
+        )));
+    }
     let mut ports = open_server(&opts.transport, &opts.instance)?;
     let mut stats = ServeStats::default();
+    // The clients admitted (each has sent a request and was answered); departed ones are
+    // dropped when a client beyond the limit comes, and when the server is idle.
+    let mut admitted: Vec<u128> = Vec::with_capacity(opts.max_clients);
+    let mut full = false;
     // When the owner of the session last showed it is alive (a request, or a check).
     let mut owner_seen = Instant::now();
     loop {
@@ -90,6 +118,29 @@ pub fn serve(
             opts.wait,
             deadline,
             &mut |client, req: &Request, resp: &mut Response| {
+                (req_kind, req_step, req_wheels, req_coupling, req_wait) = (
+                    req.header.kind,
+                    req.header.step_index,
+                    req.n_wheels,
+                    req.coupling,
+                    req.wait,
+                );
+                if !admitted.contains(&client) {
+                    if admitted.len() >= opts.max_clients {
+                        let text = format!(
+                            "instance {:?} admits at most {} client(s) at once (railtrack serve \
+                             --max-clients, at most {MAX_ADMITTED_CLIENTS}) and has them: retry \
+                             when one closes (one that exited is noticed at once, one killed \
+                             within 0.5 s)",
+                            opts.instance, opts.max_clients
+                        );
+                        session.refuse_client(req, resp, &text);
+                        refusal = Some((resp.header.status, text));
+                        full = true;
+                        return;
+                    }
+                    admitted.push(client);
+                }
                 if session.owner() == Some(client) {
                     owner_seen = Instant::now();
                 }
@@ -100,15 +151,12 @@ pub fn serve(
                 if resp.header.status != protocol::status::OK {
                     refusal = Some((resp.header.status, resp.message_str().to_string()));
                 }
-                (req_kind, req_step, req_wheels, req_coupling, req_wait) = (
-                    req.header.kind,
-                    req.header.step_index,
-                    req.n_wheels,
-                    req.coupling,
-                    req.wait,
-                );
             },
         );
+        if full || (matches!(served, Ok(false)) && admitted.len() >= opts.max_clients) {
+            admitted.retain(|&id| ports.client_alive(id));
+            full = false;
+        }
         match served {
             Ok(true) => {
                 stats.requests += 1;

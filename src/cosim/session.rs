@@ -159,6 +159,39 @@ impl Session {
     /// with `BUSY`, its other requests (but PING) with `NOT_OWNER`; the owner's SHUTDOWN or
     /// RELEASE, or its death ([`Self::disconnect`]), frees the session.
     pub fn handle_from(&mut self, client: u128, req: &Request, out: &mut Response) -> Outcome {
+        self.begin_answer(req, out);
+        let mut outcome = Outcome::Continue;
+        let result = if req.header.version == PROTOCOL_VERSION {
+            self.dispatch(client, req, out, &mut outcome)
+        } else {
+            refuse(status::VERSION_MISMATCH, version_text(req.header.version))
+        };
+        if let Err(Refusal(code, text)) = result {
+            self.write_refusal(out, code, &text);
+        }
+        outcome
+    }
+
+    /// Answers a request of a client the server does not admit (it already serves as many
+    /// clients as it may, `railtrack serve --max-clients`): `BUSY` with `text`; nothing
+    /// changes.
+    pub fn refuse_client(&self, req: &Request, out: &mut Response, text: &str) {
+        self.begin_answer(req, out);
+        self.write_refusal(out, status::BUSY, text);
+    }
+
+    fn write_refusal(&self, out: &mut Response, code: i32, text: &str) {
+        let step_index = self.track.step_index();
+        out.header.status = code;
+        out.header.step_index = step_index;
+        out.header.time_s = step_index as f64 * self.track.dt_s();
+        out.n_wheels = 0;
+        out.n_probes = 0;
+        out.set_message(text);
+    }
+
+    /// The parts of every answer: the request's header, this track's scheme and sizes.
+    fn begin_answer(&self, req: &Request, out: &mut Response) {
         let step_index = self.track.step_index();
         out.header = req.header;
         out.header.version = PROTOCOL_VERSION;
@@ -180,22 +213,6 @@ impl Session {
         out.n_wheels = 0;
         out.n_probes = 0;
         out.message[0] = 0;
-        let mut outcome = Outcome::Continue;
-        let result = if req.header.version == PROTOCOL_VERSION {
-            self.dispatch(client, req, out, &mut outcome)
-        } else {
-            refuse(status::VERSION_MISMATCH, version_text(req.header.version))
-        };
-        if let Err(Refusal(code, text)) = result {
-            let step_index = self.track.step_index();
-            out.header.status = code;
-            out.header.step_index = step_index;
-            out.header.time_s = step_index as f64 * self.track.dt_s();
-            out.n_wheels = 0;
-            out.n_probes = 0;
-            out.set_message(&text);
-        }
-        outcome
     }
 
     fn dispatch(

@@ -244,6 +244,16 @@ pub enum TransportError {
         /// What iceoryx2 said.
         reason: String,
     },
+    /// Client: the instance's request service has no room for another client (all
+    /// [`MAX_CLIENTS`] places are taken).
+    #[error(
+        "instance {0:?} has no room for another client: all {max} places of its request service \
+         are taken (a server admits at most {admitted} at once and refuses the next with BUSY); \
+         retry when one closes",
+        max = MAX_CLIENTS,
+        admitted = MAX_CLIENTS - 1
+    )]
+    NoRoom(String),
 }
 
 fn ice<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> TransportError {
@@ -437,7 +447,19 @@ impl Ports {
         } else {
             protocol::MAX_REQUEST_BYTES
         };
-        let tx = message_publisher(&tx_service, max)?;
+        let tx =
+            match tx_service
+                .publisher_builder()
+                .initial_max_slice_len(max / protocol::WORD_BYTES)
+                .backpressure_strategy(BackpressureStrategy::DiscardData)
+                .create()
+            {
+                Ok(p) => p,
+                Err(
+                    iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers,
+                ) if !server => return Err(TransportError::NoRoom(instance.to_string())),
+                Err(e) => return Err(ice("publisher")(e)),
+            };
         let (rx_name, rx_ev) = if server {
             (req, req_ev)
         } else {
