@@ -196,6 +196,48 @@ pub fn run(
         Err(e) => say!("Python handles: skipped ({e})"),
     }
     let studies = study_section(quick, print)?;
+    let (transport, transport16, curves) = transport_section(samples, launcher, print)?;
+    let slow = slow_peer_section(quick, launcher, print)?;
+    let waits = waits_section(quick, launcher, print)?;
+    let json = serde_json::json!({
+        "samples": samples,
+        "wait_slow_peer_1ms": slow,
+        "wait_matrix_client_work_50us": waits,
+        "solver": solver,
+        "transport": transport,
+        "transport_16_wheels": transport16,
+        "study": studies,
+        "end_to_end": {
+            "in_process_s": inp,
+            "cosim_s": cos,
+            "simulated_s": simulated,
+            "in_process_real_time_factor": simulated / inp,
+            "cosim_real_time_factor": simulated / cos,
+            "native_step_us": native_step_us,
+        },
+        "python_handles": python.unwrap_or(serde_json::Value::Null),
+    });
+    Ok(BenchReport { json, curves })
+}
+
+/// The JSON of the transports with 1 and 16 wheels, and the 1-wheel latency distributions.
+type TransportResults = (
+    serde_json::Map<String, serde_json::Value>,
+    serde_json::Map<String, serde_json::Value>,
+    Vec<Series>,
+);
+
+/// Round trips of every transport with 1 and 16 wheels, `samples` each.
+fn transport_section(
+    samples: usize,
+    launcher: &dyn Launcher,
+    print: &mut dyn FnMut(&str),
+) -> Result<TransportResults, String> {
+    macro_rules! say {
+        ($($t:tt)*) => {
+            print(&format!($($t)*))
+        };
+    }
     let mut transport = serde_json::Map::new();
     let mut transport16 = serde_json::Map::new();
     let mut curves = Vec::new();
@@ -245,27 +287,7 @@ pub fn run(
             }
         }
     }
-    let slow = slow_peer_section(quick, launcher, print)?;
-    let waits = waits_section(quick, launcher, print)?;
-    let json = serde_json::json!({
-        "samples": samples,
-        "wait_slow_peer_1ms": slow,
-        "wait_matrix_client_work_50us": waits,
-        "solver": solver,
-        "transport": transport,
-        "transport_16_wheels": transport16,
-        "study": studies,
-        "end_to_end": {
-            "in_process_s": inp,
-            "cosim_s": cos,
-            "simulated_s": simulated,
-            "in_process_real_time_factor": simulated / inp,
-            "cosim_real_time_factor": simulated / cos,
-            "native_step_us": native_step_us,
-        },
-        "python_handles": python.unwrap_or(serde_json::Value::Null),
-    });
-    Ok(BenchReport { json, curves })
+    Ok((transport, transport16, curves))
 }
 
 /// The study of [`study_section`]: the seed scenario over a German low-disturbance rail at

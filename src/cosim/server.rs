@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use super::link::open_server;
 use super::protocol::{self, Request, Response};
 use super::session::{Outcome, Session};
-use super::transport::{TransportConfig, TransportError, WaitMode};
+use super::transport::{ServerTransport, TransportConfig, TransportError, WaitMode};
 use crate::scenario::Scenario;
 
 /// Server settings.
@@ -77,12 +77,66 @@ pub enum ServeError {
     Options(String),
 }
 
+/// What the log says about the request just answered.
+#[derive(Default)]
+struct Served {
+    outcome: Option<Outcome>,
+    refusal: Option<(i32, String)>,
+    kind: u32,
+    step: i64,
+    wheels: u32,
+    coupling: u32,
+    wait: u32,
+}
+
+/// The clients a server admits: each has sent a request and was answered. Departed ones are
+/// dropped when a client beyond the limit comes, and when the server is idle and full.
+struct Admission {
+    max: usize,
+    instance: String,
+    clients: Vec<u128>,
+    /// A client was refused since the last [`Self::prune`].
+    refused: bool,
+}
+
+impl Admission {
+    /// Whether `client` may be served (admitting it if there is room).
+    fn admit(&mut self, client: u128) -> bool {
+        if self.clients.contains(&client) {
+            return true;
+        }
+        if self.clients.len() >= self.max {
+            self.refused = true;
+            return false;
+        }
+        self.clients.push(client);
+        true
+    }
+
+    fn refusal(&self) -> String {
+        format!(
+            "instance {:?} admits at most {} client(s) at once (railtrack serve --max-clients, at \
+             most {MAX_ADMITTED_CLIENTS}) and has them: retry when one closes (one that exited is \
+             noticed at once, one killed within 0.5 s)",
+            self.instance, self.max
+        )
+    }
+
+    /// Drops departed clients after a refusal, or when idle and full.
+    fn prune(&mut self, idle: bool, ports: &mut dyn ServerTransport) {
+        if self.refused || (idle && self.clients.len() >= self.max) {
+            self.clients.retain(|&id| ports.client_alive(id));
+            self.refused = false;
+        }
+    }
+}
+
 /// Serves `scenario`'s track until a shutdown request or a termination signal. `log` receives
 /// one line per session event.
 ///
 /// # Errors
 /// [`ServeError::Track`] for a track that cannot be stepped, [`ServeError::Transport`] for
-/// iceoryx2 failures.
+/// iceoryx2 failures, [`ServeError::Options`] for a client limit out of range.
 pub fn serve(
     scenario: &Scenario,
     opts: &ServeOptions,
@@ -100,83 +154,38 @@ pub fn serve(
     }
     let mut ports = open_server(&opts.transport, &opts.instance)?;
     let mut stats = ServeStats::default();
-    // The clients admitted (each has sent a request and was answered); departed ones are
-    // dropped when a client beyond the limit comes, and when the server is idle.
-    let mut admitted: Vec<u128> = Vec::with_capacity(opts.max_clients);
-    let mut full = false;
+    let mut admission = Admission {
+        max: opts.max_clients,
+        instance: opts.instance.clone(),
+        clients: Vec::with_capacity(opts.max_clients),
+        refused: false,
+    };
     // When the owner of the session last showed it is alive (a request, or a check).
     let mut owner_seen = Instant::now();
     loop {
         let deadline =
             (owner_seen + opts.liveness_check).max(Instant::now() + Duration::from_millis(1));
-        // What the log says about the request just answered.
-        let mut outcome = Outcome::Continue;
-        let mut refusal = None;
-        let (mut req_kind, mut req_step, mut req_wheels, mut req_coupling, mut req_wait) =
-            (0, 0, 0, 0, 0);
+        let mut done = Served::default();
         let served = ports.serve_one(
             opts.wait,
             deadline,
             &mut |client, req: &Request, resp: &mut Response| {
-                (req_kind, req_step, req_wheels, req_coupling, req_wait) = (
-                    req.header.kind,
-                    req.header.step_index,
-                    req.n_wheels,
-                    req.coupling,
-                    req.wait,
+                done = answer(
+                    &mut session,
+                    &mut admission,
+                    &mut owner_seen,
+                    client,
+                    req,
+                    resp,
                 );
-                if !admitted.contains(&client) {
-                    if admitted.len() >= opts.max_clients {
-                        let text = format!(
-                            "instance {:?} admits at most {} client(s) at once (railtrack serve \
-                             --max-clients, at most {MAX_ADMITTED_CLIENTS}) and has them: retry \
-                             when one closes (one that exited is noticed at once, one killed \
-                             within 0.5 s)",
-                            opts.instance, opts.max_clients
-                        );
-                        session.refuse_client(req, resp, &text);
-                        refusal = Some((resp.header.status, text));
-                        full = true;
-                        return;
-                    }
-                    admitted.push(client);
-                }
-                if session.owner() == Some(client) {
-                    owner_seen = Instant::now();
-                }
-                outcome = session.handle_from(client, req, resp);
-                if req.header.kind == protocol::kind::HANDSHAKE && session.owner() == Some(client) {
-                    owner_seen = Instant::now();
-                }
-                if resp.header.status != protocol::status::OK {
-                    refusal = Some((resp.header.status, resp.message_str().to_string()));
-                }
             },
         );
-        if full || (matches!(served, Ok(false)) && admitted.len() >= opts.max_clients) {
-            admitted.retain(|&id| ports.client_alive(id));
-            full = false;
-        }
+        admission.prune(matches!(served, Ok(false)), ports.as_mut());
         match served {
             Ok(true) => {
                 stats.requests += 1;
-                if let Some((code, text)) = refusal {
-                    log(&format!(
-                        "refused request (kind {req_kind}, step {req_step}): status {code}: {text}"
-                    ));
-                } else if req_kind == protocol::kind::HANDSHAKE {
-                    stats.sessions += 1;
-                    log(&format!(
-                        "session {}: {req_wheels} wheel(s), coupling {}, client waits {req_wait}",
-                        stats.sessions,
-                        if req_coupling == protocol::coupling::FORCE {
-                            "force"
-                        } else {
-                            "displacement"
-                        },
-                    ));
-                }
-                if outcome == Outcome::Shutdown {
+                log_served(&done, &mut stats, log);
+                if done.outcome == Some(Outcome::Shutdown) {
                     log("shutdown requested");
                     return Ok(stats);
                 }
@@ -194,20 +203,101 @@ pub fn serve(
             }
             Err(e) => return Err(e.into()),
         }
-        // The owner's liveness, on its own clock: checked once it has been silent for
-        // `liveness_check`, however busy other clients keep the server.
-        if owner_seen.elapsed() >= opts.liveness_check {
-            if let Some(owner) = session.owner() {
-                if ports.client_alive(owner) {
-                    owner_seen = Instant::now();
-                } else {
-                    session.disconnect();
-                    stats.clients_lost += 1;
-                    log("client gone (its publisher left the request service); waiting for a new handshake");
-                }
+        check_owner(
+            &mut session,
+            ports.as_mut(),
+            &mut owner_seen,
+            opts.liveness_check,
+            &mut stats,
+            log,
+        );
+    }
+}
+
+/// Answers one request of `client`: refused if the server has no room for it, else the
+/// session's answer; notes when the owner was last seen.
+fn answer(
+    session: &mut Session,
+    admission: &mut Admission,
+    owner_seen: &mut Instant,
+    client: u128,
+    req: &Request,
+    resp: &mut Response,
+) -> Served {
+    let mut done = Served {
+        kind: req.header.kind,
+        step: req.header.step_index,
+        wheels: req.n_wheels,
+        coupling: req.coupling,
+        wait: req.wait,
+        ..Served::default()
+    };
+    if !admission.admit(client) {
+        let text = admission.refusal();
+        session.refuse_client(req, resp, &text);
+        done.refusal = Some((resp.header.status, text));
+        return done;
+    }
+    if session.owner() == Some(client) {
+        *owner_seen = Instant::now();
+    }
+    done.outcome = Some(session.handle_from(client, req, resp));
+    if req.header.kind == protocol::kind::HANDSHAKE && session.owner() == Some(client) {
+        *owner_seen = Instant::now();
+    }
+    if resp.header.status != protocol::status::OK {
+        done.refusal = Some((resp.header.status, resp.message_str().to_string()));
+    }
+    done
+}
+
+/// The log line of an answered request (refusals and new sessions).
+fn log_served(done: &Served, stats: &mut ServeStats, log: &mut dyn FnMut(&str)) {
+    if let Some((code, text)) = &done.refusal {
+        log(&format!(
+            "refused request (kind {}, step {}): status {code}: {text}",
+            done.kind, done.step
+        ));
+    } else if done.kind == protocol::kind::HANDSHAKE {
+        stats.sessions += 1;
+        log(&format!(
+            "session {}: {} wheel(s), coupling {}, client waits {}",
+            stats.sessions,
+            done.wheels,
+            if done.coupling == protocol::coupling::FORCE {
+                "force"
             } else {
-                owner_seen = Instant::now();
-            }
+                "displacement"
+            },
+            done.wait
+        ));
+    }
+}
+
+/// The owner's liveness, on its own clock: checked once it has been silent for
+/// `liveness_check`, however busy other clients keep the server.
+fn check_owner(
+    session: &mut Session,
+    ports: &mut dyn ServerTransport,
+    owner_seen: &mut Instant,
+    liveness_check: Duration,
+    stats: &mut ServeStats,
+    log: &mut dyn FnMut(&str),
+) {
+    if owner_seen.elapsed() < liveness_check {
+        return;
+    }
+    if let Some(owner) = session.owner() {
+        if ports.client_alive(owner) {
+            *owner_seen = Instant::now();
+        } else {
+            session.disconnect();
+            stats.clients_lost += 1;
+            log(
+                "client gone (its publisher left the request service); waiting for a new handshake",
+            );
         }
+    } else {
+        *owner_seen = Instant::now();
     }
 }

@@ -698,9 +698,21 @@ fn write_wheel_force_map(run: &SpeedRun, path: &Path) -> Result<(), String> {
             ))
         }))
         .map_err(|e| e.to_string())?;
-    // The colour bar.
+    draw_colour_bar(&right, size.1, lo, hi)?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// The colour bar of [`write_wheel_force_map`] in its right-hand panel: viridis from `lo` to
+/// `hi` (kN) with six labelled ticks.
+#[cfg(feature = "plots")]
+fn draw_colour_bar(
+    right: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    height: u32,
+    lo: f64,
+    hi: f64,
+) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-    let (top, bottom, bx) = (70_i32, size.1 as i32 - 80, 30_i32);
+    let (top, bottom, bx) = (70_i32, height as i32 - 80, 30_i32);
     right
         .draw(&Text::new(
             "contact force (kN)",
@@ -734,7 +746,7 @@ fn write_wheel_force_map(run: &SpeedRun, path: &Path) -> Result<(), String> {
             ))
             .map_err(e)?;
     }
-    root.present().map_err(|e| e.to_string())
+    Ok(())
 }
 
 #[cfg(feature = "plots")]

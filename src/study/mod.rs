@@ -234,57 +234,10 @@ impl Study {
         let table = parse_study_table(&src.study_text, source)?;
         let scenario_path = src.scenario_path.as_ref().map(PathBuf::from);
         let scenario_text = src.scenario_text.clone();
-        let mode = match table.get("mode") {
-            None => Mode::Grid,
-            Some(toml::Value::String(s)) if s == "grid" => Mode::Grid,
-            Some(toml::Value::String(s)) if s == "zip" => Mode::Zip,
-            Some(v) => return err(format!("{source}: mode = {v}: must be \"grid\" or \"zip\"")),
-        };
-        let keep_histories = match table.get("keep_histories") {
-            None => false,
-            Some(toml::Value::Boolean(b)) => *b,
-            Some(v) => {
-                return err(format!(
-                    "{source}: keep_histories = {v}: must be true or false"
-                ))
-            }
-        };
-        if let Some(v) = table.get("name") {
-            if !v.is_str() {
-                return err(format!("{source}: name = {v}: must be a string"));
-            }
-        }
-        let mut sets = Vec::new();
-        match table.get("set") {
-            None => {}
-            Some(toml::Value::Table(t)) => flatten_sets(t, "", &mut sets),
-            Some(v) => {
-                return err(format!(
-                    "{source}: set = {v}: must be a table of scenario keys, e.g. [set] \"solver.duration_s\" = 0.5"
-                ))
-            }
-        }
+        let (mode, keep_histories, mut sets) = study_options(&table, source)?;
         sets.extend(cli_sets.iter().cloned());
         let mut axes = parse_axes(&table, source)?;
-        for a in &axes {
-            if let Some(s) = cli_sets.iter().find(|s| set_key(s) == a.key) {
-                return err(format!(
-                    "--set {s}: {} is an axis of {source}; an axis key cannot be set for every case",
-                    a.key
-                ));
-            }
-        }
-        if mode == Mode::Zip && axes.len() > 1 {
-            let n = axes[0].values.len();
-            if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| a.values.len() != n) {
-                return err(format!(
-                    "{source}: axis[{i}] ({}) has {} values and axis[0] ({}) has {n}: with mode = \"zip\" every axis has the same number of values",
-                    a.key,
-                    a.values.len(),
-                    axes[0].key
-                ));
-            }
-        }
+        check_axes(&axes, mode, cli_sets, source)?;
         let name = scenario_path
             .as_ref()
             .map_or_else(|| "paper2016".to_string(), |p| p.display().to_string());
@@ -312,7 +265,7 @@ impl Study {
                 implicit: true,
             });
         }
-        let mut study = Self {
+        let study = Self {
             source: source.to_string(),
             scenario_path,
             scenario_text,
@@ -323,7 +276,13 @@ impl Study {
             fingerprint: 0,
             origin: src.clone(),
         };
-        let n = study.n_cases();
+        study.checked(&base)
+    }
+
+    /// The study once every case's scenario builds and runs one speed, with its fingerprint.
+    fn checked(mut self, base: &Scenario) -> Result<Self, StudyError> {
+        let source = self.source.clone();
+        let n = self.n_cases();
         if n == 0 {
             return err(format!(
                 "{source}: the study has no cases (an axis without values)"
@@ -334,19 +293,19 @@ impl Study {
                 "{source}: the axes expand to {n} cases; at most {MAX_CASES} are allowed"
             ));
         }
-        for case in study.cases() {
-            let s = study.scenario(&case)?;
+        for case in self.cases() {
+            let s = self.scenario(&case)?;
             if s.run.speeds_kmh.len() != 1 {
                 return err(format!(
                     "{source}: case {} ({}) has run.speeds_kmh = {:?}: each case runs one speed; give the speeds as an axis of scalars",
                     case.id,
-                    study.describe(&case),
+                    self.describe(&case),
                     s.run.speeds_kmh
                 ));
             }
         }
-        study.fingerprint = study.compute_fingerprint(&base);
-        Ok(study)
+        self.fingerprint = self.compute_fingerprint(base);
+        Ok(self)
     }
 
     /// The texts the study was built from.
@@ -523,6 +482,73 @@ fn lookup<'a>(t: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
         v = v.as_table()?.get(p)?;
     }
     Some(v)
+}
+
+/// `mode`, `keep_histories` and the `[set]` overrides of a study table (`name` checked).
+fn study_options(
+    table: &toml::Table,
+    source: &str,
+) -> Result<(Mode, bool, Vec<String>), StudyError> {
+    let mode = match table.get("mode") {
+        None => Mode::Grid,
+        Some(toml::Value::String(s)) if s == "grid" => Mode::Grid,
+        Some(toml::Value::String(s)) if s == "zip" => Mode::Zip,
+        Some(v) => return err(format!("{source}: mode = {v}: must be \"grid\" or \"zip\"")),
+    };
+    let keep_histories = match table.get("keep_histories") {
+        None => false,
+        Some(toml::Value::Boolean(b)) => *b,
+        Some(v) => {
+            return err(format!(
+                "{source}: keep_histories = {v}: must be true or false"
+            ))
+        }
+    };
+    if let Some(v) = table.get("name") {
+        if !v.is_str() {
+            return err(format!("{source}: name = {v}: must be a string"));
+        }
+    }
+    let mut sets = Vec::new();
+    match table.get("set") {
+        None => {}
+        Some(toml::Value::Table(t)) => flatten_sets(t, "", &mut sets),
+        Some(v) => {
+            return err(format!(
+                "{source}: set = {v}: must be a table of scenario keys, e.g. [set] \"solver.duration_s\" = 0.5"
+            ))
+        }
+    }
+    Ok((mode, keep_histories, sets))
+}
+
+/// No axis is also set for every case on the command line; zipped axes have one length.
+fn check_axes(
+    axes: &[Axis],
+    mode: Mode,
+    cli_sets: &[String],
+    source: &str,
+) -> Result<(), StudyError> {
+    for a in axes {
+        if let Some(s) = cli_sets.iter().find(|s| set_key(s) == a.key) {
+            return err(format!(
+                "--set {s}: {} is an axis of {source}; an axis key cannot be set for every case",
+                a.key
+            ));
+        }
+    }
+    if mode == Mode::Zip && axes.len() > 1 {
+        let n = axes[0].values.len();
+        if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| a.values.len() != n) {
+            return err(format!(
+                "{source}: axis[{i}] ({}) has {} values and axis[0] ({}) has {n}: with mode = \"zip\" every axis has the same number of values",
+                a.key,
+                a.values.len(),
+                axes[0].key
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn parse_axes(table: &toml::Table, source: &str) -> Result<Vec<Axis>, StudyError> {

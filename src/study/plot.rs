@@ -130,48 +130,7 @@ pub fn write_force_vs_speed_plot(
     path: &Path,
 ) -> Result<(), String> {
     register_font()?;
-    // (label, points (speed, p05, p50, p95, p99.85, max)).
-    let mut series: Vec<(String, Vec<[f64; 6]>)> = Vec::new();
-    for g in &stats.groups {
-        let Some(first) = g
-            .case_ids
-            .first()
-            .and_then(|&id| records.iter().find(|r| r.case_id == id))
-        else {
-            continue;
-        };
-        let speed = first.summary.speed_kmh;
-        let others: Vec<(String, toml::Value)> = g
-            .axes
-            .iter()
-            .filter(|(k, _)| k != SPEED_KEY)
-            .cloned()
-            .collect();
-        let name = label(&others);
-        let Some(s) = g
-            .quantities
-            .iter()
-            .find(|(q, _)| q == "max_contact_force_n")
-            .map(|(_, s)| *s)
-        else {
-            continue;
-        };
-        let p = [
-            speed,
-            s.p05 / 1e3,
-            s.p50 / 1e3,
-            s.p95 / 1e3,
-            s.p99_85 / 1e3,
-            s.max / 1e3,
-        ];
-        match series.iter_mut().find(|(l, _)| *l == name) {
-            Some((_, v)) => v.push(p),
-            None => series.push((name, vec![p])),
-        }
-    }
-    for (_, v) in &mut series {
-        v.sort_by(|a, b| a[0].total_cmp(&b[0]));
-    }
+    let series = speed_series(stats, records);
     let statics: Vec<f64> = records
         .iter()
         .map(|r| r.summary.static_wheel_load_n / 1e3)
@@ -238,44 +197,7 @@ pub fn write_force_vs_speed_plot(
     }
     for (i, (name, v)) in series.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
-        if v.len() > 1 {
-            let mut band: Vec<(f64, f64)> = v.iter().map(|p| (p[0], p[1])).collect();
-            band.extend(v.iter().rev().map(|p| (p[0], p[3])));
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
-                .map_err(|e| e.to_string())?;
-        } else {
-            let p = v[0];
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(p[0], p[1]), (p[0], p[3])],
-                    c.mix(0.4).stroke_width(8),
-                )))
-                .map_err(|e| e.to_string())?;
-        }
-        chart
-            .draw_series(LineSeries::new(
-                v.iter().map(|p| (p[0], p[2])),
-                c.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(v.iter().map(|p| Circle::new((p[0], p[2]), 4, c.filled())))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                v.iter().map(|p| (p[0], p[4])),
-                7,
-                5,
-                c.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(
-                v.iter()
-                    .map(|p| Cross::new((p[0], p[5]), 5, c.stroke_width(2))),
-            )
-            .map_err(|e| e.to_string())?;
+        draw_speed_series(&mut chart, v, c)?;
         keys.push(LegendKey::Line(c, format!("{name}: median")));
     }
     let k = PALETTE[0];
@@ -287,6 +209,106 @@ pub fn write_force_vs_speed_plot(
     }
     draw_legend(&right, "over the seeds of each speed:", &keys, SIZE.1)?;
     root.present().map_err(|e| e.to_string())
+}
+
+/// One curve per combination of the axes other than the speed: its label and points
+/// `(speed, p05, p50, p95, p99.85, max)` of the largest contact force (kN), by speed.
+fn speed_series(stats: &Statistics, records: &[&CaseRecord]) -> Vec<(String, Vec<[f64; 6]>)> {
+    let mut series: Vec<(String, Vec<[f64; 6]>)> = Vec::new();
+    for g in &stats.groups {
+        let Some(first) = g
+            .case_ids
+            .first()
+            .and_then(|&id| records.iter().find(|r| r.case_id == id))
+        else {
+            continue;
+        };
+        let speed = first.summary.speed_kmh;
+        let others: Vec<(String, toml::Value)> = g
+            .axes
+            .iter()
+            .filter(|(k, _)| k != SPEED_KEY)
+            .cloned()
+            .collect();
+        let name = label(&others);
+        let Some(s) = g
+            .quantities
+            .iter()
+            .find(|(q, _)| q == "max_contact_force_n")
+            .map(|(_, s)| *s)
+        else {
+            continue;
+        };
+        let p = [
+            speed,
+            s.p05 / 1e3,
+            s.p50 / 1e3,
+            s.p95 / 1e3,
+            s.p99_85 / 1e3,
+            s.max / 1e3,
+        ];
+        match series.iter_mut().find(|(l, _)| *l == name) {
+            Some((_, v)) => v.push(p),
+            None => series.push((name, vec![p])),
+        }
+    }
+    for (_, v) in &mut series {
+        v.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    }
+    series
+}
+
+/// One curve of [`write_force_vs_speed_plot`]: the 5–95 % band (a bar for a single speed),
+/// the median with markers, the 99.85th percentile dashed and the largest run as crosses.
+fn draw_speed_series<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    v: &[[f64; 6]],
+    c: RGBColor,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    if v.len() > 1 {
+        let mut band: Vec<(f64, f64)> = v.iter().map(|p| (p[0], p[1])).collect();
+        band.extend(v.iter().rev().map(|p| (p[0], p[3])));
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
+            .map_err(e)?;
+    } else {
+        let p = v[0];
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(p[0], p[1]), (p[0], p[3])],
+                c.mix(0.4).stroke_width(8),
+            )))
+            .map_err(e)?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            v.iter().map(|p| (p[0], p[2])),
+            c.stroke_width(2),
+        ))
+        .map_err(e)?;
+    chart
+        .draw_series(v.iter().map(|p| Circle::new((p[0], p[2]), 4, c.filled())))
+        .map_err(e)?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            v.iter().map(|p| (p[0], p[4])),
+            7,
+            5,
+            c.stroke_width(2),
+        ))
+        .map_err(e)?;
+    chart
+        .draw_series(
+            v.iter()
+                .map(|p| Cross::new((p[0], p[5]), 5, c.stroke_width(2))),
+        )
+        .map_err(e)?;
+    Ok(())
 }
 
 /// Both plots of a study into `out` (`exceedance_contact_force.png`,

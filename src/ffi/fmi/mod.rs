@@ -754,6 +754,22 @@ impl Model {
     /// Out of order, a time or step size that does not fit, or a refusal of the track (wheel
     /// off the track, contact not converged). With `h = Δt` nothing changes on an error.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
+        let m = self.check_step(t, h)?;
+        let l = self.layout.clone();
+        for i in 0..m {
+            self.internal_step(&l, i, m)?;
+        }
+        self.x_prev
+            .copy_from_slice(&self.vals[l.range(Var::WheelX)]);
+        self.inp_prev
+            .copy_from_slice(&self.vals[l.range(Var::Input)]);
+        self.sync_time();
+        Ok(())
+    }
+
+    /// The number of internal steps of a communication step from `t` of length `h`, once the
+    /// mode, the time, the step size and the wheels' moves are valid.
+    fn check_step(&self, t: f64, h: f64) -> Result<usize, String> {
         if self.mode != Mode::Step {
             return Err(format!(
                 "doStep: the instance is in {:?} mode (expected step mode)",
@@ -775,12 +791,10 @@ impl Model {
                 self.dt_s
             ));
         }
-        let m = m as usize;
-        let n = self.layout.n;
-        let l = self.layout.clone();
+        let l = &self.layout;
         // A wheel rolls forward, no faster than MAX_WHEEL_SPEED_M_S: a jump or a move back is
         // a master's error, not a motion the track can follow.
-        for j in 0..n {
+        for j in 0..l.n {
             let (x0, x1) = (self.x_prev[j], self.vals[l.range(Var::WheelX).start + j]);
             let dx = x1 - x0;
             if !(0.0..=MAX_WHEEL_SPEED_M_S * h).contains(&dx) {
@@ -794,68 +808,67 @@ impl Model {
                 ));
             }
         }
-        let dt = self.dt_s;
-        let th = self.theta;
+        Ok(m as usize)
+    }
+
+    /// Internal step `i` of `m` of a communication step: the wheels' positions and inputs
+    /// interpolated between the last communication points, one track step, its outputs.
+    fn internal_step(&mut self, l: &Layout, i: usize, m: usize) -> Result<(), String> {
+        let n = l.n;
         let force = self.config.coupling == Coupling::Force;
-        for i in 0..m {
-            // Fractions of the communication step.
-            let s_c = (i as f64 + th) / m as f64;
-            let s_e = (i + 1) as f64 / m as f64;
-            // The input refers to the last collocation time, the previous one to h before it:
-            // the collocation time of internal step i is (i + 1)/m of the way between them.
-            let s_in = (i + 1) as f64 / m as f64;
-            let k = self.steps;
-            for j in 0..n {
-                let x0 = self.x_prev[j];
-                let x1 = self.vals[l.range(Var::WheelX).start + j];
-                let u0 = self.inp_prev[j];
-                let u1 = self.vals[l.range(Var::Input).start + j];
-                let xc = x0 + s_c * (x1 - x0);
-                let u = u0 + s_in * (u1 - u0);
-                let irr = self.irr.at(j, xc);
-                let w = &mut self.steps_in[j];
-                *w = WheelStep {
-                    x_m: xc,
-                    x_end_m: x0 + s_e * (x1 - x0),
-                    ..WheelStep::default()
-                };
-                if force {
-                    w.force_n = u;
-                } else {
-                    w.disp_m = u;
-                    w.irregularity_m = irr;
-                }
-                self.vals[l.range(Var::Irregularity).start + j] = irr;
-            }
-            let input = StepInput {
-                wheels: &self.steps_in,
-                tentative: false,
-                prepare_next: false,
+        // Fractions of the communication step.
+        let s_c = (i as f64 + self.theta) / m as f64;
+        let s_e = (i + 1) as f64 / m as f64;
+        // The input refers to the last collocation time, the previous one to h before it:
+        // the collocation time of internal step i is (i + 1)/m of the way between them.
+        let s_in = (i + 1) as f64 / m as f64;
+        let k = self.steps;
+        for j in 0..n {
+            let x0 = self.x_prev[j];
+            let x1 = self.vals[l.range(Var::WheelX).start + j];
+            let u0 = self.inp_prev[j];
+            let u1 = self.vals[l.range(Var::Input).start + j];
+            let xc = x0 + s_c * (x1 - x0);
+            let u = u0 + s_in * (u1 - u0);
+            let irr = self.irr.at(j, xc);
+            let w = &mut self.steps_in[j];
+            *w = WheelStep {
+                x_m: xc,
+                x_end_m: x0 + s_e * (x1 - x0),
+                ..WheelStep::default()
             };
-            let o = self.track.step(&input).map_err(|e| {
-                format!(
-                    "doStep at t = {} s: the track refused step {k}: {e}",
-                    k as f64 * dt + self.start_time_s
-                )
-            })?;
-            for (j, a) in o.wheels.iter().enumerate() {
-                self.vals[l.range(Var::ContactForce).start + j] = a.contact_force_n;
-                self.vals[l.range(Var::Penetration).start + j] = a.penetration_m;
-                self.vals[l.range(Var::RailDisp).start + j] = a.rail_disp_m;
-                self.vals[l.range(Var::WFree).start + j] = a.w_free_m;
-                self.vals[l.range(Var::RailIrregularity).start + j] = a.rail_irregularity_m;
-                self.vals[l.range(Var::RailVel).start + j] = a.rail_vel_m_s;
-                self.vals[l.range(Var::RailAcc).start + j] = a.rail_acc_m_s2;
+            if force {
+                w.force_n = u;
+            } else {
+                w.disp_m = u;
+                w.irregularity_m = irr;
             }
-            self.vals[l.range(Var::Compliance)].copy_from_slice(&o.compliance);
-            self.steps += 1;
-            self.read_probes();
+            self.vals[l.range(Var::Irregularity).start + j] = irr;
         }
-        self.x_prev
-            .copy_from_slice(&self.vals[l.range(Var::WheelX)]);
-        self.inp_prev
-            .copy_from_slice(&self.vals[l.range(Var::Input)]);
-        self.sync_time();
+        let input = StepInput {
+            wheels: &self.steps_in,
+            tentative: false,
+            prepare_next: false,
+        };
+        let (dt, t0) = (self.dt_s, self.start_time_s);
+        let o = self.track.step(&input).map_err(|e| {
+            format!(
+                "doStep at t = {} s: the track refused step {k}: {e}",
+                k as f64 * dt + t0
+            )
+        })?;
+        for (j, a) in o.wheels.iter().enumerate() {
+            self.vals[l.range(Var::ContactForce).start + j] = a.contact_force_n;
+            self.vals[l.range(Var::Penetration).start + j] = a.penetration_m;
+            self.vals[l.range(Var::RailDisp).start + j] = a.rail_disp_m;
+            self.vals[l.range(Var::WFree).start + j] = a.w_free_m;
+            self.vals[l.range(Var::RailIrregularity).start + j] = a.rail_irregularity_m;
+            self.vals[l.range(Var::RailVel).start + j] = a.rail_vel_m_s;
+            self.vals[l.range(Var::RailAcc).start + j] = a.rail_acc_m_s2;
+        }
+        self.vals[l.range(Var::Compliance)].copy_from_slice(&o.compliance);
+        self.steps += 1;
+        self.read_probes();
         Ok(())
     }
 
