@@ -376,3 +376,49 @@ fn presets_reproduce_their_sources_fundamental_frequencies() {
         "{e}"
     );
 }
+
+#[test]
+fn the_passenger_coach_preset_has_its_sources_loads_and_bogie_pitch() {
+    // The Manchester Benchmark passenger vehicle (Iwnicki 1998): 32 t car body, two 2 615 kg
+    // bogies, four 1 813 kg wheelsets, 1.2 MN/m per axle box at ±1.28 m, bogie pitch inertia
+    // 1 476 kg·m² (the half car: half of it on one rail).
+    let g = railtrack::model::GRAVITY_M_S2;
+    let per_wheel = (32.0e3 / 8.0 + 2615.0 / 4.0 + 1813.0 / 2.0) * g;
+    for kind in ["half-car", "full-car"] {
+        let mut sets = vec![
+            format!("vehicle.kind={kind}"),
+            "vehicle.preset=passenger-coach".to_string(),
+            "run.start_x_m=30".to_string(),
+        ];
+        if kind == "full-car" {
+            sets.push("track.rails=2".to_string());
+        }
+        let refs: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let s = scenario(&refs);
+        let v = railtrack::vehicle::builtin::from_params(&s.vehicle);
+        let loads = v.static_wheel_loads_n().unwrap();
+        assert_eq!(loads.len(), if kind == "full-car" { 8 } else { 4 });
+        for (j, q) in loads.iter().enumerate() {
+            assert!(
+                rel(*q, per_wheel) < 1e-12,
+                "{kind} wheel {j}: {q} N vs {per_wheel} N"
+            );
+        }
+    }
+    // The bogie's pitch with the wheelsets held is its own mode (the secondary acts at the
+    // bogie centre): f = √(2 k_p l_t² / J_t) / 2π.
+    let s = scenario(&[
+        "vehicle.kind=half-car",
+        "vehicle.preset=passenger-coach",
+        "run.start_x_m=30",
+    ]);
+    let f = half_car_train(&s.vehicle.half_car, 1, 25.0, 0.0, 0.0, 0.46)
+        .natural_frequencies_hz()
+        .unwrap();
+    let want =
+        (2.0 * 1.2e6 * 1.28_f64.powi(2) / (1476.0 / 2.0)).sqrt() / (2.0 * std::f64::consts::PI);
+    assert!(
+        f.iter().filter(|&&x| rel(x, want) < 1e-9).count() == 2,
+        "two bogie pitch modes at {want} Hz in {f:?}"
+    );
+}

@@ -405,7 +405,13 @@ pub struct VehiclePreset {
 /// which reproduces the table's own fundamental frequencies (`tests/vehicles.rs`). Not in the
 /// table, and assumed: the roll inertias (the default's ratios to the mass, after Huo & Dai
 /// 2019) and the lateral spacings (the default's).
-pub const VEHICLE_PRESETS: [VehiclePreset; 2] = [
+///
+/// The passenger coach is the Manchester Benchmark vehicle (Iwnicki, "Manchester benchmarks for
+/// rail vehicle simulation", Vehicle System Dynamics 30 (1998) 295–313), a conventional
+/// passenger coach on two-axle bogies, with its vertical values per axle box and bogie side as
+/// tabulated (with the source) in the TTB-2D train–track–bridge toolbox (Cantero, NTNU); roll
+/// inertias and lateral spacings assumed as above.
+pub const VEHICLE_PRESETS: [VehiclePreset; 3] = [
     VehiclePreset {
         name: "high-speed-trailer",
         source: "high-speed EMU trailer car: Shock and Vibration 2014, article 304219, Table 1",
@@ -444,6 +450,27 @@ pub const VEHICLE_PRESETS: [VehiclePreset; 2] = [
             ("secondary_damping_ns_m", 9.0e4 / 2.0),
             ("bogie_pivot_half_distance_m", 8.6875),
             ("wheelbase_m", 2.5),
+        ],
+    },
+    VehiclePreset {
+        name: "passenger-coach",
+        source: "the Manchester Benchmark passenger vehicle: Iwnicki, Vehicle System Dynamics \
+                 30 (1998) 295-313",
+        full_car: &[
+            ("car_body_mass_kg", 32.0e3),
+            ("car_body_pitch_inertia_kg_m2", 1.97e6),
+            ("car_body_roll_inertia_kg_m2", 32.0e3 * 124_304.0 / 34_500.0),
+            ("bogie_mass_kg", 2615.0),
+            ("bogie_pitch_inertia_kg_m2", 1476.0),
+            ("bogie_roll_inertia_kg_m2", 2615.0 * 2_522.0 / 3_500.0),
+            ("wheelset_mass_kg", 1813.0),
+            ("wheelset_roll_inertia_kg_m2", 1813.0 * 730.0 / 2_200.0),
+            ("primary_stiffness_n_m", 1.2e6),
+            ("primary_damping_ns_m", 4.0e3),
+            ("secondary_stiffness_n_m", 4.3e5),
+            ("secondary_damping_ns_m", 2.0e4),
+            ("bogie_pivot_half_distance_m", 9.5),
+            ("wheelbase_m", 2.56),
         ],
     },
 ];
