@@ -6,7 +6,8 @@
 //! vehicles (the seed's 2-DOF vehicle, half cars, full cars, trains, or user matrices) through a
 //! wheel–rail contact law (linear or Hertz, with loss of contact). Irregularities: wheel flats,
 //! random rail profiles from German, FRA and Chinese HSR spectra, measured profiles, joints and
-//! corrugation. Integrated with Wilson-θ, Newmark or HHT-α. The model of the seed is that of
+//! corrugation. Integrated with Wilson-θ, Newmark, HHT-α or generalized-α (Chung–Hulbert, or
+//! Arnold–Brüls as in Exudyn). The model of the seed is that of
 //! Atashafrazeh & Shirmohammadi (2016) after Lei (2001, 2008) and Zhai & Sun (1994).
 //!
 //! ## Equations (downward positive, compressive force positive, SI units)

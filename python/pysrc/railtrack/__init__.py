@@ -336,9 +336,10 @@ class _Handle:
                           wheel_radius_m=wheel_radius_m, rails=rails).rail_disp_m
 
     def integrator(self) -> dict:
-        """The track's integrator: `{"kind": "wilson-theta" | "newmark" | "hht", "code",
-        "theta", "beta", "gamma", "alpha", "alpha_m", "alpha_f"}` (`kind` also "generalized-alpha";
-        a client: the server's, known after its first start)."""
+        """The track's integrator: `{"kind": "wilson-theta" | "newmark" | "hht" |
+        "generalized-alpha", "code", "theta", "beta", "gamma", "alpha", "alpha_m", "alpha_f"}`,
+        with `"variant": "chung-hulbert" | "arnold-bruls"` for generalized-alpha (codes 4, 5); a
+        client: the server's, known after its first start."""
         return _wrap(self._h.integrator)
 
     def step(self, x_m, x_end_m, input, irregularity_m=None, next_x_m=None,
