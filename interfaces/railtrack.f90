@@ -8,7 +8,7 @@ module railtrack
 
   ! RAILTRACK_ABI_VERSION of railtrack.h (Fortran names are case-insensitive: this one must
   ! not clash with the function railtrack_abi_version).
-  integer(c_int), parameter :: RAILTRACK_MODULE_ABI_VERSION = 3
+  integer(c_int), parameter :: RAILTRACK_MODULE_ABI_VERSION = 4
   integer(c_int), parameter :: RAILTRACK_OK = 0
   integer(c_int), parameter :: RAILTRACK_ERR_ARGUMENT = -1
   integer(c_int), parameter :: RAILTRACK_ERR_SCENARIO = -2
@@ -40,6 +40,8 @@ module railtrack
     type(c_ptr) :: probes = c_null_ptr
     integer(c_int32_t) :: probe_capacity = 0
     type(c_ptr) :: n_probes = c_null_ptr
+    ! ABI 4
+    type(c_ptr) :: rail_irregularity_end_m = c_null_ptr
   end type railtrack_step_outputs
 
   interface

@@ -32,7 +32,7 @@
 extern "C" {
 #endif
 
-#define RAILTRACK_ABI_VERSION 3
+#define RAILTRACK_ABI_VERSION 4
 
 #define RAILTRACK_OK 0
 #define RAILTRACK_ERR_ARGUMENT (-1)
@@ -105,6 +105,9 @@ typedef struct railtrack_step_outputs {
                                  (every probe on rail 0, then on rail 1), at t + Δt */
     uint32_t probe_capacity;  /* rows `probes` has room for */
     uint32_t *n_probes;       /* receives the number of probe rows of the answer */
+    /* ABI 4 */
+    double *rail_irregularity_end_m;  /* [n] the rail's irregularity at x_end_m (Wilson-θ: where
+                                         the reported force's law applies), m */
 } railtrack_step_outputs;
 
 uint32_t railtrack_abi_version(void);

@@ -40,7 +40,7 @@
 #define RAILTRACK_HEADER_BYTES 64
 /* Most bytes of a message: the initial_max_slice_len of a publisher, in words, is this / 8. */
 #define RAILTRACK_MAX_REQUEST_BYTES 7776
-#define RAILTRACK_MAX_RESPONSE_BYTES 72832
+#define RAILTRACK_MAX_RESPONSE_BYTES 73344
 
 /* iceoryx2 type name of the element of every message (publish-subscribe, slice payload). */
 #define RAILTRACK_WORD_TYPE_NAME "railtrack_cosim_v3"
@@ -189,6 +189,7 @@ typedef struct railtrack_wheel_output {
     double next_w_free_m;      /* w_free_m of the next step (with PREPARE_NEXT), m */
     double rail_irregularity_m;      /* rail irregularity under the wheel at x_m, m */
     double next_rail_irregularity_m; /* the same at next_x_m (with PREPARE_NEXT), m */
+    double rail_irregularity_end_m;  /* the same at x_end_m (handshake: at x_m), m */
 } railtrack_wheel_output;
 
 /* One probe of a response: rail at x_m, the sleeper nearest to it, at the end of the step. */

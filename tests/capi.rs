@@ -342,6 +342,7 @@ fn a_force_coupled_c_client_on_a_rough_rail_reproduces_the_in_process_run() {
         probes: probes.as_mut_ptr(),
         probe_capacity: 4,
         n_probes: &mut n_probes,
+        rail_irregularity_end_m: std::ptr::null_mut(),
     };
     let x0: Vec<f64> = (0..m).map(|j| x_at(j, 0.0)).collect();
     let x1: Vec<f64> = (0..m).map(|j| x_at(j, dt)).collect();

@@ -39,7 +39,7 @@ fn c_header_matches_the_rust_types() {
         HandshakeWheel / "railtrack_handshake_wheel": [x_m, next_x_m, static_load_n, radius_m, rail, reserved];
         StepWheel / "railtrack_step_wheel": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m];
         SessionInfo / "railtrack_session_info": [dt_s, track_length_m, theta, beta, gamma, alpha_m, alpha_f, n_dof, integrator];
-        WheelOutput / "railtrack_wheel_output": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m];
+        WheelOutput / "railtrack_wheel_output": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m, rail_irregularity_end_m];
         ProbeOutput / "railtrack_probe_output": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail, reserved];
     };
     let consts: &[(&str, String)] = &[
@@ -251,7 +251,7 @@ fn the_python_ctypes_mirror_matches_the_rust_types() {
         HandshakeWheel / "HandshakeWheel": [x_m, next_x_m, static_load_n, radius_m, rail, reserved];
         StepWheel / "StepWheel": [x_m, x_end_m, disp_m, vel_m_s, force_n, irregularity_m, next_x_m];
         SessionInfo / "SessionInfo": [dt_s, track_length_m, theta, beta, gamma, alpha_m, alpha_f, n_dof, integrator];
-        WheelOutput / "WheelOutput": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m];
+        WheelOutput / "WheelOutput": [contact_force_n, penetration_m, rail_disp_colloc_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, w_free_m, next_w_free_m, rail_irregularity_m, next_rail_irregularity_m, rail_irregularity_end_m];
         ProbeOutput / "ProbeOutput": [x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail, reserved];
     };
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/python");

@@ -171,14 +171,14 @@ fn messages_are_sized_to_the_session_and_bad_ones_leave_it_unchanged() {
     let (len, r) = c.send_request(&handshake());
     assert_eq!(r.header.status, status::OK, "{}", r.message_str());
     // Header, session information, one wheel, one compliance, one probe.
-    assert_eq!(len, 64 + 64 + 80 + 8 + 64);
+    assert_eq!(len, 64 + 64 + 88 + 8 + 64);
     assert!(r.integrator >= 1 && r.theta > 0.0 && r.beta > 0.0);
 
-    // The bytes of step 0 (64 + 56) and its answer, with the next compliance (64 + 80 + 16 + 64).
+    // The bytes of step 0 (64 + 56) and its answer, with the next compliance (64 + 88 + 16 + 64).
     let (len, first) = c.send_request(&step(0, true));
     assert_eq!(first.header.status, status::OK, "{}", first.message_str());
     assert_eq!(request_len(&step(0, true)), 64 + 56);
-    assert_eq!(len, 64 + 80 + 16 + 64);
+    assert_eq!(len, 64 + 88 + 16 + 64);
     assert!(first.prepared());
 
     // Rolled back with a tentative copy of step 1, then malformed messages: each is refused by

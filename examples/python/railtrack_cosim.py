@@ -17,7 +17,7 @@ MAX_PROBES = 16
 MESSAGE_LEN = 1024
 PATH_LEN = 4096
 MAX_REQUEST_BYTES = 7776
-MAX_RESPONSE_BYTES = 72832
+MAX_RESPONSE_BYTES = 73344
 MAX_CLIENTS = 16
 
 KIND_HANDSHAKE, KIND_STEP, KIND_RESET, KIND_CHECKPOINT, KIND_RESTORE, KIND_SHUTDOWN, KIND_PING = 1, 2, 3, 4, 5, 6, 7
@@ -75,7 +75,7 @@ class WheelOutput(ctypes.Structure):
     _fields_ = [("contact_force_n", F64), ("penetration_m", F64), ("rail_disp_colloc_m", F64),
                 ("rail_disp_m", F64), ("rail_vel_m_s", F64), ("rail_acc_m_s2", F64),
                 ("w_free_m", F64), ("next_w_free_m", F64), ("rail_irregularity_m", F64),
-                ("next_rail_irregularity_m", F64)]
+                ("next_rail_irregularity_m", F64), ("rail_irregularity_end_m", F64)]
 
 
 class ProbeOutput(ctypes.Structure):

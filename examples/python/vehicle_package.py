@@ -6,10 +6,12 @@ running `railtrack serve` (one line switches), with exact (compliance) coupling.
     railtrack serve --instance pkg &
     python3 examples/python/vehicle_package.py --instance pkg --out py.csv --shutdown
 
-Every answer carries the rail's contact-free displacement and compliance of the next step
-(`next_x_m`); the vehicle integrates itself with the track's scheme (collocated at t + θΔt),
-solves the contact law for the coupled system and sends the force (force coupling). The CSV
-has the time stamps and contact force column of `railtrack run`'s history.
+Every answer carries the rail's contact-free displacement, compliance and irregularity of the
+next step (`next_x_m`); the vehicle integrates itself with the track's scheme (collocated at
+t + θΔt), solves the contact law for the coupled system (its flat plus the rail's irregularity)
+and sends the force (force coupling). The reported force at t + Δt is the law at the step's end,
+with the rail's irregularity there (`rail_irregularity_end_m`). The CSV has the time stamps and
+contact force column of `railtrack run`'s history.
 """
 
 import argparse
@@ -43,14 +45,16 @@ def run(track, scenario, speed=None):
 
     x0, vel = rn["start_x_m"], speed / 3.6
     load = (veh["sprung_mass_kg"] + veh["unsprung_mass_kg"]) * G
-    w0 = track.handshake([x0], [load], coupling=railtrack.COUPLING_FORCE, dt_s=dt, wheel_radius_m=radius)
+    s0 = track.start([x0], [load], coupling=railtrack.COUPLING_FORCE, dt_s=dt, wheel_radius_m=radius)
     if abs(track.theta - th) > 1e-15:
         raise SystemExit(f"track collocates at θ = {track.theta}, this vehicle at {th}")
-    vehicle.static(w0[0] + flat(x0) + law.penetration(load))
-    rows = [(0.0, x0, law.force(vehicle.u[1] - w0[0] - flat(x0)))]
+    # The whole irregularity under the wheel: its flat and the rail's (every answer carries it).
+    r0 = flat(x0) + s0.rail_irregularity_m[0]
+    vehicle.static(s0.rail_disp_m[0] + r0 + law.penetration(load))
+    rows = [(0.0, x0, law.force(vehicle.u[1] - s0.rail_disp_m[0] - r0))]
     # The first step's free displacement and compliance: a tentative step with zero force.
     first = track.step([x0 + vel * th * dt], [x0 + vel * dt], [0.0], tentative=True)
-    w_free, h = first.w_free_m[0], first.compliance[0, 0]
+    w_free, h, rail_c = first.w_free_m[0], first.compliance[0, 0], first.rail_irregularity_m[0]
     q = load
     steps = round(sv["duration_s"] / dt)
     length = track.info()[2]
@@ -59,13 +63,16 @@ def run(track, scenario, speed=None):
         xc, x1 = x0 + vel * (t + th * dt), x0 + vel * (t + dt)
         nx = x0 + vel * (t + dt + th * dt)
         z_free, h_v = vehicle.begin()
-        q = law.solve(z_free - w_free - flat(xc), h + h_v, q)
+        q = law.solve(z_free - w_free - flat(xc) - rail_c, h + h_v, q)
         vehicle.finish(q)
         prepare = nx <= length and k + 1 < steps
         r = track.step([xc], [x1], [q], next_x_m=[nx] if prepare else None)
-        rows.append((t + dt, x1, law.force(vehicle.u[1] - r.rail_disp_m[0] - flat(x1))))
+        # The force at t + Δt: the law at the step's end (Wilson-θ: x1 ≠ xc).
+        r1 = flat(x1) + r.rail_irregularity_end_m[0]
+        rows.append((t + dt, x1, law.force(vehicle.u[1] - r.rail_disp_m[0] - r1)))
         if prepare:
             w_free, h = r.next_w_free_m[0], r.next_compliance[0, 0]
+            rail_c = r.next_rail_irregularity_m[0]
     return rows
 
 

@@ -209,8 +209,9 @@ struct Handle {
 
 /// Per-wheel fields of `step_raw`'s answer, each a block of n values: contact force,
 /// penetration, rail at the contact at collocation, rail displacement, velocity and
-/// acceleration, `w_free`, rail irregularity, next `w_free`, next rail irregularity.
-const FAST_FIELDS: usize = 10;
+/// acceleration, `w_free`, rail irregularity, next `w_free`, next rail irregularity, rail
+/// irregularity at the step's end.
+const FAST_FIELDS: usize = 11;
 
 fn py_err(e: HandleError) -> PyErr {
     match e.kind {
@@ -256,6 +257,10 @@ fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> 
     d.set_item("rail_acc_m_s2", per(|w| w.rail_acc_m_s2))?;
     d.set_item("w_free_m", per(|w| w.w_free_m))?;
     d.set_item("rail_irregularity_m", per(|w| w.rail_irregularity_m))?;
+    d.set_item(
+        "rail_irregularity_end_m",
+        per(|w| w.rail_irregularity_end_m),
+    )?;
     d.set_item("compliance", o.compliance.clone())?;
     d.set_item("prepared", o.prepared)?;
     if o.prepared {
@@ -493,6 +498,7 @@ impl Handle {
                 w.rail_irregularity_m,
                 w.next_w_free_m,
                 w.next_rail_irregularity_m,
+                w.rail_irregularity_end_m,
             ];
             for (f, x) in v.iter().enumerate() {
                 out[f * n + j] = *x;

@@ -130,6 +130,29 @@ def test_embedded_track_reproduces_the_in_process_run():
     assert err <= 1e-9
 
 
+def test_a_force_coupled_wilson_theta_vehicle_on_a_rough_rail_is_exact():
+    """Wilson-θ (θ = 1.5) solves the contact at t + θΔt and reports the force at t + Δt, at
+    another position: with the rail's irregularity of every answer (`rail_irregularity_m`,
+    `next_rail_irregularity_m`) and at the step's end (`rail_irregularity_end_m`) the Python
+    vehicle reproduces the in-process run on a rough rail; without the end-of-step value it
+    would not."""
+    sc = railtrack.Scenario.default().override({**SHORT, "irregularity.track.psd": "german-high"})
+    assert sc.to_dict()["solver"]["integrator"] == "wilson-theta"
+    ref = railtrack.run(sc)[0].history["contact_force_n"]
+    with railtrack.Track(sc) as track:
+        rows = vehicle_package.run(track, sc)
+        # The two positions differ by (θ − 1)Δt of travel: so do the profile's values there.
+        x0 = sc.to_dict()["run"]["start_x_m"]
+        v = 300 / 3.6
+        s = track.start([x0], [84e3], coupling=railtrack.COUPLING_FORCE)
+        r = track.step([x0 + 1.5e-4 * v], [x0 + 1e-4 * v], [84e3])
+        assert r.rail_irregularity_m[0] != r.rail_irregularity_end_m[0]
+        assert s.rail_irregularity_end_m[0] == s.rail_irregularity_m[0]
+    err = _max_error(rows, ref)
+    print(f"Wilson-θ on a rough rail: max |ΔQ| = {err:.2e} of the peak")
+    assert err <= 1e-9
+
+
 def test_checkpoint_restore_and_errors():
     sc = railtrack.Scenario.default().override(SHORT)
     t = railtrack.Track(sc)

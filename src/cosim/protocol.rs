@@ -328,6 +328,9 @@ pub struct WheelOutput {
     pub rail_irregularity_m: f64,
     /// The same at `next_x_m` (with [`flags::PREPARE_NEXT`]), m.
     pub next_rail_irregularity_m: f64,
+    /// The same at the step's end `x_end_m` (handshake: at its position), m: with Wilson-θ
+    /// (θ > 1) the contact force at `t + Δt` is the law applied there.
+    pub rail_irregularity_end_m: f64,
 }
 
 /// States at one probe (rail at `x_m`, the sleeper nearest to it), at the end of the step.

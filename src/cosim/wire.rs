@@ -137,6 +137,7 @@ pub fn read_answer(resp: &Response, out: &mut StepOutput) {
             next_w_free_m: w.next_w_free_m,
             rail_irregularity_m: w.rail_irregularity_m,
             next_rail_irregularity_m: w.next_rail_irregularity_m,
+            rail_irregularity_end_m: w.rail_irregularity_end_m,
         }));
     out.compliance.clear();
     out.compliance.extend_from_slice(&resp.compliance[..n * n]);
@@ -191,6 +192,7 @@ pub fn wheel_output(a: &WheelAnswer) -> WheelOutput {
         next_w_free_m: a.next_w_free_m,
         rail_irregularity_m: a.rail_irregularity_m,
         next_rail_irregularity_m: a.next_rail_irregularity_m,
+        rail_irregularity_end_m: a.rail_irregularity_end_m,
     }
 }
 

@@ -23,8 +23,9 @@ use crate::track::{Coupling, StepOutput};
 /// Version of the C ABI (`RAILTRACK_ABI_VERSION` of the header). 2: the step outputs carry
 /// every answer (penetration, rail velocity and acceleration, rail irregularities, probes),
 /// `railtrack_start` prepares step 0, `railtrack_integrator`, `railtrack_release`. 3:
-/// `railtrack_integrator_info` carries generalized-α's `alpha_m`, `alpha_f`.
-pub const ABI_VERSION: u32 = 3;
+/// `railtrack_integrator_info` carries generalized-α's `alpha_m`, `alpha_f`. 4: the step outputs
+/// end with `rail_irregularity_end_m` (the rail's irregularity at `x_end_m`).
+pub const ABI_VERSION: u32 = 4;
 
 /// Success.
 pub const RAILTRACK_OK: c_int = 0;
@@ -444,6 +445,9 @@ pub struct StepOutputs {
     /// Receives the number of probe rows of the answer (may be NULL); with a larger number
     /// than `probe_capacity` only `probe_capacity` rows are written.
     pub n_probes: *mut u32,
+    /// ABI 4: the rail's irregularity under each wheel at its end-of-step position `x_end_m`
+    /// (Wilson-θ: where the contact force at `t + Δt` is the law's), m.
+    pub rail_irregularity_end_m: *mut f64,
 }
 
 /// Writes the typed answer `o` into the caller's buffers.
@@ -471,6 +475,7 @@ unsafe fn write_outputs(o: &StepOutput, outputs: *const StepOutputs) {
     per(d.rail_acc_m_s2, |w| w.rail_acc_m_s2);
     per(d.rail_irregularity_m, |w| w.rail_irregularity_m);
     per(d.next_rail_irregularity_m, |w| w.next_rail_irregularity_m);
+    per(d.rail_irregularity_end_m, |w| w.rail_irregularity_end_m);
     if let Some(v) = unsafe { out(d.compliance, n * n) } {
         v.copy_from_slice(&o.compliance);
     }
@@ -574,6 +579,7 @@ pub unsafe extern "C" fn railtrack_handshake(
         probes: std::ptr::null_mut(),
         probe_capacity: 0,
         n_probes: std::ptr::null_mut(),
+        rail_irregularity_end_m: std::ptr::null_mut(),
     };
     unsafe {
         railtrack_start(

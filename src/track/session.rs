@@ -240,6 +240,9 @@ pub struct WheelAnswer {
     pub rail_irregularity_m: f64,
     /// The same at the prepared next collocation position, m.
     pub next_rail_irregularity_m: f64,
+    /// The same at the wheel's end-of-step position `x_end_m` (at the start: at `x_m`), m; it
+    /// differs from [`Self::rail_irregularity_m`] for Wilson-θ (θ > 1) only.
+    pub rail_irregularity_end_m: f64,
 }
 
 /// The states at one probe at the end of the step (rail at `x_m`, the sleeper nearest to it).
@@ -667,6 +670,7 @@ impl TrackSession {
                 contact_force_n: w.static_load_n,
                 penetration_m: law.penetration(w.static_load_n),
                 rail_irregularity_m: self.rail_irregularity(j, w.x_m),
+                rail_irregularity_end_m: self.rail_irregularity(j, w.x_m),
                 ..WheelAnswer::default()
             };
             if let Ok((u, v, a)) = self.track.rail_at_on(w.x_m, w.rail, false) {
@@ -867,10 +871,12 @@ impl TrackSession {
                     kind: StepErrorKind::OffTrack,
                     message: e.to_string(),
                 })?;
+            let end = self.rail_irregularity(j, w.x_end_m);
             let o = &mut self.out.wheels[j];
             o.rail_disp_m = u;
             o.rail_vel_m_s = v;
             o.rail_acc_m_s2 = a;
+            o.rail_irregularity_end_m = end;
         }
         self.report_probes(input.tentative);
         self.out.step_index = self.step_index + i64::from(input.tentative);

@@ -229,6 +229,7 @@ class StepResult:
     rail_irregularity_m: Optional[np.ndarray] = None
     next_rail_irregularity_m: Optional[np.ndarray] = None
     probes: Optional[np.ndarray] = None
+    rail_irregularity_end_m: Optional[np.ndarray] = None
 
 
 def _result(d: dict) -> StepResult:
@@ -244,15 +245,16 @@ def _result(d: dict) -> StepResult:
         rail_vel_m_s=a("rail_vel_m_s"), rail_acc_m_s2=a("rail_acc_m_s2"),
         rail_irregularity_m=a("rail_irregularity_m"),
         next_rail_irregularity_m=a("next_rail_irregularity_m"),
-        probes=np.asarray(d["probes"], dtype=float).reshape(-1, len(PROBE_COLUMNS)))
+        probes=np.asarray(d["probes"], dtype=float).reshape(-1, len(PROBE_COLUMNS)),
+        rail_irregularity_end_m=a("rail_irregularity_end_m"))
 
 
 class _FastStep:
     """The arrays of `step_fast`: inputs (x_m, x_end_m, input, irregularity_m, next_x_m) and the
-    answer (10 per-wheel blocks, the two compliances, the probes), with the views of one
+    answer (11 per-wheel blocks, the two compliances, the probes), with the views of one
     `StepResult` into them."""
 
-    FIELDS = 10
+    FIELDS = 11
 
     def __init__(self, n: int, n_probes: int):
         self.n = n
@@ -266,7 +268,7 @@ class _FastStep:
         self.result = StepResult(
             contact_force_n=v(0), penetration_m=v(1), rail_disp_colloc_m=v(2), rail_disp_m=v(3),
             rail_vel_m_s=v(4), rail_acc_m_s2=v(5), w_free_m=v(6), rail_irregularity_m=v(7),
-            compliance=o[c0:c0 + n * n].reshape(n, n),
+            rail_irregularity_end_m=v(10), compliance=o[c0:c0 + n * n].reshape(n, n),
             probes=o[c0 + 2 * n * n:].reshape(n_probes, len(PROBE_COLUMNS)))
         self.next = (v(8), o[c0 + n * n:c0 + 2 * n * n].reshape(n, n), v(9))
 
