@@ -660,9 +660,9 @@ mod tests {
         r.wheels[0].contact_force_n = 1.0;
         r.compliance[0] = 2e-9;
         r.next_compliance[0] = 3e-9;
-        assert_eq!(response_len(&r), 64 + 80 + 8);
+        assert_eq!(response_len(&r), 64 + 88 + 8);
         r.header.flags = flags::PREPARE_NEXT;
-        assert_eq!(response_len(&r), 64 + 80 + 16);
+        assert_eq!(response_len(&r), 64 + 88 + 16);
         let mut buf = vec![0u8; response_len(&r)];
         encode_response(&r, &mut buf);
         let mut back = Response::default();
