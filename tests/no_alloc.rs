@@ -32,22 +32,37 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn advancing_the_in_process_run_does_not_allocate() {
-    let sets: Vec<String> = ["run.start_x_m=89.0", "contact.model=hertz"]
-        .iter()
-        .map(|s| (*s).to_string())
-        .collect();
-    let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
-    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
-    sim.advance().unwrap();
-    let before = ALLOCATIONS.with(Cell::get);
-    let mut lost_contact = false;
-    for _ in 0..2000 {
+    // The default Wilson-θ, and generalized-α in the Arnold–Brüls form (which keeps the
+    // end-of-step accelerations in a vector of its own).
+    for scheme in [
+        vec![],
+        vec![
+            "solver.integrator=generalized-alpha",
+            "solver.alpha_variant=arnold-bruls",
+        ],
+    ] {
+        let sets: Vec<String> = ["run.start_x_m=89.0", "contact.model=hertz"]
+            .iter()
+            .chain(&scheme)
+            .map(|s| (*s).to_string())
+            .collect();
+        let s = railtrack::scenario::Scenario::load(None, &sets).unwrap();
+        let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
         sim.advance().unwrap();
-        lost_contact |= sim.collocation_forces_n()[0] == 0.0;
+        let before = ALLOCATIONS.with(Cell::get);
+        let mut lost_contact = false;
+        for _ in 0..2000 {
+            sim.advance().unwrap();
+            lost_contact |= sim.collocation_forces_n()[0] == 0.0;
+        }
+        let after = ALLOCATIONS.with(Cell::get);
+        assert!(lost_contact, "the window should include the flat impact");
+        assert_eq!(
+            after - before,
+            0,
+            "allocations during 2000 steps {scheme:?}"
+        );
     }
-    let after = ALLOCATIONS.with(Cell::get);
-    assert!(lost_contact, "the window should include the flat impact");
-    assert_eq!(after - before, 0, "allocations during 2000 steps");
 }
 
 #[test]

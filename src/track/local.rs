@@ -172,11 +172,18 @@ impl ModalTrack {
         let stepper = TrackStepper::new(&system, integrator, dt_s, max_wheels)?;
         let n = system.n_dof();
         let h = system.hanging.len();
+        // The Arnold–Brüls form keeps the end-of-step accelerations too: room for them once.
+        let acc = if stepper.coefficients().end_acceleration.is_some() {
+            n
+        } else {
+            0
+        };
         let zeros = || {
             let mut s = TrackState::zeros(n);
             s.load_x_m.reserve(max_wheels);
             s.load_n.reserve(max_wheels);
             s.support_n.resize(h, 0.0);
+            s.acc.reserve(acc);
             s
         };
         let support_laws = system.hanging.iter().map(|s| s.law(0.0, 0.0)).collect();
@@ -342,6 +349,9 @@ impl ModalTrack {
         s.load_x_m.reserve(m);
         s.load_n.reserve(m);
         s.support_n.reserve(self.system.hanging.len());
+        if self.stepper.coefficients().end_acceleration.is_some() {
+            s.acc.reserve(s.u.len());
+        }
         self.initial.clone_from(&s);
         self.state = s;
         self.pending = false;
