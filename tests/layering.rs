@@ -207,3 +207,73 @@ fn no_module_imports_a_module_that_imports_it_back() {
         }
     }
 }
+
+/// The functions of `text` (non-test code of one file) longer than `limit` lines, as
+/// `(name, lines)`: from the line of `fn name` to the closing brace at its indentation.
+fn long_functions(text: &str, limit: usize) -> Vec<(String, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let l = lines[i];
+        let t = l.trim_start();
+        let indent = &l[..l.len() - t.len()];
+        let sig = t
+            .trim_start_matches("pub(crate) ")
+            .trim_start_matches("pub(super) ")
+            .trim_start_matches("pub ")
+            .trim_start_matches("const ")
+            .trim_start_matches("unsafe ")
+            .trim_start_matches("extern \"C\" ");
+        if let Some(rest) = sig.strip_prefix("fn ") {
+            let name: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            // The signature ends at `{` (a body) or `;` (a declaration).
+            let mut j = i;
+            while j < lines.len()
+                && !lines[j].trim_end().ends_with('{')
+                && !lines[j].trim_end().ends_with(';')
+            {
+                j += 1;
+            }
+            if j < lines.len() && lines[j].trim_end().ends_with('{') {
+                let close = format!("{indent}}}");
+                if let Some(k) = (j + 1..lines.len()).find(|&k| lines[k].trim_end() == close) {
+                    let n = k - i + 1;
+                    if n > limit {
+                        out.push((name, n));
+                    }
+                }
+            }
+        }
+        i += 1;
+    }
+    out
+}
+
+#[test]
+fn no_function_outside_tests_is_longer_than_100_lines() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let mut long = Vec::new();
+    for f in &files {
+        for (name, n) in long_functions(&code(f), 100) {
+            long.push(format!("{} {name}: {n} lines", f.display()));
+        }
+    }
+    assert!(
+        long.is_empty(),
+        "functions over 100 lines:\n{}",
+        long.join("\n")
+    );
+    // The scanner finds a long function (it is not a test that cannot fail).
+    let body: String = (0..101).map(|k| format!("    let x{k} = {k};\n")).collect();
+    let sample = format!("fn long() {{\n{body}}}\nfn short() {{\n}}\n");
+    assert_eq!(
+        long_functions(&sample, 100),
+        vec![("long".to_string(), 103)]
+    );
+}
