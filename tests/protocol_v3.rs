@@ -566,20 +566,12 @@ fn a_killed_owner_frees_the_session_while_another_client_keeps_pinging() {
 
 #[test]
 fn clients_beyond_the_servers_limit_are_refused_with_busy_until_one_closes() {
-    use railtrack::cosim::{Client, ClientError, WaitMode};
+    use railtrack::cosim::ClientError;
     let name = instance("v3-max-clients");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
     cmd.args(["serve", "--instance", &name, "--max-clients", "2"]);
     let _server = common::LoggedChild::spawn(cmd);
-    let connect = || {
-        Client::builder()
-            .instance(&name)
-            .wait(WaitMode::Block)
-            .timeout(Duration::from_secs(10))
-            .connect_timeout(Duration::from_secs(20))
-            .connect()
-            .unwrap()
-    };
+    let connect = || blocking_client(&name).unwrap();
     let mut a = connect();
     let mut b = connect();
     a.ping().unwrap();
@@ -638,19 +630,12 @@ fn a_server_refuses_a_client_limit_out_of_range_by_name() {
 #[test]
 fn the_client_after_the_last_place_gets_a_clear_error_not_a_transport_code() {
     use railtrack::cosim::transport::{TransportError, MAX_CLIENTS};
-    use railtrack::cosim::{Client, ClientError, WaitMode};
+    use railtrack::cosim::{Client, ClientError};
     let name = instance("v3-no-room");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_railtrack"));
     cmd.args(["serve", "--instance", &name]);
     let _server = common::LoggedChild::spawn(cmd);
-    let connect = || {
-        Client::builder()
-            .instance(&name)
-            .wait(WaitMode::Block)
-            .timeout(Duration::from_secs(10))
-            .connect_timeout(Duration::from_secs(20))
-            .connect()
-    };
+    let connect = || blocking_client(&name);
     // The default admits MAX_CLIENTS − 1; the next is refused with BUSY by the server.
     let mut clients: Vec<Client> = (0..MAX_CLIENTS).map(|_| connect().unwrap()).collect();
     for c in &mut clients[..MAX_CLIENTS - 1] {
@@ -667,4 +652,16 @@ fn the_client_after_the_last_place_gets_a_clear_error_not_a_transport_code() {
         }
         other => panic!("client {} got {other:?}", MAX_CLIENTS + 1),
     }
+}
+
+/// A client of `instance` that blocks while it waits (many of them share two cores).
+fn blocking_client(
+    instance: &str,
+) -> Result<railtrack::cosim::Client, railtrack::cosim::ClientError> {
+    railtrack::cosim::Client::builder()
+        .instance(instance)
+        .wait(railtrack::cosim::WaitMode::Block)
+        .timeout(Duration::from_secs(10))
+        .connect_timeout(Duration::from_secs(20))
+        .connect()
 }

@@ -37,7 +37,6 @@ the wheel loads are iterated on the track's static answer (the four-point bogies
 depend on the rail), each time with Exudyn's static solver and the wheelsets held.
 """
 
-import argparse
 import math
 import sys
 import time
@@ -54,7 +53,7 @@ from exudyn.itemInterface import (CartesianSpringDamper, CoordinateConstraint, F
 import railtrack
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
-from vehicle_model import G, Law, flat_depth  # noqa: E402
+from vehicle_model import G, Law, client_arguments, flat_depth, scenario_of  # noqa: E402
 
 # Coordinates of a Rxyz node: x, y, z, then the rotations about x (roll), y (pitch), z (yaw).
 X, Y, Z, ROLL, PITCH, YAW = range(6)
@@ -367,19 +366,11 @@ def run(track, scenario, speed=None):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scenario", help="scenario TOML (default: the embedded one)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a scenario key (repeatable)")
-    ap.add_argument("--instance", help="couple to `railtrack serve --instance …` (default: embedded)")
-    ap.add_argument("--speed", type=float, help="km/h (default: the scenario's highest)")
+    ap = client_arguments(__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, help="CSV: t_s, contact_force_w<j>_n")
-    ap.add_argument("--shutdown", action="store_true", help="stop the server afterwards")
     args = ap.parse_args()
-    sc = railtrack.Scenario.load(args.scenario) if args.scenario else railtrack.Scenario.default()
-    sets = {"solver.integrator": "generalized-alpha", "solver.alpha_variant": "arnold-bruls"}
-    sets.update(kv.split("=", 1) for kv in args.set)
-    sc = sc.override({k: _parse(v) for k, v in sets.items()})
+    sc = scenario_of(railtrack, args, {"solver.integrator": "generalized-alpha",
+                                       "solver.alpha_variant": "arnold-bruls"})
     track = railtrack.Client(args.instance) if args.instance else railtrack.Track(sc)
     with track:
         t, forces, cost = run(track, sc, args.speed)
@@ -392,15 +383,6 @@ def main():
     print(f"{len(t) - 1} steps, {forces.shape[1]} wheels: max contact force "
           f"{forces.max() / 1e3:.1f} kN; {cost['step_s'] * 1e6:.0f} µs per step "
           f"({cost['exchange_s'] * 1e6:.0f} µs of it the exchange); wrote {args.out}")
-
-
-def _parse(v):
-    import tomllib
-
-    try:
-        return tomllib.loads(f"v = {v}")["v"]
-    except tomllib.TOMLDecodeError:
-        return v
 
 
 if __name__ == "__main__":

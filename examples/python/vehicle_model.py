@@ -5,9 +5,39 @@ The formulas are those of interfaces/PROTOCOL.md (client integration formulas) a
 railtrack::solver::StepCoefficients.
 """
 
+import argparse
 import math
+import tomllib
 
 G = 9.81
+
+
+def client_arguments(description):
+    """The command line every co-simulation example takes."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--scenario", help="scenario TOML (default: the embedded one)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a scenario key (repeatable)")
+    ap.add_argument("--instance", help="couple to `railtrack serve --instance …` (default: embedded)")
+    ap.add_argument("--speed", type=float, help="km/h (default: the scenario's highest)")
+    ap.add_argument("--shutdown", action="store_true", help="stop the server afterwards")
+    return ap
+
+
+def scenario_of(railtrack, args, defaults=None):
+    """The scenario of `--scenario` (or the embedded one) with `defaults`, then `--set`."""
+    sc = railtrack.Scenario.load(args.scenario) if args.scenario else railtrack.Scenario.default()
+    sets = dict(defaults or {})
+    sets.update(kv.split("=", 1) for kv in args.set)
+    return sc.override({k: toml_value(v) for k, v in sets.items()})
+
+
+def toml_value(v):
+    """A `--set` value as TOML reads it (a bare word stays a string)."""
+    try:
+        return tomllib.loads(f"v = {v}")["v"]
+    except tomllib.TOMLDecodeError:
+        return v
 
 
 def step_coefficients(integrator, theta, dt):

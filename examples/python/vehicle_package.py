@@ -14,14 +14,14 @@ with the rail's irregularity there (`rail_irregularity_end_m`). The CSV has the 
 contact force column of `railtrack run`'s history.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
 import railtrack
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from vehicle_model import G, Law, Vehicle, flat_depth, step_coefficients  # noqa: E402
+from vehicle_model import (G, Law, Vehicle, client_arguments, flat_depth,  # noqa: E402
+                           scenario_of, step_coefficients)
 
 
 def run(track, scenario, speed=None):
@@ -77,18 +77,10 @@ def run(track, scenario, speed=None):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scenario", help="scenario TOML (default: the embedded one)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a scenario key (repeatable)")
-    ap.add_argument("--instance", help="couple to `railtrack serve --instance …` (default: embedded)")
-    ap.add_argument("--speed", type=float, help="km/h (default: the scenario's highest)")
+    ap = client_arguments(__doc__.split("\n")[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--shutdown", action="store_true", help="stop the server afterwards")
     args = ap.parse_args()
-    sc = railtrack.Scenario.load(args.scenario) if args.scenario else railtrack.Scenario.default()
-    sets = dict(kv.split("=", 1) for kv in args.set)
-    sc = sc.override({k: _parse(v) for k, v in sets.items()})
+    sc = scenario_of(railtrack, args)
     track = railtrack.Client(args.instance) if args.instance else railtrack.Track(sc)
     with track:
         rows = run(track, sc, args.speed)
@@ -99,15 +91,6 @@ def main():
         for r in rows:
             f.write(",".join(repr(v) for v in r) + "\n")
     print(f"{len(rows) - 1} steps: max contact force {max(r[2] for r in rows) / 1e3:.1f} kN; wrote {args.out}")
-
-
-def _parse(v):
-    import tomllib
-
-    try:
-        return tomllib.loads(f"v = {v}")["v"]
-    except tomllib.TOMLDecodeError:
-        return v
 
 
 if __name__ == "__main__":

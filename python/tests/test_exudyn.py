@@ -6,9 +6,7 @@ message, unless RAILTRACK_REQUIRE_EXUDYN is set (`.ci/run`).
 """
 
 import os
-import subprocess
 import sys
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +16,7 @@ import railtrack
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "examples" / "exudyn"))
+from served import cli, served  # noqa: E402
 
 try:
     import exudyn  # noqa: F401
@@ -32,16 +31,6 @@ def _needs_exudyn():
         if os.environ.get("RAILTRACK_REQUIRE_EXUDYN"):
             pytest.fail("RAILTRACK_REQUIRE_EXUDYN is set, but exudyn cannot be imported")
         pytest.skip("exudyn is not installed (pip install exudyn==1.13.6, CPython 3.11)")
-
-
-def cli():
-    exe = os.environ.get("RAILTRACK_BIN")
-    if exe:
-        return exe
-    exe = ROOT / "target" / "release" / "railtrack"
-    if not exe.exists():
-        pytest.skip("no railtrack executable (set RAILTRACK_BIN or cargo build --release)")
-    return str(exe)
 
 
 # Short runs of the seed's flat impact (the flat meets the rail at 0.5 m after the start at
@@ -106,21 +95,9 @@ def test_exudyn_full_car_rolling_on_two_rails_equals_the_built_in_car_embedded_a
           f"{cost['step_s'] * 1e6:.0f} µs per step")
     assert err <= 1e-9
 
-    scenario_file = tmp_path / "scenario.toml"
-    scenario_file.write_text(sc.show())
-    instance = f"pytest-exudyn-{uuid.uuid4().hex[:12]}"
-    server = subprocess.Popen([cli(), "serve", str(scenario_file), "--instance", instance, "--quiet"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        with railtrack.Client(instance, timeout_s=20.0) as client:
-            _, served, cost = vehicle_exudyn.run(client, sc)
-            client.shutdown()
-        server.wait(timeout=20)
-    finally:
-        if server.poll() is None:
-            server.kill()
-            server.wait()
-    err = error(served, ref)
+    with served(cli(), sc, tmp_path, "pytest-exudyn") as client:
+        _, forces, cost = vehicle_exudyn.run(client, sc)
+    err = error(forces, ref)
     print(f"Exudyn full car, served: max |ΔQ| = {err:.2e} of the peak, "
           f"{cost['step_s'] * 1e6:.0f} µs per step ({cost['exchange_s'] * 1e6:.0f} µs exchange)")
     assert err <= 1e-9

@@ -5,8 +5,6 @@ The command line is `RAILTRACK_BIN` (set by `cargo test`'s tests/python_package.
 """
 
 import csv
-import os
-import shutil
 import subprocess
 import sys
 import time
@@ -21,18 +19,9 @@ import railtrack
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "examples" / "python"))
 import vehicle_package  # noqa: E402
+from served import cli, served  # noqa: E402
 
 SHORT = {"run.speeds_kmh": [300], "run.start_x_m": 88.0, "solver.duration_s": 0.03}
-
-
-def cli():
-    exe = os.environ.get("RAILTRACK_BIN") or shutil.which("railtrack")
-    if exe:
-        return exe
-    exe = ROOT / "target" / "release" / "railtrack"
-    if not exe.exists():
-        pytest.skip("no railtrack executable (set RAILTRACK_BIN or cargo build --release)")
-    return str(exe)
 
 
 def sets(over):
@@ -181,20 +170,8 @@ def test_checkpoint_restore_and_errors():
 
 def test_client_of_a_server_reproduces_the_in_process_run(tmp_path):
     sc = railtrack.Scenario.default().override(SHORT)
-    scenario_file = tmp_path / "scenario.toml"
-    scenario_file.write_text(sc.show())
-    instance = f"pytest-{uuid.uuid4().hex[:12]}"
-    server = subprocess.Popen([cli(), "serve", str(scenario_file), "--instance", instance, "--quiet"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        with railtrack.Client(instance, timeout_s=20.0) as client:
-            rows = vehicle_package.run(client, sc)
-            client.shutdown()
-        server.wait(timeout=20)
-    finally:
-        if server.poll() is None:
-            server.kill()
-            server.wait()
+    with served(cli(), sc, tmp_path) as client:
+        rows = vehicle_package.run(client, sc)
     ref = railtrack.run(sc)[0].history["contact_force_n"]
     err = _max_error(rows, ref)
     print(f"client: max |ΔQ| = {err:.2e} of the peak")

@@ -692,11 +692,7 @@ impl Model {
                 self.vals[l.range(Var::Input).start + j] = v;
             }
         }
-        self.x_prev
-            .copy_from_slice(&self.vals[l.range(Var::WheelX)]);
-        self.inp_prev
-            .copy_from_slice(&self.vals[l.range(Var::Input)]);
-        self.sync_time();
+        self.communication_point(&l);
         Ok(())
     }
 
@@ -759,12 +755,18 @@ impl Model {
         for i in 0..m {
             self.internal_step(&l, i, m)?;
         }
+        self.communication_point(&l);
+        Ok(())
+    }
+
+    /// A communication point: the wheels' positions and inputs become the previous ones of the
+    /// next step, and the time follows the steps.
+    fn communication_point(&mut self, l: &Layout) {
         self.x_prev
             .copy_from_slice(&self.vals[l.range(Var::WheelX)]);
         self.inp_prev
             .copy_from_slice(&self.vals[l.range(Var::Input)]);
         self.sync_time();
-        Ok(())
     }
 
     /// The number of internal steps of a communication step from `t` of length `h`, once the
