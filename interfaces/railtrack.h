@@ -180,6 +180,10 @@ int railtrack_step(railtrack_t *h, uint32_t flags, const double *x_m, const doub
  * too small buf: RAILTRACK_ERR_BUFFER and the size needed). Client handles:
  * RAILTRACK_ERR_UNSUPPORTED. */
 int railtrack_checkpoint(railtrack_t *h, uint8_t *buf, size_t cap, size_t *len);
+/* Embedded handles: back to the state of buf[len], a checkpoint of this track. Bytes that are
+ * not one (too short, truncated, damaged: a checksum mismatch, another format or track) give
+ * RAILTRACK_ERR_REFUSED with the reason in railtrack_last_error, and nothing changes; a NULL
+ * buf gives RAILTRACK_ERR_ARGUMENT. */
 int railtrack_restore(railtrack_t *h, const uint8_t *buf, size_t len);
 
 int railtrack_reset(railtrack_t *h);    /* back to the state of the handshake */

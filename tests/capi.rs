@@ -125,6 +125,9 @@ int main(void) {
     printf("integrator %u %.3f %.6f %.3f %.3f\n", info.kind, info.theta, info.beta, info.gamma,
            info.alpha);
     railtrack_close(h);
+    /* a bad instance name is the caller's argument, not a transport failure */
+    railtrack_t *c = NULL;
+    if (railtrack_open_client("no spaces allowed", 0.1, &c) != RAILTRACK_ERR_ARGUMENT) return 29;
     return 0;
 }
 "#,

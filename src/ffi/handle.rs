@@ -49,6 +49,10 @@ fn fail<T>(kind: HandleErrorKind, message: impl Into<String>) -> Result<T, Handl
 impl From<ClientError> for HandleError {
     fn from(e: ClientError) -> Self {
         let kind = match &e {
+            // The caller's own argument, not the transport's failure.
+            ClientError::Transport(crate::cosim::transport::TransportError::InstanceName(..)) => {
+                HandleErrorKind::Argument
+            }
             ClientError::Transport(_) => HandleErrorKind::Transport,
             ClientError::Refused { .. } => HandleErrorKind::Refused,
             ClientError::InvalidArgument(_) => HandleErrorKind::Argument,
