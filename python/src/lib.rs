@@ -13,7 +13,7 @@ use railtrack::cosim::{TransportConfig, WaitMode};
 use railtrack::ffi::{HandleError, HandleErrorKind, TrackHandle};
 use railtrack::scenario::Scenario;
 use railtrack::study::{CaseRecord, Study, StudySource};
-use railtrack::track::{Coupling, StepOutput, WheelAnswer};
+use railtrack::track::{Coupling, ProbeAnswer, StepOutput, WheelAnswer};
 use std::sync::{Arc, Mutex, OnceLock};
 
 fn scenario(text: Option<&str>, name: &str, sets: &[String]) -> PyResult<Scenario> {
@@ -232,20 +232,6 @@ fn coupling(code: u32) -> PyResult<Coupling> {
 
 /// Every answer of a start or a step, by name: per-wheel lists, the compliances (n × n,
 /// row-major), the probe rows (`PROBE_COLUMNS`) and whether `next_*` were prepared.
-/// A probe's answer in the order of `PROBE_COLUMNS`.
-fn probe_row(p: &railtrack::track::ProbeAnswer) -> [f64; 8] {
-    [
-        p.x_m,
-        p.rail_disp_m,
-        p.rail_vel_m_s,
-        p.rail_acc_m_s2,
-        p.sleeper_disp_m,
-        p.sleeper_vel_m_s,
-        p.sleeper_acc_m_s2,
-        f64::from(p.rail),
-    ]
-}
-
 fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let per = |f: fn(&WheelAnswer) -> f64| o.wheels.iter().map(f).collect::<Vec<f64>>();
@@ -271,7 +257,7 @@ fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> 
         )?;
         d.set_item("next_compliance", o.next_compliance.clone())?;
     }
-    let probes: Vec<[f64; 8]> = o.probes.iter().map(probe_row).collect();
+    let probes: Vec<[f64; 8]> = o.probes.iter().map(ProbeAnswer::row).collect();
     d.set_item("probes", probes)?;
     Ok(d)
 }
@@ -514,7 +500,7 @@ impl Handle {
         }
         for (k, p) in o.probes.iter().enumerate() {
             let b = c0 + 2 * n * n + 8 * k;
-            out[b..b + 8].copy_from_slice(&probe_row(p));
+            out[b..b + 8].copy_from_slice(&p.row());
         }
         Ok(o.prepared)
     }

@@ -48,7 +48,7 @@ pub const RAILTRACK_ERR_UNSUPPORTED: c_int = -7;
 
 /// Columns of one probe row of [`StepOutputs::probes`]: `x_m, rail_disp_m, rail_vel_m_s,
 /// rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s, sleeper_acc_m_s2, rail`.
-pub const PROBE_COLUMNS: usize = 8;
+pub const PROBE_COLUMNS: usize = crate::track::ProbeAnswer::COLUMNS;
 
 thread_local! {
     static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
@@ -489,16 +489,7 @@ unsafe fn write_outputs(o: &StepOutput, outputs: *const StepOutputs) {
     let rows = o.probes.len().min(d.probe_capacity as usize);
     if let Some(v) = unsafe { out(d.probes, rows * PROBE_COLUMNS) } {
         for (row, p) in v.chunks_exact_mut(PROBE_COLUMNS).zip(&o.probes) {
-            row.copy_from_slice(&[
-                p.x_m,
-                p.rail_disp_m,
-                p.rail_vel_m_s,
-                p.rail_acc_m_s2,
-                p.sleeper_disp_m,
-                p.sleeper_vel_m_s,
-                p.sleeper_acc_m_s2,
-                f64::from(p.rail),
-            ]);
+            row.copy_from_slice(&p.row());
         }
     }
 }

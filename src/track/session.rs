@@ -266,6 +266,28 @@ pub struct ProbeAnswer {
     pub rail: u8,
 }
 
+impl ProbeAnswer {
+    /// Values of [`Self::row`].
+    pub const COLUMNS: usize = 8;
+
+    /// The answer as one row of numbers, as the C ABI and the Python package lay probes out:
+    /// `x_m, rail_disp_m, rail_vel_m_s, rail_acc_m_s2, sleeper_disp_m, sleeper_vel_m_s,
+    /// sleeper_acc_m_s2, rail`.
+    #[must_use]
+    pub fn row(&self) -> [f64; Self::COLUMNS] {
+        [
+            self.x_m,
+            self.rail_disp_m,
+            self.rail_vel_m_s,
+            self.rail_acc_m_s2,
+            self.sleeper_disp_m,
+            self.sleeper_vel_m_s,
+            self.sleeper_acc_m_s2,
+            f64::from(self.rail),
+        ]
+    }
+}
+
 /// The answer of a start or a step, owned by the session and overwritten by the next call.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StepOutput {
