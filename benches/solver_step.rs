@@ -11,12 +11,17 @@ fn main() {
 }
 
 fn setup(length_m: f64, epb: usize) -> InProcess {
+    setup_with(length_m, epb, |_| {})
+}
+
+fn setup_with(length_m: f64, epb: usize, configure: impl Fn(&mut Scenario)) -> InProcess {
     let s = Scenario::paper2016_with(|s| {
         s.track.length_m = length_m;
         s.track.elements_per_bay = epb;
         s.run.start_x_m = length_m / 2.0;
         s.run.probe_x_m = length_m / 2.0;
         s.solver.duration_s = 1.0;
+        configure(s);
     })
     .unwrap();
     // 0.1 km/h: the wheel moves 2.8 µm per step, so any number of iterations stays on the track;
@@ -27,6 +32,31 @@ fn setup(length_m: f64, epb: usize) -> InProcess {
 #[divan::bench(args = [1, 2, 4])]
 fn step_100m(bencher: Bencher, epb: usize) {
     let mut sim = setup(100.2, epb);
+    bencher.bench_local(|| sim.advance().unwrap());
+}
+
+/// The whole coupled step of the 3-D track (`track.model = "3d"`) under one wheel: the vertical
+/// step of `step_100m` and the lateral–torsional one beside it.
+#[divan::bench(args = [1, 2, 4])]
+fn step_100m_3d(bencher: Bencher, epb: usize) {
+    let mut sim = setup_with(100.2, epb, |s| {
+        s.track.model = railtrack::scenario::model::TrackModel::ThreeD;
+    });
+    bencher.bench_local(|| sim.advance().unwrap());
+}
+
+/// A wheelset on two rails (`track.rails = 2`: the symmetric and the antisymmetric part), the
+/// vertical and the 3-D track.
+#[divan::bench(args = ["vertical", "3d"])]
+fn step_100m_two_rails(bencher: Bencher, model: &str) {
+    let model = match model {
+        "3d" => railtrack::scenario::model::TrackModel::ThreeD,
+        _ => railtrack::scenario::model::TrackModel::Vertical,
+    };
+    let mut sim = setup_with(100.2, 1, |s| {
+        s.track.rails = 2;
+        s.track.model = model;
+    });
     bencher.bench_local(|| sim.advance().unwrap());
 }
 

@@ -393,20 +393,16 @@ fn the_3d_track_refuses_what_it_does_not_solve_with_the_key_value_and_range() {
             "track.pad.lateral_stiffness_n_m",
         ),
         (
-            vec!["run", "--set", "track.model=3d"],
-            "the time-stepping track solves the vertical track only so far",
-        ),
-        (
             vec!["serve", "--set", "track.model=3d", "--instance", "cli-3d-refused"],
-            "railtrack serve solves the vertical track only so far",
+            "railtrack serve carries the vertical track only so far",
         ),
         (
             vec!["cosim-demo", "--set", "track.model=3d", "--out", "/nonexistent/cli-3d"],
-            "railtrack cosim-demo solves the vertical track only so far",
+            "railtrack cosim-demo carries the vertical track only so far",
         ),
         (
             vec!["vehicle", "--set", "track.model=3d", "--out", "/nonexistent/cli-3d.csv"],
-            "railtrack vehicle solves the vertical track only so far",
+            "railtrack vehicle carries the vertical track only so far",
         ),
     ] {
         // A command that would start serving must refuse before it does: under a timeout.
@@ -429,6 +425,36 @@ fn the_3d_track_refuses_what_it_does_not_solve_with_the_key_value_and_range() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn run_on_the_3d_track_writes_the_lateral_columns() {
+    let out = temp_dir("run-3d");
+    let o = railtrack()
+        .args(["run", "--no-plots", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "track.model=3d",
+            "--set",
+            "run.speeds_kmh=[300]",
+            "--set",
+            "solver.duration_s=0.01",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("300kmh").join("history.csv")).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.ends_with(
+            "rail_moment_probe_n_m,lateral_force_n,rail_lat_disp_contact_m,\
+             rail_roll_contact_rad,rail_lat_disp_probe_m,rail_lat_acc_probe_m_s2"
+        ),
+        "{header}"
+    );
+    assert_eq!(text.lines().count(), 102);
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

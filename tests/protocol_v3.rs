@@ -388,6 +388,7 @@ fn a_client_learns_the_servers_scheme_from_the_handshake_answer() {
             static_load_n: 84e3,
             radius_m: 0.458,
             rail: 0,
+            ..WheelSetup::default()
         }];
         client
             .start(

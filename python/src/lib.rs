@@ -86,20 +86,31 @@ fn run<'py>(
                 .collect::<Result<Vec<_>, String>>()
         })
         .map_err(PyRuntimeError::new_err)?;
-    let cols: Vec<String> = railtrack::sim::HistoryRow::COLUMNS
-        .iter()
-        .map(|s| (*s).to_string())
-        .collect();
+    let base = railtrack::sim::HistoryRow::COLUMNS;
+    let lateral = railtrack::sim::LateralRow::COLUMNS;
     let mut out = Vec::new();
     for (v, r) in speeds.iter().zip(runs) {
-        let data = (0..cols.len())
+        // The 3-D track's columns follow the vertical ones, as in history.csv.
+        let with_lateral = !r.lateral.is_empty();
+        let cols: Vec<String> = base
+            .iter()
+            .chain(if with_lateral { &lateral[..] } else { &[] })
+            .map(|s| (*s).to_string())
+            .collect();
+        let mut data: Vec<Bound<'py, PyBytes>> = (0..base.len())
             .map(|c| column_bytes(py, r.history.iter().map(|h| h.values()[c])))
             .collect();
+        if with_lateral {
+            data.extend(
+                (0..lateral.len())
+                    .map(|c| column_bytes(py, r.lateral.iter().map(|h| h.values()[c]))),
+            );
+        }
         let summary = serde_json::to_string(&r.summary)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         out.push((
             *v,
-            cols.clone(),
+            cols,
             data,
             summary,
             r.n_wheels,

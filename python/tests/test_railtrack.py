@@ -102,6 +102,18 @@ def test_static_and_receptance_equal_the_command_line(tmp_path):
         railtrack.static(loads=[(1e6, 1.0)])
 
 
+def test_3d_run_has_the_lateral_columns_of_the_command_line(tmp_path):
+    over = {**SHORT, "track.model": "3d"}
+    (r,) = railtrack.run(overrides=over)
+    subprocess.run([cli(), "run", "--no-plots", "--out", str(tmp_path), *sets(over)],
+                   check=True, capture_output=True)
+    ref = read_csv(tmp_path / "300kmh" / "history.csv")
+    assert "rail_lat_disp_probe_m" in ref and "rail_roll_contact_rad" in ref
+    assert list(r.history) == list(ref)
+    for k in ref:
+        np.testing.assert_array_equal(r.history[k], ref[k], err_msg=k)
+
+
 def test_3d_static_and_receptance_equal_the_command_line(tmp_path):
     three_d = {"track.model": "3d"}
     rail, sleepers = railtrack.static(loads=[(90.0, 1e5, 0, 2e4, 0.01)], overrides=three_d)

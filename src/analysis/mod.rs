@@ -128,9 +128,7 @@ impl StaticResult {
     }
 }
 
-/// Largest contact offset `|e|` from the rail's centre line a load may have, m (a rail head is
-/// 65–75 mm wide).
-pub const MAX_CONTACT_OFFSET_M: f64 = 0.05;
+pub use crate::track::lateral::MAX_CONTACT_OFFSET_M;
 
 /// A static point load: its vertical force on a rail and, on the 3-D track, its lateral force
 /// on the running surface and the contact point's offset from the rail's centre line.

@@ -162,7 +162,7 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
         std::fs::create_dir_all(&dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let csv = dir.join("history.csv");
-        output::write_history_csv_wheels(&csv, &run.history, run.n_wheels, &run.wheel_forces_n)
+        output::write_run_history(&csv, &run)
             .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
         let s = &run.summary;
         out!(

@@ -86,6 +86,7 @@ impl Session {
     /// A probe off the track, a rail profile that cannot be read, or a singular effective
     /// stiffness.
     pub fn new(scenario: &Scenario, server_wait: u32) -> Result<Self, TrackError> {
+        crate::track::system::require_vertical(&scenario.track, "the co-simulation protocol")?;
         Ok(Self {
             track: TrackSession::new(scenario, MAX_WHEELS)?,
             server_wait,
@@ -398,6 +399,7 @@ impl Session {
                 static_load_n: w.static_load_n,
                 radius_m: w.radius_m,
                 rail: w.rail as u8,
+                ..WheelSetup::default()
             });
             self.next_x.push(w.next_x_m);
         }

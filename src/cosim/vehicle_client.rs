@@ -222,6 +222,7 @@ impl<E: Exchange> TrackSide for RemoteTrack<'_, E> {
                 static_load_n: loads_n[j],
                 radius_m,
                 rail: self.rails[j],
+                ..WheelSetup::default()
             })
             .collect();
         let setup = SessionSetup {

@@ -114,6 +114,7 @@ pub fn wheel_step(w: &super::protocol::WheelInput) -> WheelStep {
         irregularity_m: w.irregularity_m,
         force_n: w.force_n,
         next_x_m: w.next_x_m,
+        ..WheelStep::default()
     }
 }
 
@@ -138,6 +139,7 @@ pub fn read_answer(resp: &Response, out: &mut StepOutput) {
             rail_irregularity_m: w.rail_irregularity_m,
             next_rail_irregularity_m: w.next_rail_irregularity_m,
             rail_irregularity_end_m: w.rail_irregularity_end_m,
+            ..WheelAnswer::default()
         }));
     out.compliance.clear();
     out.compliance.extend_from_slice(&resp.compliance[..n * n]);

@@ -97,10 +97,12 @@ impl TrackHandle {
     /// # Errors
     /// A track that cannot be built (a probe off the track, a profile that cannot be read).
     pub fn embedded(scenario: &Scenario) -> Result<Self, HandleError> {
-        let s = TrackSession::new(scenario, MAX_WHEELS).map_err(|e| HandleError {
-            kind: HandleErrorKind::Scenario,
-            message: e.to_string(),
-        })?;
+        let s = crate::track::system::require_vertical(&scenario.track, "the track handle")
+            .and_then(|()| TrackSession::new(scenario, MAX_WHEELS))
+            .map_err(|e| HandleError {
+                kind: HandleErrorKind::Scenario,
+                message: e.to_string(),
+            })?;
         Ok(Self::with(Backend::Embedded(Box::new(s))))
     }
 
@@ -304,6 +306,7 @@ impl TrackHandle {
             static_load_n: static_load_n[j],
             radius_m,
             rail: self.rails.get(j).copied().unwrap_or(0),
+            ..WheelSetup::default()
         }));
         let setup = SessionSetup {
             wheels: &self.setup,

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::sim::{HistoryRow, RunSummary};
+use crate::sim::{HistoryRow, LateralRow, RunSummary, SpeedRun};
 
 /// `summary.json`: one entry per speed.
 #[derive(Debug, Clone, Serialize)]
@@ -50,12 +50,52 @@ pub fn write_history_csv_wheels(
     n_wheels: usize,
     wheel_forces_n: &[f64],
 ) -> std::io::Result<()> {
+    write_history(path, rows, n_wheels, wheel_forces_n, &[], &[])
+}
+
+/// Writes a run's `history.csv`: the columns of [`write_history_csv_wheels`], then on a 3-D
+/// track [`LateralRow::COLUMNS`] and, for a vehicle of more than one wheel,
+/// `lateral_force_w<j>_n` for every wheel.
+///
+/// # Errors
+/// I/O errors.
+pub fn write_run_history(path: &Path, run: &SpeedRun) -> std::io::Result<()> {
+    write_history(
+        path,
+        &run.history,
+        run.n_wheels,
+        &run.wheel_forces_n,
+        &run.lateral,
+        &run.lateral_forces_n,
+    )
+}
+
+fn write_history(
+    path: &Path,
+    rows: &[HistoryRow],
+    n_wheels: usize,
+    wheel_forces_n: &[f64],
+    lateral: &[LateralRow],
+    lateral_forces_n: &[f64],
+) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     let per_wheel = n_wheels > 1 && wheel_forces_n.len() == rows.len() * n_wheels;
+    let with_lateral = !lateral.is_empty() && lateral.len() == rows.len();
+    let lateral_per_wheel =
+        with_lateral && n_wheels > 1 && lateral_forces_n.len() == rows.len() * n_wheels;
     let mut header = HistoryRow::COLUMNS.join(",");
     if per_wheel {
         for j in 0..n_wheels {
             header.push_str(&format!(",contact_force_w{j}_n"));
+        }
+    }
+    if with_lateral {
+        header.push(',');
+        header.push_str(&LateralRow::COLUMNS.join(","));
+    }
+    if lateral_per_wheel {
+        for j in 0..n_wheels {
+            header.push_str(&format!(",lateral_force_w{j}_n"));
         }
     }
     writeln!(w, "{header}")?;
@@ -66,8 +106,18 @@ pub fn write_history_csv_wheels(
         } else {
             &[]
         };
+        let lat = if with_lateral {
+            lateral[i].values().to_vec()
+        } else {
+            Vec::new()
+        };
+        let lat_wheels = if lateral_per_wheel {
+            &lateral_forces_n[i * n_wheels..(i + 1) * n_wheels]
+        } else {
+            &[]
+        };
         let mut first = true;
-        for &x in v.iter().chain(extra) {
+        for &x in v.iter().chain(extra).chain(&lat).chain(lat_wheels) {
             if !first {
                 w.write_all(b",")?;
             }

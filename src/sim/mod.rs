@@ -25,6 +25,7 @@ use crate::scenario::vehicle::{
     builtin, LinearVehicle, VehicleError, VehicleState, VehicleStepper,
 };
 use crate::scenario::Scenario;
+use crate::track::lateral_part::LateralValues;
 use crate::track::{
     Coupling, ProbeValues, SessionSetup, StepError, StepInput, TrackSession, WheelSetup, WheelStep,
 };
@@ -112,6 +113,19 @@ pub trait TrackSide {
 
     /// The (first) probe in the committed state.
     fn probe(&self) -> ProbeValues;
+
+    /// A 3-D track: the lateral displacement of the running surface (m) and the roll (rad) of
+    /// the rail under wheel `j` at its last reported position. `None`: a vertical track (or a
+    /// track side that does not report them).
+    #[allow(unused_variables)]
+    fn rail_lateral(&self, j: usize) -> Option<(f64, f64)> {
+        None
+    }
+
+    /// A 3-D track: the (first) probe's lateral and roll motion in the committed state.
+    fn lateral_probe(&self) -> Option<LateralValues> {
+        None
+    }
 }
 
 /// Errors of a coupled run.
@@ -534,6 +548,29 @@ impl<T: TrackSide> Coupled<T> {
         self.wheels.laws[j].force(z - w - r)
     }
 
+    /// Lateral force of wheel `j` on its rail in the current state, N (towards rail 1; 0 for
+    /// the vertical vehicles).
+    #[must_use]
+    pub fn lateral_force_n(&self, j: usize) -> f64 {
+        let _ = j;
+        0.0
+    }
+
+    /// The 3-D track's columns of the history row of the current state (`None` on a vertical
+    /// track).
+    #[must_use]
+    pub fn lateral_row(&self) -> Option<LateralRow> {
+        let p = self.track.lateral_probe()?;
+        let (v, phi) = self.track.rail_lateral(0)?;
+        Some(LateralRow {
+            lateral_force_n: self.lateral_force_n(0),
+            rail_lat_disp_contact_m: v,
+            rail_roll_contact_rad: phi,
+            rail_lat_disp_probe_m: p.lat_disp_m,
+            rail_lat_acc_probe_m_s2: p.lat_acc_m_s2,
+        })
+    }
+
     /// The history row of the current state.
     #[must_use]
     pub fn row(&self) -> HistoryRow {
@@ -693,6 +730,46 @@ impl HistoryRow {
     }
 }
 
+/// The 3-D track's columns of one row of `history.csv` (after the per-wheel contact forces;
+/// the columns, in order, are the field names).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LateralRow {
+    /// Lateral force of the leading wheel on its rail, N (towards rail 1).
+    pub lateral_force_n: f64,
+    /// Lateral displacement of the running surface under the leading wheel, m (towards
+    /// rail 1).
+    pub rail_lat_disp_contact_m: f64,
+    /// Roll of the rail under the leading wheel, rad (the head towards rail 1 positive).
+    pub rail_roll_contact_rad: f64,
+    /// Lateral displacement of the running surface at the probe (rail 0), m.
+    pub rail_lat_disp_probe_m: f64,
+    /// Its lateral acceleration, m/s².
+    pub rail_lat_acc_probe_m_s2: f64,
+}
+
+impl LateralRow {
+    /// Column names.
+    pub const COLUMNS: [&'static str; 5] = [
+        "lateral_force_n",
+        "rail_lat_disp_contact_m",
+        "rail_roll_contact_rad",
+        "rail_lat_disp_probe_m",
+        "rail_lat_acc_probe_m_s2",
+    ];
+
+    /// The values in column order.
+    #[must_use]
+    pub fn values(&self) -> [f64; 5] {
+        [
+            self.lateral_force_n,
+            self.rail_lat_disp_contact_m,
+            self.rail_roll_contact_rad,
+            self.rail_lat_disp_probe_m,
+            self.rail_lat_acc_probe_m_s2,
+        ]
+    }
+}
+
 /// Peak values of one run (an entry of `summary.json`); maxima are of absolute values at the
 /// probe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -742,6 +819,11 @@ pub struct SpeedRun {
     pub wheel_offsets_m: Vec<f64>,
     /// Rail of every wheel (0 or 1), leading wheel first.
     pub wheel_rails: Vec<u8>,
+    /// 3-D track: the lateral columns of every row (empty on a vertical track).
+    pub lateral: Vec<LateralRow>,
+    /// 3-D track: lateral force of every wheel at every row, N, row-major (empty on a
+    /// vertical track).
+    pub lateral_forces_n: Vec<f64>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
 }
@@ -753,6 +835,10 @@ pub struct Recorded {
     pub history: Vec<HistoryRow>,
     /// Contact force of every wheel at every row, N, row-major.
     pub wheel_forces_n: Vec<f64>,
+    /// 3-D track: the lateral columns of every row (empty on a vertical track).
+    pub lateral: Vec<LateralRow>,
+    /// 3-D track: lateral force of every wheel at every row, N, row-major.
+    pub lateral_forces_n: Vec<f64>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
 }
@@ -772,8 +858,17 @@ pub fn run_coupled<T: TrackSide>(
     sim.plan_steps(total);
     let mut history = Vec::with_capacity(total + 1);
     let mut forces = Vec::with_capacity((total + 1) * m);
-    history.push(sim.row());
-    forces.extend((0..m).map(|j| sim.reported_force_n(j)));
+    let mut lateral = Vec::new();
+    let mut lateral_forces = Vec::new();
+    let mut record = |sim: &Coupled<T>, history: &mut Vec<HistoryRow>, forces: &mut Vec<f64>| {
+        history.push(sim.row());
+        forces.extend((0..m).map(|j| sim.reported_force_n(j)));
+        if let Some(l) = sim.lateral_row() {
+            lateral.push(l);
+            lateral_forces.extend((0..m).map(|j| sim.lateral_force_n(j)));
+        }
+    };
+    record(sim, &mut history, &mut forces);
     let mut warning = None;
     for k in 0..total {
         if let Some(x) = sim.next_step_off_track() {
@@ -788,8 +883,7 @@ pub fn run_coupled<T: TrackSide>(
             break;
         }
         sim.advance()?;
-        history.push(sim.row());
-        forces.extend((0..m).map(|j| sim.reported_force_n(j)));
+        record(sim, &mut history, &mut forces);
         if k % 500 == 0 {
             progress(k, total);
         }
@@ -798,6 +892,8 @@ pub fn run_coupled<T: TrackSide>(
     Ok(Recorded {
         history,
         wheel_forces_n: forces,
+        lateral,
+        lateral_forces_n: lateral_forces,
         warning,
     })
 }
@@ -817,6 +913,8 @@ pub fn run_speed(
     let Recorded {
         history,
         wheel_forces_n: forces,
+        lateral,
+        lateral_forces_n,
         warning,
     } = run_coupled(&mut sim, total, speed_kmh, progress)?;
     let m = sim.n_wheels();
@@ -850,6 +948,8 @@ pub fn run_speed(
         wheel_forces_n: forces,
         wheel_offsets_m: v.wheel_offsets_m.clone(),
         wheel_rails,
+        lateral,
+        lateral_forces_n,
         warning,
     })
 }
@@ -977,6 +1077,7 @@ impl TrackSide for SessionTrack {
             static_load_n: loads_n[j],
             radius_m,
             rail: self.rails[j],
+            ..WheelSetup::default()
         }));
         let next_x_m = next_x_c
             .iter()
@@ -1046,6 +1147,18 @@ impl TrackSide for SessionTrack {
 
     fn rail_disp(&self) -> &[f64] {
         &self.rail_disp[..self.session.n_wheels()]
+    }
+
+    fn rail_lateral(&self, j: usize) -> Option<(f64, f64)> {
+        if !self.session.track().is_3d() {
+            return None;
+        }
+        let w = self.session.output().wheels.get(j)?;
+        Some((w.rail_lat_disp_m, w.rail_roll_rad))
+    }
+
+    fn lateral_probe(&self) -> Option<LateralValues> {
+        self.session.lateral_probe_values().first().copied()
     }
 
     fn probe(&self) -> ProbeValues {

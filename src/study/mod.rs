@@ -1002,13 +1002,8 @@ fn run_and_write_case(study: &Study, out: &Path, id: usize) -> Result<CaseRecord
         std::fs::create_dir_all(&dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let tmp = dir.join(format!(".history.csv.{}.tmp", std::process::id()));
-        crate::output::write_history_csv_wheels(
-            &tmp,
-            &run.history,
-            run.n_wheels,
-            &run.wheel_forces_n,
-        )
-        .map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+        crate::output::write_run_history(&tmp, &run)
+            .map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
         let dst = dir.join("history.csv");
         std::fs::rename(&tmp, &dst).map_err(|e| format!("cannot write {}: {e}", dst.display()))?;
     }

@@ -42,6 +42,10 @@ use crate::track::fem::{
 };
 use crate::track::system::{TrackError, COMPLIANCE_TAIL_TOL};
 
+/// Largest contact offset `|e|` from the rail's centre line a load may have, m (a rail head is
+/// 65–75 mm wide).
+pub const MAX_CONTACT_OFFSET_M: f64 = 0.05;
+
 /// Half-bandwidth of the lateral–torsional matrices, whatever the mesh density: an element
 /// couples `v, θ_z, φ` of its two nodes, with a sleeper's lateral DOF between them.
 pub const LATERAL_HALF_BANDWIDTH: usize = 6;
@@ -517,7 +521,18 @@ impl LateralStepper {
         dt_s: f64,
         max_points: usize,
     ) -> Result<Self, TrackError> {
-        let coeffs = integrator.coefficients(dt_s);
+        Self::with_coefficients(matrices, integrator.coefficients(dt_s), max_points)
+    }
+
+    /// As [`Self::new`], for the constants of a step (a refactorization of another stretch).
+    ///
+    /// # Errors
+    /// A `K̂` that is not positive definite.
+    pub fn with_coefficients(
+        matrices: &LateralMatrices,
+        coeffs: StepCoefficients,
+        max_points: usize,
+    ) -> Result<Self, TrackError> {
         let khat = BandMatrix::combine(
             1.0,
             &matrices.stiffness,

@@ -5,8 +5,10 @@
 use super::ProbeValues;
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
-use crate::scenario::model::Track;
+use crate::scenario::model::{Track, TrackModel};
 use crate::track::fem::{RailFunctional, RailPoint};
+use crate::track::lateral::{LateralLoad, LateralState, SleeperLateral};
+use crate::track::lateral_part::{LateralPart, LateralValues};
 
 /// A point of the line whose rail, sleeper and support forces are reported.
 #[derive(Debug, Clone)]
@@ -144,12 +146,16 @@ pub struct ModalTrack {
     local_x: Vec<f64>,
     /// Laws of the hanging sleepers' supports for the step of the last `begin`.
     support_laws: Vec<crate::contact::ContactLaw>,
+    /// The 3-D track's lateral–torsional half (`track.model = "3d"`).
+    lateral: Option<LateralPart>,
 }
 
 impl ModalTrack {
     /// Assembles the track (the window at the start of the line, for a moving window),
     /// factorizes its step for `integrator` and `dt_s`, with room for `max_wheels` wheels and
-    /// probes at `probes_x_m` (on the line); the state is at rest.
+    /// probes at `probes_x_m` (on the line); the state is at rest. A 3-D track
+    /// (`track.model = "3d"`) gets its lateral–torsional half with sleepers that move
+    /// laterally (one rail).
     ///
     /// # Errors
     /// A probe off the line, or a singular effective stiffness.
@@ -160,7 +166,29 @@ impl ModalTrack {
         max_wheels: usize,
         probes_x_m: &[f64],
     ) -> Result<Self, TrackError> {
-        crate::track::system::require_vertical(track, "the time-stepping track")?;
+        Self::new_part(
+            track,
+            integrator,
+            dt_s,
+            max_wheels,
+            probes_x_m,
+            SleeperLateral::Free,
+        )
+    }
+
+    /// As [`Self::new`], for a part of a two-rail track whose sleepers move laterally or not
+    /// (the symmetric and the antisymmetric part, [`LocalTrack`]).
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn new_part(
+        track: &Track,
+        integrator: &dyn Integrator,
+        dt_s: f64,
+        max_wheels: usize,
+        probes_x_m: &[f64],
+        sleepers: SleeperLateral,
+    ) -> Result<Self, TrackError> {
         let line = Track {
             origin_sleepers: 0,
             ..track.clone()
@@ -170,8 +198,18 @@ impl ModalTrack {
             line_bays: line.bays(),
             dofs_per_bay: 2 * line.elements_per_bay + 1,
         });
-        let system = TrackSystem::new(&Self::stretch(&line, window.as_ref(), 0));
+        let stretch = Self::stretch(&line, window.as_ref(), 0);
+        let system = TrackSystem::new(&stretch);
         let stepper = TrackStepper::new(&system, integrator, dt_s, max_wheels)?;
+        let lateral = match line.model {
+            TrackModel::Vertical => None,
+            TrackModel::ThreeD => Some(LateralPart::new(
+                &stretch,
+                sleepers,
+                *stepper.coefficients(),
+                max_wheels,
+            )?),
+        };
         let n = system.n_dof();
         let h = system.hanging.len();
         // The Arnold–Brüls form keeps the end-of-step accelerations too: room for them once.
@@ -204,6 +242,7 @@ impl ModalTrack {
             rail_disp: vec![0.0; max_wheels],
             local_x: Vec::with_capacity(max_wheels),
             support_laws,
+            lateral,
         };
         t.set_probes(probes_x_m)?;
         Ok(t)
@@ -328,20 +367,59 @@ impl ModalTrack {
     /// A load off the track (or a window too short for the loads) or a singular stiffness;
     /// nothing changes then.
     pub fn set_static(&mut self, loads: &[(f64, f64)]) -> Result<(), TrackError> {
+        self.set_static_3d(loads, &[])
+    }
+
+    /// As [`Self::set_static`], with the lateral loads `lateral` (line positions) on a 3-D
+    /// track's lateral–torsional half (which is otherwise at rest, unloaded).
+    ///
+    /// # Errors
+    /// As [`Self::set_static`], and lateral loads on a vertical track
+    /// ([`TrackError::NeedsThreeD`]).
+    pub fn set_static_3d(
+        &mut self,
+        loads: &[(f64, f64)],
+        lateral: &[LateralLoad],
+    ) -> Result<(), TrackError> {
+        if self.lateral.is_none() && !lateral.is_empty() {
+            return Err(TrackError::NeedsThreeD {
+                what: "lateral static loads".into(),
+            });
+        }
         let xs: Vec<f64> = loads.iter().map(|l| l.0).collect();
         let target = self.target_origin(&xs)?;
         let before = (
             self.system.clone(),
             self.stepper.clone(),
             self.state.origin_sleepers,
+            self.lateral.clone(),
         );
         self.move_to(target, false)?;
         let o = self.origin_m();
         let local: Vec<(f64, f64)> = loads.iter().map(|&(x, p)| (x - o, p)).collect();
-        let mut s = match self.system.static_state(&local) {
+        let local_lateral: Vec<LateralLoad> = lateral
+            .iter()
+            .map(|l| LateralLoad {
+                x_m: l.x_m - o,
+                ..*l
+            })
+            .collect();
+        let stretch = self.system.params.clone();
+        let solved = self.system.static_state(&local).and_then(|s| {
+            if let Some(lat) = &mut self.lateral {
+                lat.set_static(&stretch, &local_lateral)?;
+            }
+            Ok(s)
+        });
+        let mut s = match solved {
             Ok(s) => s,
             Err(e) => {
-                (self.system, self.stepper, self.state.origin_sleepers) = before;
+                (
+                    self.system,
+                    self.stepper,
+                    self.state.origin_sleepers,
+                    self.lateral,
+                ) = before;
                 let _ = self.locate_probes();
                 return Err(e);
             }
@@ -407,6 +485,9 @@ impl ModalTrack {
         if self.initial.origin_sleepers != self.system.params.origin_sleepers {
             // The supports of a stretch the track was factorized for once: cannot fail.
             let _ = self.move_to(self.initial.origin_sleepers, false);
+        }
+        if let Some(l) = &mut self.lateral {
+            l.reset();
         }
         self.state.clone_from(&self.initial);
         self.pending = false;
@@ -475,6 +556,9 @@ impl ModalTrack {
                 *self.stepper.coefficients(),
                 self.stepper.max_wheels(),
             )?;
+            if let Some(l) = &mut self.lateral {
+                l.reassemble(&params)?;
+            }
             self.system = system;
             self.stepper = stepper;
         }
@@ -499,6 +583,9 @@ impl ModalTrack {
                 *x -= ds;
             }
             st.origin_sleepers = target;
+            if let Some(l) = &mut self.lateral {
+                l.shift(k);
+            }
             self.pending = false;
         }
         self.stepper.invalidate();
@@ -533,10 +620,13 @@ impl ModalTrack {
         let o = self.origin_m();
         local.clear();
         local.extend(x_c.iter().map(|x| x - o));
-        let r = match self.stepper.begin_continuing(&self.system, &local) {
+        let mut r = match self.stepper.begin_continuing(&self.system, &local) {
             Err(TrackError::NotContinuing) => self.stepper.begin(&self.system, &self.state, &local),
             r => r,
         };
+        if let (Ok(()), Some(l)) = (&r, &mut self.lateral) {
+            r = l.begin(&local);
+        }
         self.local_x = local;
         r.map_err(|e| self.on_line(e))?;
         // The supports' collocation velocity is affine in their displacement within the step.
@@ -588,8 +678,18 @@ impl ModalTrack {
     /// Second half of a step: the contact forces `q_n` (N) give the state at `t + Δt` in
     /// [`Self::next_state`]; the committed state is unchanged until [`Self::commit`].
     pub fn finish(&mut self, q_n: &[f64]) {
+        self.finish_3d(q_n, &[]);
+    }
+
+    /// As [`Self::finish`], with the lateral loads `f` at the lateral points of the last
+    /// [`Self::begin`] (lateral forces N, then moments N·m; [`LateralPart::begin`]); a 3-D
+    /// track's lateral half steps unloaded without them, a vertical track ignores them.
+    pub fn finish_3d(&mut self, q_n: &[f64], f: &[f64]) {
         self.stepper.finish(&self.state, q_n, &mut self.next);
         self.next.origin_sleepers = self.state.origin_sleepers;
+        if let Some(l) = &mut self.lateral {
+            l.finish(f);
+        }
         self.pending = true;
     }
 
@@ -597,7 +697,44 @@ impl ModalTrack {
     pub fn commit(&mut self) {
         if self.pending {
             std::mem::swap(&mut self.state, &mut self.next);
+            if let Some(l) = &mut self.lateral {
+                l.commit();
+            }
             self.pending = false;
+        }
+    }
+
+    /// The 3-D track's lateral–torsional half (`None` on a vertical track).
+    #[must_use]
+    pub fn lateral(&self) -> Option<&LateralPart> {
+        self.lateral.as_ref()
+    }
+
+    /// The rail's lateral and roll motion at `x_m` (on the line) in the committed state
+    /// (`tentative`: the last finished one); zero on a vertical track.
+    ///
+    /// # Errors
+    /// [`TrackError::OffTrack`] (also outside a moving window).
+    pub fn lateral_at(&self, x_m: f64, tentative: bool) -> Result<LateralValues, TrackError> {
+        let xl = x_m - self.origin_m();
+        match &self.lateral {
+            None => {
+                self.system.locate(xl).map_err(|e| self.on_line(e))?;
+                Ok(LateralValues::default())
+            }
+            Some(l) => l.at(xl, tentative).map_err(|e| self.on_line(e)),
+        }
+    }
+
+    /// Probe `i`'s lateral and roll motion (NaN outside the moving window or for a probe that
+    /// does not exist; zero on a vertical track).
+    #[must_use]
+    pub fn lateral_probe(&self, i: usize, tentative: bool) -> LateralValues {
+        match self.probes.get(i) {
+            Some(Some(p)) => self
+                .lateral_at(p.x_m, tentative)
+                .unwrap_or_else(|_| LateralValues::nan()),
+            _ => LateralValues::nan(),
         }
     }
 
@@ -680,6 +817,13 @@ pub struct LocalTrack {
     h: Vec<f64>,
     rail_disp: Vec<f64>,
     q_mode: Vec<f64>,
+    /// 3-D track, after `begin`: the free responses at the wheels' lateral points on their
+    /// rails, `[surface₀ … surfaceₙ₋₁, roll₀ … rollₙ₋₁]`.
+    lat_free: Vec<f64>,
+    /// The compliance between them, row-major `2n × 2n`.
+    lat_g: Vec<f64>,
+    /// Scratch: a part's lateral loads.
+    lat_f: Vec<f64>,
 }
 
 /// `σ_r`: +1 on rail 0, −1 on rail 1.
@@ -709,8 +853,22 @@ impl LocalTrack {
         let modes = if track.rails == 2 {
             let (sym, anti) = two_rail_parts(track);
             vec![
-                ModalTrack::new(&sym, integrator, dt_s, max_wheels, probes_x_m)?,
-                ModalTrack::new(&anti, integrator, dt_s, max_wheels, probes_x_m)?,
+                ModalTrack::new_part(
+                    &sym,
+                    integrator,
+                    dt_s,
+                    max_wheels,
+                    probes_x_m,
+                    SleeperLateral::Free,
+                )?,
+                ModalTrack::new_part(
+                    &anti,
+                    integrator,
+                    dt_s,
+                    max_wheels,
+                    probes_x_m,
+                    SleeperLateral::Held,
+                )?,
             ]
         } else {
             vec![ModalTrack::new(
@@ -725,7 +883,30 @@ impl LocalTrack {
             h: vec![0.0; max_wheels * max_wheels],
             rail_disp: vec![0.0; max_wheels],
             q_mode: vec![0.0; max_wheels],
+            lat_free: vec![0.0; 2 * max_wheels],
+            lat_g: vec![0.0; 4 * max_wheels * max_wheels],
+            lat_f: vec![0.0; 2 * max_wheels],
         })
+    }
+
+    /// Whether the track is 3-D (`track.model = "3d"`: the rails bend laterally and twist).
+    #[must_use]
+    pub fn is_3d(&self) -> bool {
+        self.modes[0].lateral().is_some()
+    }
+
+    /// The factor of part `k`'s load and response for a wheel on `rail`: 1 for one rail;
+    /// two rails: ½ and ½ σ_r for the loads, 1 and σ_r for the responses (`load`).
+    fn part_factor(&self, k: usize, rail: u8, load: bool) -> f64 {
+        if self.modes.len() == 1 {
+            return 1.0;
+        }
+        let g = if k == 0 { 1.0 } else { sign(rail) };
+        if load {
+            0.5 * g
+        } else {
+            g
+        }
     }
 
     /// Number of rails (1 or 2).
@@ -911,6 +1092,44 @@ impl LocalTrack {
         Ok(())
     }
 
+    /// The lateral–torsional states of a 3-D track (committed, initial) per part; empty on a
+    /// vertical track.
+    #[must_use]
+    pub fn lateral_states(&self) -> Vec<(LateralState, LateralState)> {
+        self.modes
+            .iter()
+            .filter_map(ModalTrack::lateral)
+            .map(|l| (l.state().clone(), l.initial_state().clone()))
+            .collect()
+    }
+
+    /// Copies lateral–torsional states (as [`Self::lateral_states`] gave them) in.
+    ///
+    /// # Errors
+    /// Another number of parts or states of another size; nothing changes then.
+    pub fn copy_lateral_states_from(
+        &mut self,
+        states: &[(LateralState, LateralState)],
+    ) -> Result<(), TrackError> {
+        let parts = self.modes.iter().filter(|m| m.lateral.is_some()).count();
+        if states.len() != parts {
+            return Err(TrackError::StateSize {
+                got: states.len(),
+                expected: parts,
+            });
+        }
+        let before = self.modes.clone();
+        for (m, (s, i)) in self.modes.iter_mut().zip(states) {
+            if let Some(l) = &mut m.lateral {
+                if let Err(e) = l.copy_states_from(s, i) {
+                    self.modes = before;
+                    return Err(e);
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Back to the initial state.
     pub fn reset(&mut self) {
         for m in &mut self.modes {
@@ -945,8 +1164,45 @@ impl LocalTrack {
     /// # Errors
     /// A load off the track or a singular stiffness; nothing changes then.
     pub fn set_static(&mut self, loads: &[(f64, f64)]) -> Result<(), TrackError> {
+        self.set_static_3d(loads, &[], &[])
+    }
+
+    /// As [`Self::set_static`], on a 3-D track with the wheels' lateral forces `lateral_n` (N)
+    /// and contact offsets `offsets_m` (m; both one per load, or empty for zero).
+    ///
+    /// # Errors
+    /// As [`Self::set_static`], and lateral loads on a vertical track.
+    pub fn set_static_3d(
+        &mut self,
+        loads: &[(f64, f64)],
+        lateral_n: &[f64],
+        offsets_m: &[f64],
+    ) -> Result<(), TrackError> {
+        let h = self.line().rail.head_height_m;
+        let lateral_of = |k: usize| -> Vec<LateralLoad> {
+            let loaded = lateral_n.iter().chain(offsets_m).any(|&v| v != 0.0);
+            if !loaded {
+                return Vec::new();
+            }
+            loads
+                .iter()
+                .enumerate()
+                .map(|(j, &(x, p))| {
+                    let f = self.part_factor(k, self.rail_of(j), true);
+                    let y = lateral_n.get(j).copied().unwrap_or(0.0);
+                    let e = offsets_m.get(j).copied().unwrap_or(0.0);
+                    let l = LateralLoad::of_wheel(x, p, y, e, h);
+                    LateralLoad {
+                        x_m: x,
+                        lateral_n: f * l.lateral_n,
+                        moment_n_m: f * l.moment_n_m,
+                    }
+                })
+                .collect()
+        };
+        let lateral: Vec<Vec<LateralLoad>> = (0..self.modes.len()).map(lateral_of).collect();
         if self.modes.len() == 1 {
-            return self.modes[0].set_static(loads);
+            return self.modes[0].set_static_3d(loads, &lateral[0]);
         }
         let before = self.modes.clone();
         for k in 0..2 {
@@ -962,7 +1218,7 @@ impl LocalTrack {
                     (x, f * p)
                 })
                 .collect();
-            if let Err(e) = self.modes[k].set_static(&part) {
+            if let Err(e) = self.modes[k].set_static_3d(&part, &lateral[k]) {
                 self.modes = before;
                 return Err(e);
             }
@@ -993,7 +1249,58 @@ impl LocalTrack {
                 }
             }
         }
+        if self.is_3d() {
+            self.combine_lateral(x_c.len());
+        }
         Ok(())
+    }
+
+    /// The lateral free responses and compliance of the wheels on their rails from the parts'.
+    fn combine_lateral(&mut self, n: usize) {
+        let m = 2 * n;
+        let parts: Vec<(&[f64], &[f64])> = self
+            .modes
+            .iter()
+            .filter_map(|p| p.lateral().map(|l| (l.free(), l.compliance())))
+            .collect();
+        if parts.len() == 1 {
+            self.lat_free[..m].copy_from_slice(parts[0].0);
+            self.lat_g[..m * m].copy_from_slice(parts[0].1);
+            return;
+        }
+        let ((fs, gs), (fa, ga)) = (parts[0], parts[1]);
+        let rails = &self.rails;
+        let sg = |i: usize| sign(rails.get(i % n).copied().unwrap_or(0));
+        for i in 0..m {
+            let si = sg(i);
+            self.lat_free[i] = fs[i] + si * fa[i];
+            for j in 0..m {
+                self.lat_g[i * m + j] = 0.5 * (gs[i * m + j] + si * sg(j) * ga[i * m + j]);
+            }
+        }
+    }
+
+    /// 3-D track, after [`Self::begin`]: the responses without loads at each wheel's lateral
+    /// points on its rail, `[surface₀ … surfaceₙ₋₁, roll₀ … rollₙ₋₁]` (the running surface's
+    /// lateral displacement `v + h φ`, m, then the roll `φ`, rad); empty on a vertical track.
+    #[must_use]
+    pub fn lateral_free(&self) -> &[f64] {
+        if !self.is_3d() {
+            return &[];
+        }
+        &self.lat_free[..2 * self.w_free().len()]
+    }
+
+    /// 3-D track, after [`Self::begin`]: the compliance between the points of
+    /// [`Self::lateral_free`] for lateral forces on the running surface (N) and moments about
+    /// the rails' axes (N·m), row-major `2n × 2n`; empty on a vertical track.
+    #[must_use]
+    pub fn lateral_compliance(&self) -> &[f64] {
+        if !self.is_3d() {
+            return &[];
+        }
+        let m = 2 * self.w_free().len();
+        &self.lat_g[..m * m]
     }
 
     /// Laws of the hanging sleepers' supports (one-rail tracks only).
@@ -1031,24 +1338,37 @@ impl LocalTrack {
     /// Second half of a step: the contact forces `q_n` (N, on the wheels' rails) give the
     /// state at `t + Δt`; committed by [`Self::commit`].
     pub fn finish(&mut self, q_n: &[f64]) {
-        if self.modes.len() == 1 {
-            self.modes[0].finish(q_n);
-            return;
-        }
+        self.finish_3d(q_n, &[], &[]);
+    }
+
+    /// As [`Self::finish`], on a 3-D track with the wheels' lateral forces `y_n` (N, on the
+    /// running surface, towards rail 1) and contact offsets `e_m` (m; one per wheel, or empty
+    /// for zero): each wheel loads its rail with `Y` and the moment `e Q` (its lateral point
+    /// carries `h Y`).
+    pub fn finish_3d(&mut self, q_n: &[f64], y_n: &[f64], e_m: &[f64]) {
         let n = q_n.len();
-        let Self {
-            modes,
-            rails,
-            q_mode,
-            ..
-        } = self;
-        for (k, m) in modes.iter_mut().enumerate() {
-            for j in 0..n {
-                let r = rails.get(j).copied().unwrap_or(0);
-                let f = if k == 0 { 0.5 } else { 0.5 * sign(r) };
-                q_mode[j] = f * q_n[j];
+        let three_d = self.is_3d();
+        for k in 0..self.modes.len() {
+            if self.modes.len() == 2 {
+                for j in 0..n {
+                    self.q_mode[j] = self.part_factor(k, self.rail_of(j), true) * q_n[j];
+                }
             }
-            m.finish(&q_mode[..n]);
+            let mut nl = 0;
+            if three_d {
+                nl = n.min(self.lat_f.len() / 2);
+                for j in 0..nl {
+                    let f = self.part_factor(k, self.rail_of(j), true);
+                    self.lat_f[j] = f * y_n.get(j).copied().unwrap_or(0.0);
+                    self.lat_f[nl + j] = f * e_m.get(j).copied().unwrap_or(0.0) * q_n[j];
+                }
+            }
+            let q = if self.modes.len() == 2 {
+                &self.q_mode[..n]
+            } else {
+                q_n
+            };
+            self.modes[k].finish_3d(q, &self.lat_f[..2 * nl]);
         }
     }
 
@@ -1115,6 +1435,35 @@ impl LocalTrack {
         let a = self.modes[1].rail_at(x_m, tentative)?;
         let g = sign(rail);
         Ok((s.0 + g * a.0, s.1 + g * a.1, s.2 + g * a.2))
+    }
+
+    /// The lateral and roll motion of rail `rail` at `x_m` (on the line), in the committed state
+    /// (`tentative`: the last finished one); zero on a vertical track.
+    ///
+    /// # Errors
+    /// [`TrackError::OffTrack`].
+    pub fn lateral_at_on(
+        &self,
+        x_m: f64,
+        rail: u8,
+        tentative: bool,
+    ) -> Result<LateralValues, TrackError> {
+        let s = self.modes[0].lateral_at(x_m, tentative)?;
+        if self.modes.len() == 1 {
+            return Ok(s);
+        }
+        let a = self.modes[1].lateral_at(x_m, tentative)?;
+        Ok(s.plus(sign(rail), a))
+    }
+
+    /// Probe `i`'s lateral and roll motion on rail `rail` (NaN outside a moving window).
+    #[must_use]
+    pub fn lateral_probe_on(&self, i: usize, rail: u8, tentative: bool) -> LateralValues {
+        let s = self.modes[0].lateral_probe(i, tentative);
+        if self.modes.len() == 1 {
+            return s;
+        }
+        s.plus(sign(rail), self.modes[1].lateral_probe(i, tentative))
     }
 
     /// As [`Self::rail_at_on`] on rail 0.

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod fem;
 pub mod lateral;
+pub mod lateral_part;
 mod local;
 mod session;
 pub mod system;

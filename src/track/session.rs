@@ -20,6 +20,8 @@ use crate::scenario::irregularity::Irregularities;
 use crate::scenario::model::IntegratorKind;
 use crate::scenario::model::Num;
 use crate::scenario::Scenario;
+use crate::track::lateral::{LateralState, MAX_CONTACT_OFFSET_M};
+use crate::track::lateral_part::LateralValues;
 
 /// How a session couples the contact: fixed when it starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -166,6 +168,11 @@ pub struct WheelSetup {
     pub radius_m: f64,
     /// The rail the wheel runs on: 0 (left), 1 (right; two-rail tracks only).
     pub rail: u8,
+    /// Static lateral force on the running surface, N (towards rail 1; 3-D track only).
+    pub lateral_force_n: f64,
+    /// Offset of the contact point from the rail's centre line, m (towards rail 1, within
+    /// ±[`MAX_CONTACT_OFFSET_M`]; 3-D track only).
+    pub contact_offset_m: f64,
 }
 
 /// Everything a session starts from.
@@ -201,6 +208,12 @@ pub struct WheelStep {
     pub force_n: f64,
     /// Collocation position of the next step, m (with [`StepInput::prepare_next`]).
     pub next_x_m: f64,
+    /// Lateral force on the running surface at the collocation time, N (towards rail 1; 3-D
+    /// track only, else 0). It is given in both couplings.
+    pub lateral_force_n: f64,
+    /// Offset of the contact point from the rail's centre line at the collocation time, m
+    /// (towards rail 1, within ±[`MAX_CONTACT_OFFSET_M`]; 3-D track only, else 0).
+    pub contact_offset_m: f64,
 }
 
 /// The input of one step.
@@ -224,15 +237,18 @@ pub struct WheelAnswer {
     /// Penetration `δ = disp − w − r` at the collocation time, m (displacement coupling; in
     /// force coupling, and at the start, the contact law's penetration for the force).
     pub penetration_m: f64,
-    /// Rail displacement under the wheel at the collocation time, `w_free + H Q`, m.
+    /// Rail displacement under the wheel at the collocation time, `w_free + H Q`, m (3-D track:
+    /// of the contact point, `w + e φ`).
     pub rail_disp_colloc_m: f64,
-    /// Rail displacement under the wheel at the end of the step (at `x_end_m`), m.
+    /// Rail displacement under the wheel at the end of the step (at `x_end_m`), m (3-D track:
+    /// of the contact point, `w + e φ`, with the step's offset `e`).
     pub rail_disp_m: f64,
     /// Rail velocity there, m/s.
     pub rail_vel_m_s: f64,
     /// Rail acceleration there, m/s².
     pub rail_acc_m_s2: f64,
-    /// Rail displacement under the wheel at the collocation time without contact forces, m.
+    /// Rail displacement under the wheel at the collocation time without vertical contact
+    /// forces, m (3-D track: of the contact point, with the step's lateral forces).
     pub w_free_m: f64,
     /// `w_free_m` of the prepared next step, m.
     pub next_w_free_m: f64,
@@ -244,6 +260,22 @@ pub struct WheelAnswer {
     /// The same at the wheel's end-of-step position `x_end_m` (at the start: at `x_m`), m; it
     /// differs from [`Self::rail_irregularity_m`] for Wilson-θ (θ > 1) only.
     pub rail_irregularity_end_m: f64,
+    /// 3-D track: lateral displacement of the running surface under the wheel at the
+    /// collocation time, `v + h φ`, m (towards rail 1; 0 on a vertical track).
+    pub rail_lat_disp_colloc_m: f64,
+    /// 3-D track: the same without any wheel force, m.
+    pub lat_free_m: f64,
+    /// 3-D track: roll of the rail under the wheel at the collocation time, rad.
+    pub rail_roll_colloc_rad: f64,
+    /// 3-D track: lateral displacement of the running surface at the end of the step (at
+    /// `x_end_m`), m.
+    pub rail_lat_disp_m: f64,
+    /// 3-D track: its velocity, m/s.
+    pub rail_lat_vel_m_s: f64,
+    /// 3-D track: roll of the rail there, rad.
+    pub rail_roll_rad: f64,
+    /// 3-D track: its rate, rad/s.
+    pub rail_roll_rate_rad_s: f64,
 }
 
 /// The states at one probe at the end of the step (rail at `x_m`, the sleeper nearest to it).
@@ -298,10 +330,19 @@ pub struct StepOutput {
     /// One per wheel.
     pub wheels: Vec<WheelAnswer>,
     /// The compliance of the step at the wheels' collocation positions, row-major
-    /// `n × n`, m/N (zero at the start).
+    /// `n × n`, m/N (zero at the start; 3-D track: `H_QQ = H + E G_φφ E` of the contact points
+    /// with this step's offsets `E = diag(e)`).
     pub compliance: Vec<f64>,
-    /// The compliance of the prepared next step, row-major `n × n`, m/N.
+    /// The compliance of the prepared next step, row-major `n × n`, m/N (3-D track: formed
+    /// with this step's contact offsets).
     pub next_compliance: Vec<f64>,
+    /// 3-D track: the vertical displacement of each contact point per lateral force of each
+    /// wheel, `H_QY = E G_φY`, row-major `n × n`, m/N; the lateral displacement per vertical
+    /// force is its transpose (empty on a vertical track).
+    pub compliance_qy: Vec<f64>,
+    /// 3-D track: the lateral displacement of each running surface per lateral force of each
+    /// wheel, `H_YY`, row-major `n × n`, m/N (empty on a vertical track).
+    pub compliance_yy: Vec<f64>,
     /// Whether `next_*` hold a prepared next step.
     pub prepared: bool,
     /// Every probe on rail 0, then (two rails) on rail 1.
@@ -365,6 +406,7 @@ pub struct TrackSessionSnapshot {
     step_index: i64,
     state: TrackState,
     initial: TrackState,
+    lateral: Vec<(LateralState, LateralState)>,
 }
 
 /// Everything a restore needs, as written by [`TrackSession::checkpoint_bytes`]: the track it
@@ -432,6 +474,46 @@ pub struct TrackSession {
     out: StepOutput,
     /// Every probe's values as of the last answer (in the order of `out.probes`).
     probe_values: Vec<ProbeValues>,
+    /// 3-D track: every probe's lateral and roll motion as of the last answer.
+    lateral_probe_values: Vec<LateralValues>,
+    /// 3-D track: the lateral forces (N) and contact offsets (m) of the wheels in the step.
+    y_lat: Vec<f64>,
+    e_off: Vec<f64>,
+    /// 3-D track: the contact points' free vertical displacements and compliance (per point).
+    w_eff: Vec<f64>,
+    h_eff: Vec<f64>,
+}
+
+/// Checks a wheel's lateral force and contact offset: finite, the offset on the rail head,
+/// both zero on a vertical track.
+fn check_lateral(three_d: bool, j: usize, y: f64, e: f64) -> Result<(), StepError> {
+    finite("lateral_force_n", j, y)?;
+    finite("contact_offset_m", j, e)?;
+    if !three_d {
+        for (what, v) in [("lateral_force_n", y), ("contact_offset_m", e)] {
+            if v != 0.0 {
+                return refuse(
+                    StepErrorKind::InvalidValue,
+                    format!(
+                        "wheels[{j}].{what} = {}: a lateral force or contact offset needs \
+                         track.model = \"3d\" (this track is vertical); must be 0",
+                        Num(v)
+                    ),
+                );
+            }
+        }
+    }
+    if e.abs() > MAX_CONTACT_OFFSET_M {
+        return refuse(
+            StepErrorKind::InvalidValue,
+            format!(
+                "wheels[{j}].contact_offset_m = {} m: must be in [-{MAX_CONTACT_OFFSET_M}, \
+                 {MAX_CONTACT_OFFSET_M}] m (on the rail head)",
+                Num(e)
+            ),
+        );
+    }
+    Ok(())
 }
 
 fn finite(what: &str, j: usize, v: f64) -> Result<(), StepError> {
@@ -502,6 +584,11 @@ impl TrackSession {
             point_laws: Vec::with_capacity(points),
             out: StepOutput::default(),
             probe_values: Vec::new(),
+            lateral_probe_values: Vec::new(),
+            y_lat: vec![0.0; max_wheels],
+            e_off: vec![0.0; max_wheels],
+            w_eff: vec![0.0; points],
+            h_eff: vec![0.0; points * points],
         })
     }
 
@@ -659,6 +746,7 @@ impl TrackSession {
                     ),
                 );
             }
+            check_lateral(self.track.is_3d(), j, w.lateral_force_n, w.contact_offset_m)?;
             if usize::from(w.rail) >= rails {
                 let allowed = if rails == 2 {
                     "0 (left) or 1 (right)"
@@ -728,6 +816,8 @@ impl TrackSession {
             .iter()
             .map(|w| (w.x_m, w.static_load_n))
             .collect();
+        let lateral: Vec<f64> = setup.wheels.iter().map(|w| w.lateral_force_n).collect();
+        let offsets: Vec<f64> = setup.wheels.iter().map(|w| w.contact_offset_m).collect();
         let previous: Vec<u8> = (0..self.max_wheels)
             .map(|j| self.track.rail_of(j))
             .collect();
@@ -737,7 +827,7 @@ impl TrackSession {
         };
         self.track.set_rails(&rails).map_err(invalid)?;
         // set_static changes nothing when it fails.
-        if let Err(e) = self.track.set_static(&loads) {
+        if let Err(e) = self.track.set_static_3d(&loads, &lateral, &offsets) {
             let _ = self.track.set_rails(&previous);
             return Err(invalid(e));
         }
@@ -763,9 +853,25 @@ impl TrackSession {
                 o.rail_disp_m = u;
                 o.rail_vel_m_s = v;
                 o.rail_acc_m_s2 = a;
-                o.rail_disp_colloc_m = u;
             }
+            if self.track.is_3d() {
+                if let Ok(l) = self.track.lateral_at_on(w.x_m, w.rail, false) {
+                    let e = w.contact_offset_m;
+                    o.rail_disp_m += e * l.roll_rad;
+                    o.rail_vel_m_s += e * l.roll_rate_rad_s;
+                    o.rail_acc_m_s2 += e * l.roll_acc_rad_s2;
+                    o.rail_lat_disp_m = l.lat_disp_m;
+                    o.rail_lat_vel_m_s = l.lat_vel_m_s;
+                    o.rail_roll_rad = l.roll_rad;
+                    o.rail_roll_rate_rad_s = l.roll_rate_rad_s;
+                    o.rail_lat_disp_colloc_m = l.lat_disp_m;
+                    o.rail_roll_colloc_rad = l.roll_rad;
+                }
+            }
+            o.rail_disp_colloc_m = o.rail_disp_m;
             self.out.wheels[j] = o;
+            self.y_lat[j] = w.lateral_force_n;
+            self.e_off[j] = w.contact_offset_m;
         }
         self.report_probes(false);
         if let Some(next) = setup.next_x_m {
@@ -786,6 +892,11 @@ impl TrackSession {
         o.compliance.resize(n * n, 0.0);
         o.next_compliance.clear();
         o.next_compliance.resize(n * n, 0.0);
+        let lateral = if self.track.is_3d() { n * n } else { 0 };
+        o.compliance_qy.clear();
+        o.compliance_qy.resize(lateral, 0.0);
+        o.compliance_yy.clear();
+        o.compliance_yy.resize(lateral, 0.0);
         let np = self.track.probe_x_m().len() * self.track.n_rails();
         o.probes.clear();
         o.probes.resize(np, ProbeAnswer::default());
@@ -847,6 +958,7 @@ impl TrackSession {
             if input.prepare_next {
                 self.on_track("next_x_m", j, w.next_x_m)?;
             }
+            check_lateral(self.track.is_3d(), j, w.lateral_force_n, w.contact_offset_m)?;
             match self.coupling {
                 Coupling::Displacement => {
                     finite("disp_m", j, w.disp_m)?;
@@ -920,7 +1032,80 @@ impl TrackSession {
     /// supports ([`Self::support_laws`]).
     #[must_use]
     pub fn points(&self) -> (&[f64], &[f64]) {
-        (self.track.w_free(), self.track.compliance())
+        self.contact_arrays()
+    }
+
+    /// 3-D track: the lateral forces (N) and contact offsets (m) with which the prepared step's
+    /// contact points are formed ([`Self::points`]; by default those of the last step or the
+    /// start), as a caller predicts them for the step it is about to take.
+    ///
+    /// # Errors
+    /// No session, another wheel count, a vertical track with a non-zero value, or a value out
+    /// of range; nothing changes then.
+    pub fn set_lateral_inputs(
+        &mut self,
+        lateral_n: &[f64],
+        offsets_m: &[f64],
+    ) -> Result<(), StepError> {
+        self.require_started()?;
+        let n = self.n_wheels;
+        if lateral_n.len() != n || offsets_m.len() != n {
+            return refuse(
+                StepErrorKind::WheelCount,
+                format!(
+                    "{} lateral forces and {} contact offsets for {n} wheels",
+                    lateral_n.len(),
+                    offsets_m.len()
+                ),
+            );
+        }
+        for j in 0..n {
+            check_lateral(self.track.is_3d(), j, lateral_n[j], offsets_m[j])?;
+        }
+        self.y_lat[..n].copy_from_slice(lateral_n);
+        self.e_off[..n].copy_from_slice(offsets_m);
+        if self.track.is_3d() && self.prepared {
+            self.combine_contact();
+        }
+        Ok(())
+    }
+
+    /// The free displacements and compliance of the contact points: the track's on a vertical
+    /// track, with the lateral forces and offsets in `y_lat`, `e_off` on a 3-D one.
+    fn contact_arrays(&self) -> (&[f64], &[f64]) {
+        if self.track.is_3d() {
+            let p = self.track.w_free().len();
+            (&self.w_eff[..p], &self.h_eff[..p * p])
+        } else {
+            (self.track.w_free(), self.track.compliance())
+        }
+    }
+
+    /// 3-D track (after a `begin`): the contact points' vertical free displacements
+    /// `w_free + e φ_free + e G_φY Y` and compliance `H + E G_φφ E` into `w_eff`, `h_eff`.
+    fn combine_contact(&mut self) {
+        let n = self.n_wheels;
+        let (w, h) = (self.track.w_free(), self.track.compliance());
+        let p = w.len();
+        let (lf, g) = (self.track.lateral_free(), self.track.lateral_compliance());
+        let m = 2 * n;
+        self.w_eff[..p].copy_from_slice(w);
+        self.h_eff[..p * p].copy_from_slice(h);
+        for i in 0..n {
+            let ei = self.e_off[i];
+            if ei == 0.0 {
+                continue;
+            }
+            let row = &g[(n + i) * m..(n + i + 1) * m];
+            let mut phi = lf[n + i];
+            for j in 0..n {
+                phi += row[j] * self.y_lat[j];
+            }
+            self.w_eff[i] += ei * phi;
+            for j in 0..n {
+                self.h_eff[i * p + j] += ei * self.e_off[j] * row[n + j];
+            }
+        }
     }
 
     /// Every probe's values as of the last answer, in the order of [`StepOutput::probes`]: the
@@ -929,6 +1114,14 @@ impl TrackSession {
     #[must_use]
     pub fn probe_values(&self) -> &[ProbeValues] {
         &self.probe_values
+    }
+
+    /// 3-D track: every probe's lateral and roll motion as of the last answer, in the order of
+    /// [`StepOutput::probes`] (the running surface's lateral displacement, velocity and
+    /// acceleration, the roll and its rate); empty on a vertical track.
+    #[must_use]
+    pub fn lateral_probe_values(&self) -> &[LateralValues] {
+        &self.lateral_probe_values
     }
 
     /// The unilateral laws of the hanging sleepers' supports for the last prepared or solved
@@ -959,6 +1152,13 @@ impl TrackSession {
             })?;
             self.prepared_x[..n].copy_from_slice(&self.x[..n]);
             self.prepared = true;
+        }
+        if self.track.is_3d() {
+            for (j, w) in input.wheels.iter().enumerate() {
+                self.y_lat[j] = w.lateral_force_n;
+                self.e_off[j] = w.contact_offset_m;
+            }
+            self.combine_contact();
         }
         match self.coupling {
             Coupling::Displacement => self.solve_contact(input)?,
@@ -991,13 +1191,18 @@ impl TrackSession {
             self.irr[k] = 0.0;
             self.q[k] = self.q[k].max(0.0);
         }
+        let (w_free, hm): (&[f64], &[f64]) = if self.track.is_3d() {
+            (&self.w_eff[..p], &self.h_eff[..p * p])
+        } else {
+            (self.track.w_free(), self.track.compliance())
+        };
         self.contact
             .solve_compliance(
                 &self.point_laws,
                 &self.disp[..p],
-                self.track.w_free(),
+                w_free,
                 &self.irr[..p],
-                self.track.compliance(),
+                hm,
                 None,
                 &mut self.q[..p],
             )
@@ -1013,9 +1218,13 @@ impl TrackSession {
         let n = self.n_wheels;
         let p = n + self.track.support_laws().len();
         let displacement = self.coupling == Coupling::Displacement;
+        let three_d = self.track.is_3d();
         {
-            let w_free = self.track.w_free();
-            let hm = self.track.compliance();
+            let (w_free, hm): (&[f64], &[f64]) = if three_d {
+                (&self.w_eff[..p], &self.h_eff[..p * p])
+            } else {
+                (self.track.w_free(), self.track.compliance())
+            };
             for j in 0..n {
                 let mut hq = 0.0;
                 for k in 0..p {
@@ -1038,7 +1247,11 @@ impl TrackSession {
                 self.out.compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
             }
         }
-        self.track.finish(&self.q[..p]);
+        if three_d {
+            self.write_lateral_colloc();
+        }
+        self.track
+            .finish_3d(&self.q[..p], &self.y_lat[..n], &self.e_off[..n]);
         if !input.tentative {
             self.track.commit();
             self.step_index += 1;
@@ -1053,10 +1266,30 @@ impl TrackSession {
                     message: e.to_string(),
                 })?;
             let end = self.rail_irregularity(j, w.x_end_m);
+            let lateral = if three_d {
+                self.track
+                    .lateral_at_on(w.x_end_m, self.track.rail_of(j), input.tentative)
+                    .map_err(|e| StepError {
+                        kind: StepErrorKind::OffTrack,
+                        message: e.to_string(),
+                    })?
+            } else {
+                LateralValues::default()
+            };
+            let e = self.e_off[j];
             let o = &mut self.out.wheels[j];
             o.rail_disp_m = u;
             o.rail_vel_m_s = v;
             o.rail_acc_m_s2 = a;
+            if three_d {
+                o.rail_disp_m += e * lateral.roll_rad;
+                o.rail_vel_m_s += e * lateral.roll_rate_rad_s;
+                o.rail_acc_m_s2 += e * lateral.roll_acc_rad_s2;
+                o.rail_lat_disp_m = lateral.lat_disp_m;
+                o.rail_lat_vel_m_s = lateral.lat_vel_m_s;
+                o.rail_roll_rad = lateral.roll_rad;
+                o.rail_roll_rate_rad_s = lateral.roll_rate_rad_s;
+            }
             o.rail_irregularity_end_m = end;
         }
         self.report_probes(input.tentative);
@@ -1072,6 +1305,29 @@ impl TrackSession {
         Ok(())
     }
 
+    /// 3-D track: the lateral answers at the collocation time and the compliance blocks of the
+    /// step, from the contact forces in `q` and the lateral inputs.
+    fn write_lateral_colloc(&mut self) {
+        let n = self.n_wheels;
+        let m = 2 * n;
+        let (lf, g) = (self.track.lateral_free(), self.track.lateral_compliance());
+        for i in 0..n {
+            let (surface, roll) = (&g[i * m..(i + 1) * m], &g[(n + i) * m..(n + i + 1) * m]);
+            let (mut v, mut phi) = (lf[i], lf[n + i]);
+            for j in 0..n {
+                let (y, eq) = (self.y_lat[j], self.e_off[j] * self.q[j]);
+                v += surface[j] * y + surface[n + j] * eq;
+                phi += roll[j] * y + roll[n + j] * eq;
+                self.out.compliance_qy[i * n + j] = self.e_off[i] * roll[j];
+                self.out.compliance_yy[i * n + j] = surface[j];
+            }
+            let o = &mut self.out.wheels[i];
+            o.lat_free_m = lf[i];
+            o.rail_lat_disp_colloc_m = v;
+            o.rail_roll_colloc_rad = phi;
+        }
+    }
+
     /// `begin` at the next collocation positions (in `x`) from the committed state, into
     /// `next_*`.
     fn prepare(&mut self) -> Result<(), StepError> {
@@ -1082,13 +1338,21 @@ impl TrackSession {
         })?;
         self.prepared_x[..n].copy_from_slice(&self.x[..n]);
         self.prepared = true;
+        if self.track.is_3d() {
+            self.combine_contact();
+        }
+        let (w_free, hm): (&[f64], &[f64]) = if self.track.is_3d() {
+            let p = self.track.w_free().len();
+            (&self.w_eff[..p], &self.h_eff[..p * p])
+        } else {
+            (self.track.w_free(), self.track.compliance())
+        };
         for (j, &x) in self.x[..n].iter().enumerate() {
             let o = &mut self.out.wheels[j];
-            o.next_w_free_m = self.track.w_free()[j];
+            o.next_w_free_m = w_free[j];
             o.next_rail_irregularity_m = self.rail_irr.on_rail(self.track.rail_of(j), x);
         }
         let p = n + self.track.support_laws().len();
-        let hm = self.track.compliance();
         for i in 0..n {
             self.out.next_compliance[i * n..(i + 1) * n].copy_from_slice(&hm[i * p..i * p + n]);
         }
@@ -1110,6 +1374,14 @@ impl TrackSession {
         }
         if self.probe_values.len() != total {
             self.probe_values.resize(total, ProbeValues::nan());
+        }
+        if self.track.is_3d() {
+            self.lateral_probe_values.clear();
+            for k in 0..total {
+                let (i, rail) = (k % np, (k / np) as u8);
+                self.lateral_probe_values
+                    .push(self.track.lateral_probe_on(i, rail, tentative));
+            }
         }
         for (k, (o, full)) in self
             .out
@@ -1162,6 +1434,7 @@ impl TrackSession {
             step_index: self.step_index,
             state: self.track.state(),
             initial: self.track.initial_state(),
+            lateral: self.track.lateral_states(),
         }
     }
 
@@ -1177,11 +1450,16 @@ impl TrackSession {
                 "snapshot of another session (other sizes)".into(),
             );
         }
+        let before = self.track.clone();
         self.track
             .copy_states_from(&s.state, &s.initial)
-            .map_err(|e| StepError {
-                kind: StepErrorKind::State,
-                message: e.to_string(),
+            .and_then(|()| self.track.copy_lateral_states_from(&s.lateral))
+            .map_err(|e| {
+                self.track = before;
+                StepError {
+                    kind: StepErrorKind::State,
+                    message: e.to_string(),
+                }
             })?;
         self.started = s.started;
         self.coupling = s.coupling;
@@ -1198,6 +1476,13 @@ impl TrackSession {
     /// # Errors
     /// The encoder failed.
     pub fn checkpoint_bytes(&self) -> Result<Vec<u8>, String> {
+        if self.track.is_3d() {
+            return Err(
+                "checkpoint: track.model = \"3d\" has no checkpoint format yet (its lateral \
+                 states are kept by snapshots in memory only)"
+                    .into(),
+            );
+        }
         let n = self.n_wheels;
         let cp = Checkpoint {
             format: CHECKPOINT_FORMAT,

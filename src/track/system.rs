@@ -118,9 +118,10 @@ pub fn require_vertical(track: &Track, what: &str) -> Result<(), TrackError> {
     }
     Err(TrackError::Unsupported {
         what: format!(
-            "track.model = \"{}\": {what} solves the vertical track only so far (the 3-D track's \
-             lateral bending and torsion are solved by `railtrack static` and `railtrack \
-             receptance --direction lateral|roll`); set track.model = \"vertical\"",
+            "track.model = \"{}\": {what} carries the vertical track only so far (the 3-D \
+             track's lateral bending and torsion are solved by `railtrack run`, `railtrack \
+             static` and `railtrack receptance --direction lateral|roll`); set track.model = \
+             \"vertical\"",
             track.model
         ),
     })

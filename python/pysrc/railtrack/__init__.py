@@ -172,7 +172,10 @@ class SpeedResult:
 
 def run(scenario=None, overrides: Optional[Mapping[str, object]] = None,
         speeds: Optional[Iterable[float]] = None) -> List[SpeedResult]:
-    """The in-process run (`railtrack run`) for each speed of the scenario (or `speeds`, km/h)."""
+    """The in-process run (`railtrack run`) for each speed of the scenario (or `speeds`, km/h).
+    Each result's `history` has the columns of `history.csv` (on the 3-D track also
+    `lateral_force_n`, `rail_lat_disp_contact_m`, `rail_roll_contact_rad`,
+    `rail_lat_disp_probe_m` and `rail_lat_acc_probe_m_s2`)."""
     text, name, sets = _scenario(scenario)._layers(overrides)
     out = []
     for speed, cols, data, summary, n_wheels, forces in _native.run(

@@ -443,6 +443,8 @@ impl Model {
         if !(1..=MAX_WHEELS).contains(&n) {
             return Err(format!("n_wheels = {n}: must be in 1..={MAX_WHEELS}"));
         }
+        crate::track::system::require_vertical(&scenario.track, "the FMU")
+            .map_err(|e| e.to_string())?;
         let track = TrackSession::new(scenario, n).map_err(|e| e.to_string())?;
         let probes = scenario.cosim_probes_x_m().len();
         let layout = Layout::new(n, probes);
@@ -647,6 +649,7 @@ impl Model {
                 static_load_n: loads[j],
                 radius_m: self.radius_m,
                 rail: rails[j] as u8,
+                ..WheelSetup::default()
             })
             .collect();
         let setup = SessionSetup {
