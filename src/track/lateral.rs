@@ -46,9 +46,21 @@ use crate::track::system::{TrackError, COMPLIANCE_TAIL_TOL};
 /// 65–75 mm wide).
 pub const MAX_CONTACT_OFFSET_M: f64 = 0.05;
 
-/// Half-bandwidth of the lateral–torsional matrices, whatever the mesh density: an element
-/// couples `v, θ_z, φ` of its two nodes, with a sleeper's lateral DOF between them.
-pub const LATERAL_HALF_BANDWIDTH: usize = 6;
+/// Half-bandwidth of the lateral–torsional matrices, whatever the mesh density: an element's
+/// bending couples `v, θ_z` of its two nodes (five rows apart when a sleeper's lateral DOF sits
+/// between them), its torsion `φ` of both (four apart), a fastening `v, φ` and the sleeper of
+/// one node.
+pub const LATERAL_HALF_BANDWIDTH: usize = 5;
+
+/// The half-bandwidth of a part's matrices: [`LATERAL_HALF_BANDWIDTH`] when the sleepers move,
+/// four when they are held (no sleeper DOFs between the nodes).
+#[must_use]
+pub fn lateral_half_bandwidth(sleepers: SleeperLateral) -> usize {
+    match sleepers {
+        SleeperLateral::Free => LATERAL_HALF_BANDWIDTH,
+        SleeperLateral::Held => 4,
+    }
+}
 
 /// Whether the sleepers move laterally in a part of the track.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -211,7 +223,7 @@ pub fn assemble_lateral(track: &Track, sleepers: SleeperLateral) -> LateralMatri
         sleepers,
     );
     let n = dofs.n_dof;
-    let b = LATERAL_HALF_BANDWIDTH;
+    let b = lateral_half_bandwidth(sleepers);
     let le = dofs.element_length_m;
     let r = &track.rail;
     let ei = r.lateral_bending_stiffness_nm2();
@@ -507,6 +519,8 @@ pub struct LateralStepper {
     points: Vec<LateralLoadPoint>,
     free: Vec<f64>,
     g: Vec<f64>,
+    /// `p`, `q` hold the history terms of the last `finish`'s state.
+    continuing: bool,
 }
 
 impl LateralStepper {
@@ -565,6 +579,7 @@ impl LateralStepper {
             points: Vec::with_capacity(max_points),
             free: vec![0.0; max_points],
             g: vec![0.0; max_points * max_points],
+            continuing: false,
         })
     }
 
@@ -590,13 +605,48 @@ impl LateralStepper {
                 max: self.max_points,
             });
         }
-        let n = self.z.len();
         self.kernels.history(
             &self.coeffs,
             [&state.u, &state.v, &state.a],
             &mut self.p,
             &mut self.q,
         );
+        self.begin_common(state, points);
+        Ok(())
+    }
+
+    /// As [`Self::begin`] from the state the last [`Self::finish`] wrote, whose history terms
+    /// that finish computed already (the same arithmetic: bit-identical).
+    ///
+    /// # Errors
+    /// [`TrackError::NotContinuing`] without such a finish (or with HHT-α, whose step needs the
+    /// state itself), and as [`Self::begin`].
+    pub fn begin_continuing(
+        &mut self,
+        state: &LateralState,
+        points: &[LateralLoadPoint],
+    ) -> Result<(), TrackError> {
+        if !self.continuing || self.coeffs.hht_kappa != 0.0 {
+            return Err(TrackError::NotContinuing);
+        }
+        if points.len() > self.max_points {
+            return Err(TrackError::TooManyWheels {
+                got: points.len(),
+                max: self.max_points,
+            });
+        }
+        self.begin_common(state, points);
+        Ok(())
+    }
+
+    /// The next begin computes the history terms from its state.
+    pub fn invalidate(&mut self) {
+        self.continuing = false;
+    }
+
+    fn begin_common(&mut self, state: &LateralState, points: &[LateralLoadPoint]) {
+        self.continuing = false;
+        let n = self.z.len();
         self.kernels
             .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
         let kappa = self.coeffs.hht_kappa;
@@ -642,7 +692,6 @@ impl LateralStepper {
                 self.g[j * m + i] = gij;
             }
         }
-        Ok(())
     }
 
     /// The response at each point of the last [`Self::begin`] without the point loads.
@@ -693,6 +742,7 @@ impl LateralStepper {
         next.load_n.clear();
         next.load_n
             .extend((0..self.points.len()).map(|j| f.get(j).copied().unwrap_or(0.0)));
+        self.continuing = true;
     }
 }
 
@@ -705,20 +755,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn bandwidth_is_six_for_any_mesh_density() {
+    fn the_matrices_fit_the_half_bandwidth_for_any_mesh_density() {
+        // `BandMatrix::add` refuses an entry outside the band: assembling is the check. And the
+        // band is not wider than it needs to be: some entry sits on its edge.
         for epb in 1..=5 {
-            for s in [SleeperLateral::Free, SleeperLateral::Held] {
-                let d = LateralDofMap::new(7, epb, 0.6, s);
-                let mut worst = 0;
-                for e in 0..d.n_elements() {
-                    worst = worst.max(d.rail_v[e + 1] + 2 - d.rail_v[e]);
+            for element in [RailElement::EulerBernoulli, RailElement::Timoshenko] {
+                for s in [SleeperLateral::Free, SleeperLateral::Held] {
+                    let sc = crate::scenario::Scenario::paper2016_with(|sc| {
+                        sc.track.length_m = 4.2;
+                        sc.run.start_x_m = 0.0;
+                        sc.run.probe_x_m = 0.0;
+                        sc.track.elements_per_bay = epb;
+                        sc.track.rail.element = element;
+                    })
+                    .unwrap();
+                    let m = assemble_lateral(&sc.track, s);
+                    let k = &m.stiffness;
+                    let b = lateral_half_bandwidth(s);
+                    assert_eq!(k.half_bandwidth(), b);
+                    let edge = (b..k.dim()).any(|i| k.get(i, i - b) != 0.0);
+                    assert!(edge, "epb {epb}, {s:?}: band wider than needed");
                 }
-                for (i, s) in d.sleeper.iter().enumerate() {
-                    if let Some(s) = s {
-                        worst = worst.max(s - d.rail_v[i * epb]);
-                    }
-                }
-                assert!(worst <= LATERAL_HALF_BANDWIDTH, "epb {epb}: {worst}");
             }
         }
     }

@@ -167,6 +167,7 @@ impl LateralPart {
         }
         self.state.clone_from(state);
         self.initial.clone_from(initial);
+        self.stepper.invalidate();
         Ok(())
     }
 
@@ -195,18 +196,21 @@ impl LateralPart {
         s.load_points.clear();
         s.load_n.clear();
         self.initial.clone_from(&self.state);
+        self.stepper.invalidate();
         Ok(())
     }
 
     /// Back to the initial state.
     pub fn reset(&mut self) {
         self.state.clone_from(&self.initial);
+        self.stepper.invalidate();
     }
 
     /// Shifts the committed state by `k` bays (the window moved `k` bays ahead): bays that stay
     /// keep their state, new ones start at rest; the last step's load points move with the
     /// rail (those left behind drop out).
     pub fn shift(&mut self, k: i64) {
+        self.stepper.invalidate();
         let d = (k.unsigned_abs() as usize) * self.dofs_per_bay();
         let st = &mut self.state;
         for v in [&mut st.u, &mut st.v, &mut st.a, &mut st.acc] {
@@ -257,7 +261,15 @@ impl LateralPart {
             let p = self.locate(xj)?;
             self.points.push(LateralLoadPoint::moment(&p));
         }
-        self.stepper.begin(&self.state, &self.points)
+        match self.stepper.begin_continuing(&self.state, &self.points) {
+            Err(TrackError::NotContinuing) => self.stepper.begin(&self.state, &self.points),
+            r => r,
+        }
+    }
+
+    /// The next [`Self::begin`] computes the history terms from the committed state.
+    pub fn invalidate(&mut self) {
+        self.stepper.invalidate();
     }
 
     fn locate(&self, x_m: f64) -> Result<LateralPoint, TrackError> {

@@ -248,6 +248,15 @@ impl ModalTrack {
         Ok(t)
     }
 
+    /// The next `begin` computes the history terms from the committed state (the last finish's
+    /// are not those of the committed state).
+    fn invalidate_steps(&mut self) {
+        self.stepper.invalidate();
+        if let Some(l) = &mut self.lateral {
+            l.invalidate();
+        }
+    }
+
     /// The parameters of the stretch of `line` modelled from sleeper `origin`.
     fn stretch(line: &Track, window: Option<&Window>, origin: usize) -> Track {
         match window {
@@ -435,7 +444,7 @@ impl ModalTrack {
         self.initial.clone_from(&s);
         self.state = s;
         self.pending = false;
-        self.stepper.invalidate();
+        self.invalidate_steps();
         Ok(())
     }
 
@@ -476,7 +485,7 @@ impl ModalTrack {
         self.state.clone_from(state);
         self.initial.clone_from(initial);
         self.pending = false;
-        self.stepper.invalidate();
+        self.invalidate_steps();
         Ok(())
     }
 
@@ -491,7 +500,7 @@ impl ModalTrack {
         }
         self.state.clone_from(&self.initial);
         self.pending = false;
-        self.stepper.invalidate();
+        self.invalidate_steps();
     }
 
     /// The window origin (sleepers) that centres the wheels at `xs` (line positions).
@@ -588,7 +597,7 @@ impl ModalTrack {
             }
             self.pending = false;
         }
-        self.stepper.invalidate();
+        self.invalidate_steps();
         self.locate_probes()
     }
 
@@ -614,7 +623,7 @@ impl ModalTrack {
             }
         }
         if self.pending {
-            self.stepper.invalidate();
+            self.invalidate_steps();
         }
         let mut local = std::mem::take(&mut self.local_x);
         let o = self.origin_m();
@@ -1258,17 +1267,18 @@ impl LocalTrack {
     /// The lateral free responses and compliance of the wheels on their rails from the parts'.
     fn combine_lateral(&mut self, n: usize) {
         let m = 2 * n;
-        let parts: Vec<(&[f64], &[f64])> = self
-            .modes
-            .iter()
-            .filter_map(|p| p.lateral().map(|l| (l.free(), l.compliance())))
-            .collect();
-        if parts.len() == 1 {
-            self.lat_free[..m].copy_from_slice(parts[0].0);
-            self.lat_g[..m * m].copy_from_slice(parts[0].1);
+        let part = |k: usize| {
+            self.modes[k]
+                .lateral()
+                .map_or((&[][..], &[][..]), |l| (l.free(), l.compliance()))
+        };
+        if self.modes.len() == 1 {
+            let (f, g) = part(0);
+            self.lat_free[..m].copy_from_slice(f);
+            self.lat_g[..m * m].copy_from_slice(g);
             return;
         }
-        let ((fs, gs), (fa, ga)) = (parts[0], parts[1]);
+        let ((fs, gs), (fa, ga)) = (part(0), part(1));
         let rails = &self.rails;
         let sg = |i: usize| sign(rails.get(i % n).copied().unwrap_or(0));
         for i in 0..m {
