@@ -50,12 +50,13 @@ pub fn write_history_csv_wheels(
     n_wheels: usize,
     wheel_forces_n: &[f64],
 ) -> std::io::Result<()> {
-    write_history(path, rows, n_wheels, wheel_forces_n, &[], &[])
+    write_history(path, rows, n_wheels, wheel_forces_n, &[], &[], &[])
 }
 
 /// Writes a run's `history.csv`: the columns of [`write_history_csv_wheels`], then on a 3-D
-/// track [`LateralRow::COLUMNS`] and, for a vehicle of more than one wheel,
-/// `lateral_force_w<j>_n` for every wheel.
+/// track [`LateralRow::COLUMNS`], with the lateral wheelset `wheelset_lat_disp_m` and
+/// `wheelset_yaw_rad`, and, for a vehicle of more than one wheel, `lateral_force_w<j>_n` for
+/// every wheel.
 ///
 /// # Errors
 /// I/O errors.
@@ -67,6 +68,7 @@ pub fn write_run_history(path: &Path, run: &SpeedRun) -> std::io::Result<()> {
         &run.wheel_forces_n,
         &run.lateral,
         &run.lateral_forces_n,
+        &run.wheelset,
     )
 }
 
@@ -77,6 +79,7 @@ fn write_history(
     wheel_forces_n: &[f64],
     lateral: &[LateralRow],
     lateral_forces_n: &[f64],
+    wheelset: &[[f64; 2]],
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     let per_wheel = n_wheels > 1 && wheel_forces_n.len() == rows.len() * n_wheels;
@@ -92,6 +95,10 @@ fn write_history(
     if with_lateral {
         header.push(',');
         header.push_str(&LateralRow::COLUMNS.join(","));
+    }
+    let with_wheelset = !wheelset.is_empty() && wheelset.len() == rows.len();
+    if with_wheelset {
+        header.push_str(",wheelset_lat_disp_m,wheelset_yaw_rad");
     }
     if lateral_per_wheel {
         for j in 0..n_wheels {
@@ -111,13 +118,20 @@ fn write_history(
         } else {
             Vec::new()
         };
+        let ws: &[f64] = if with_wheelset { &wheelset[i] } else { &[] };
         let lat_wheels = if lateral_per_wheel {
             &lateral_forces_n[i * n_wheels..(i + 1) * n_wheels]
         } else {
             &[]
         };
         let mut first = true;
-        for &x in v.iter().chain(extra).chain(&lat).chain(lat_wheels) {
+        for &x in v
+            .iter()
+            .chain(extra)
+            .chain(&lat)
+            .chain(ws)
+            .chain(lat_wheels)
+        {
             if !first {
                 w.write_all(b",")?;
             }

@@ -556,7 +556,8 @@ impl Scenario {
     pub fn wheel_span_m(&self) -> f64 {
         let v = &self.vehicle;
         match v.kind {
-            crate::scenario::model::VehicleKind::TwoDof => 0.0,
+            crate::scenario::model::VehicleKind::TwoDof
+            | crate::scenario::model::VehicleKind::WheelsetLateral => 0.0,
             crate::scenario::model::VehicleKind::Linear => v.linear.as_ref().map_or(0.0, |p| {
                 -p.wheel_offsets_m.iter().copied().fold(0.0_f64, f64::min)
             }),
@@ -831,7 +832,69 @@ impl Scenario {
                 Ok(())
             }
             crate::scenario::model::VehicleKind::HalfCar => self.validate_half_car(),
+            crate::scenario::model::VehicleKind::WheelsetLateral => self.validate_wheelset(),
         }
+    }
+
+    /// `vehicle.kind = "wheelset-lateral"`: on the 3-D track with two rails, one wheelset, its
+    /// keys in range.
+    fn validate_wheelset(&self) -> Result<(), ScenarioError> {
+        use crate::scenario::model::{TrackModel, MAX_WHEELSET_LATERAL_M};
+        let v = &self.vehicle;
+        if self.track.model != TrackModel::ThreeD {
+            return Err(range(
+                "track.model",
+                format!("\"{}\"", self.track.model),
+                "vehicle.kind = \"wheelset-lateral\" loads the rails laterally: must be \"3d\""
+                    .to_string(),
+            ));
+        }
+        if self.track.rails != 2 {
+            return Err(range(
+                "track.rails",
+                self.track.rails,
+                "vehicle.kind = \"wheelset-lateral\" runs on both rails: must be 2".to_string(),
+            ));
+        }
+        if v.cars != 1 {
+            return Err(range(
+                "vehicle.cars",
+                v.cars,
+                "vehicle.kind = \"wheelset-lateral\" is one wheelset: must be 1".to_string(),
+            ));
+        }
+        let w = &v.wheelset;
+        positive("vehicle.wheelset.mass_kg", w.mass_kg)?;
+        positive("vehicle.wheelset.yaw_inertia_kg_m2", w.yaw_inertia_kg_m2)?;
+        non_negative(
+            "vehicle.wheelset.primary_lateral_stiffness_n_m",
+            w.primary_lateral_stiffness_n_m,
+        )?;
+        non_negative(
+            "vehicle.wheelset.primary_yaw_stiffness_n_m_rad",
+            w.primary_yaw_stiffness_n_m_rad,
+        )?;
+        if !(w.conicity.is_finite() && w.conicity > 0.0 && w.conicity <= 0.5) {
+            return Err(range(
+                "vehicle.wheelset.conicity",
+                w.conicity,
+                "must be in (0, 0.5]".to_string(),
+            ));
+        }
+        positive("vehicle.wheelset.creep_f11_n", w.creep_f11_n)?;
+        positive("vehicle.wheelset.creep_f22_n", w.creep_f22_n)?;
+        if !(w.initial_lateral_m.is_finite() && w.initial_lateral_m.abs() <= MAX_WHEELSET_LATERAL_M)
+        {
+            return Err(range(
+                "vehicle.wheelset.initial_lateral_m",
+                w.initial_lateral_m,
+                format!(
+                    "must be in [-{MAX_WHEELSET_LATERAL_M}, {MAX_WHEELSET_LATERAL_M}] m (within \
+                     the flange clearance, where the linear model holds)"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// `vehicle.kind = "linear"`: one vehicle, its matrices checked.

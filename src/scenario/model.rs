@@ -447,7 +447,64 @@ pub enum VehicleKind {
     /// Any linear vehicle given by its matrices, `[vehicle.linear]`.
     #[serde(rename = "linear")]
     Linear,
+    /// A wheelset with lateral and yaw DOFs under a bogie frame running straight at the speed
+    /// (`[vehicle.wheelset]`), on the 3-D track with two rails: conical wheels, Kalker's linear
+    /// creep; vertically each wheel carries the 2-DOF vehicle's masses.
+    #[serde(rename = "wheelset-lateral")]
+    WheelsetLateral,
 }
+
+/// The lateral wheelset (`[vehicle.wheelset]`, `vehicle.kind = "wheelset-lateral"`): Wickens'
+/// linear model of a wheelset on conical wheels with linear creep (spin creep and the
+/// gravitational stiffness neglected), restrained by primary lateral and yaw springs to a bogie
+/// frame that runs straight at the speed. The half distance between the contact points is
+/// half of `track.rail_spacing_m`, the rolling radius `vehicle.wheel_radius_m`.
+///
+/// Creep coefficients: Kalker's `f₁₁ = G c² C₁₁`, `f₂₂ = G c² C₂₂` depend on the contact
+/// ellipse (`c² = a b`), which the scenario does not describe; give them for your wheel load
+/// and profiles. The defaults (1.0e7 N each) are the order of magnitude of Kalker's linear
+/// coefficients at a wheel load of about 80 kN on new profiles, an assumption, not a
+/// measurement. Mass, yaw inertia and primary stiffnesses are typical values assumed here.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Wheelset {
+    /// Wheelset mass for the lateral motion, kg (default 1 500).
+    pub mass_kg: f64,
+    /// Yaw inertia, kg·m² (default 700).
+    pub yaw_inertia_kg_m2: f64,
+    /// Primary lateral stiffness to the bogie frame, N/m (both axle boxes; 0 = free; default
+    /// 2.0e6).
+    pub primary_lateral_stiffness_n_m: f64,
+    /// Primary yaw stiffness, N·m/rad (0 = free; default 2.0e6).
+    pub primary_yaw_stiffness_n_m_rad: f64,
+    /// Conicity `λ` of the wheel treads (default 0.15).
+    pub conicity: f64,
+    /// Kalker's longitudinal creep coefficient `f₁₁` per wheel, N (default 1.0e7).
+    pub creep_f11_n: f64,
+    /// Kalker's lateral creep coefficient `f₂₂` per wheel, N (default 1.0e7).
+    pub creep_f22_n: f64,
+    /// Lateral displacement at the start, m (towards rail 1; default 0.001).
+    pub initial_lateral_m: f64,
+}
+
+impl Default for Wheelset {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1500.0,
+            yaw_inertia_kg_m2: 700.0,
+            primary_lateral_stiffness_n_m: 2.0e6,
+            primary_yaw_stiffness_n_m_rad: 2.0e6,
+            conicity: 0.15,
+            creep_f11_n: 1.0e7,
+            creep_f22_n: 1.0e7,
+            initial_lateral_m: 0.001,
+        }
+    }
+}
+
+/// Largest `|vehicle.wheelset.initial_lateral_m|`, m: the flange clearance of a standard
+/// wheelset in standard gauge is about 7 mm; the linear model holds within it.
+pub const MAX_WHEELSET_LATERAL_M: f64 = 0.007;
 
 /// The full car (`[vehicle.full_car]`): whole-car masses, the suspensions per wheel (primary, at
 /// each axle box) and per bogie side (secondary), and the lateral positions of the springs and
@@ -795,6 +852,9 @@ pub struct Vehicle {
     /// Linear: the matrices (`vehicle.kind = "linear"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear: Option<LinearVehicleParams>,
+    /// Lateral wheelset: its parameters (`vehicle.kind = "wheelset-lateral"`).
+    #[serde(default)]
+    pub wheelset: Wheelset,
 }
 
 impl Vehicle {
@@ -805,7 +865,9 @@ impl Vehicle {
     #[must_use]
     pub fn static_wheel_load_n(&self) -> f64 {
         match self.kind {
-            VehicleKind::TwoDof => (self.sprung_mass_kg + self.unsprung_mass_kg) * GRAVITY_M_S2,
+            VehicleKind::TwoDof | VehicleKind::WheelsetLateral => {
+                (self.sprung_mass_kg + self.unsprung_mass_kg) * GRAVITY_M_S2
+            }
             VehicleKind::HalfCar => {
                 let h = &self.half_car;
                 (h.car_body_mass_kg + 2.0 * h.bogie_mass_kg + 4.0 * h.wheelset_mass_kg)

@@ -26,9 +26,12 @@ use crate::scenario::vehicle::{
 };
 use crate::scenario::Scenario;
 use crate::track::lateral_part::LateralValues;
+
+mod wheelset;
 use crate::track::{
     Coupling, ProbeValues, SessionSetup, StepError, StepInput, TrackSession, WheelSetup, WheelStep,
 };
+pub use wheelset::{LateralWheelset, RailLateral};
 
 /// The track as seen by the coupled step: the compliance form `w = w_free + H Q` of the next
 /// step under the wheels, and the commit of a step with known contact forces.
@@ -126,6 +129,16 @@ pub trait TrackSide {
     fn lateral_probe(&self) -> Option<LateralValues> {
         None
     }
+
+    /// A 3-D track under two wheels, after `begin`: the rails' lateral side of the step
+    /// ([`RailLateral`]). `None`: a track side without it.
+    fn lateral_points(&self) -> Option<RailLateral<'_>> {
+        None
+    }
+
+    /// The wheels' lateral forces on the rails for the next `finish` (N, towards rail 1).
+    #[allow(unused_variables)]
+    fn set_lateral_forces(&mut self, y_n: &[f64]) {}
 }
 
 /// Errors of a coupled run.
@@ -267,6 +280,8 @@ pub struct Coupled<T: TrackSide> {
     v: Vec<f64>,
     laws: Vec<ContactLaw>,
     q: Vec<f64>,
+    /// The lateral wheelset (`vehicle.kind = "wheelset-lateral"`).
+    wheelset: Option<LateralWheelset>,
 }
 
 impl<T: TrackSide> Coupled<T> {
@@ -373,7 +388,23 @@ impl<T: TrackSide> Coupled<T> {
             q,
             vehicle,
             wheels,
+            wheelset: None,
         })
+    }
+
+    /// Adds the lateral wheelset `w` (its two wheels are the vehicle's, on rails 0 and 1): each
+    /// step then solves its creep forces with the rails' lateral motion exactly and loads the
+    /// rails with them.
+    #[must_use]
+    pub fn with_wheelset(mut self, w: LateralWheelset) -> Self {
+        self.wheelset = Some(w);
+        self
+    }
+
+    /// The lateral wheelset, if there is one.
+    #[must_use]
+    pub fn wheelset(&self) -> Option<&LateralWheelset> {
+        self.wheelset.as_ref()
     }
 
     /// Tells the track side how many steps will be taken (a remote track then does not prepare
@@ -478,6 +509,11 @@ impl<T: TrackSide> Coupled<T> {
         }
         self.stepper.begin_with(&self.state, &self.q[..m]);
         let mut iterations = 0;
+        if self.wheelset.is_some() && self.coupling == VehicleCoupling::Explicit {
+            return Err(SimError::Unsupported(
+                "the lateral wheelset needs an implicit coupling (exact or iterations)".into(),
+            ));
+        }
         match self.coupling {
             VehicleCoupling::Exact | VehicleCoupling::Iterations => {
                 self.track.begin(&self.x_c).map_err(SimError::Track)?;
@@ -501,9 +537,21 @@ impl<T: TrackSide> Coupled<T> {
                 let more = self.planned_steps.is_none_or(|n| self.step + 1 < n)
                     && self.x_next.iter().all(|x| (0.0..=len).contains(x));
                 let next = more.then_some(&self.x_next[..]);
+                if let Some(ws) = &mut self.wheelset {
+                    let rail = self.track.lateral_points().ok_or_else(|| {
+                        SimError::Unsupported(
+                            "the lateral wheelset needs the 3-D track under its two wheels".into(),
+                        )
+                    })?;
+                    ws.solve(&rail);
+                    self.track.set_lateral_forces(&ws.rail_forces_n());
+                }
                 self.track
                     .finish(&self.q, &self.x_end, next)
                     .map_err(SimError::Track)?;
+                if let Some(ws) = &mut self.wheelset {
+                    ws.finish();
+                }
             }
             VehicleCoupling::Explicit => {
                 let v = self.stepper.compliance();
@@ -548,12 +596,14 @@ impl<T: TrackSide> Coupled<T> {
         self.wheels.laws[j].force(z - w - r)
     }
 
-    /// Lateral force of wheel `j` on its rail in the current state, N (towards rail 1; 0 for
-    /// the vertical vehicles).
+    /// Lateral force of wheel `j` on its rail in the last step (at its collocation time), N
+    /// (towards rail 1; 0 for the vertical vehicles and at the start).
     #[must_use]
     pub fn lateral_force_n(&self, j: usize) -> f64 {
-        let _ = j;
-        0.0
+        self.wheelset
+            .as_ref()
+            .and_then(|w| w.rail_forces_n().get(j).copied())
+            .unwrap_or(0.0)
     }
 
     /// The 3-D track's columns of the history row of the current state (`None` on a vertical
@@ -656,7 +706,19 @@ impl Coupled<SessionTrack> {
         let (vehicle, wheels, coeffs) = scenario_vehicle(scenario, speed_kmh)?;
         let track = SessionTrack::new(scenario, &vehicle.wheel_rails, vehicle.n_wheels())
             .map_err(SimError::Track)?;
-        Self::new(track, vehicle, wheels, coeffs, VehicleCoupling::Exact)
+        let radius = vehicle.wheel_radius_m;
+        let sim = Self::new(track, vehicle, wheels, coeffs, VehicleCoupling::Exact)?;
+        if scenario.vehicle.kind == crate::scenario::model::VehicleKind::WheelsetLateral {
+            let w = LateralWheelset::new(
+                &scenario.vehicle.wheelset,
+                speed_kmh / 3.6,
+                radius,
+                0.5 * scenario.track.rail_spacing_m,
+                coeffs,
+            )?;
+            return Ok(sim.with_wheelset(w));
+        }
+        Ok(sim)
     }
 }
 
@@ -824,6 +886,9 @@ pub struct SpeedRun {
     /// 3-D track: lateral force of every wheel at every row, N, row-major (empty on a
     /// vertical track).
     pub lateral_forces_n: Vec<f64>,
+    /// The lateral wheelset's `wheelset_lat_disp_m` and `wheelset_yaw_rad` at every row (m,
+    /// rad; empty without one).
+    pub wheelset: Vec<[f64; 2]>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
 }
@@ -839,6 +904,8 @@ pub struct Recorded {
     pub lateral: Vec<LateralRow>,
     /// 3-D track: lateral force of every wheel at every row, N, row-major.
     pub lateral_forces_n: Vec<f64>,
+    /// The lateral wheelset's `(y, ψ)` at every row, m and rad (empty without one).
+    pub wheelset: Vec<[f64; 2]>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
 }
@@ -860,12 +927,17 @@ pub fn run_coupled<T: TrackSide>(
     let mut forces = Vec::with_capacity((total + 1) * m);
     let mut lateral = Vec::new();
     let mut lateral_forces = Vec::new();
+    let mut wheelset = Vec::new();
     let mut record = |sim: &Coupled<T>, history: &mut Vec<HistoryRow>, forces: &mut Vec<f64>| {
         history.push(sim.row());
         forces.extend((0..m).map(|j| sim.reported_force_n(j)));
         if let Some(l) = sim.lateral_row() {
             lateral.push(l);
             lateral_forces.extend((0..m).map(|j| sim.lateral_force_n(j)));
+        }
+        if let Some(w) = sim.wheelset() {
+            let (y, psi) = w.displacement();
+            wheelset.push([y, psi]);
         }
     };
     record(sim, &mut history, &mut forces);
@@ -894,6 +966,7 @@ pub fn run_coupled<T: TrackSide>(
         wheel_forces_n: forces,
         lateral,
         lateral_forces_n: lateral_forces,
+        wheelset,
         warning,
     })
 }
@@ -915,6 +988,7 @@ pub fn run_speed(
         wheel_forces_n: forces,
         lateral,
         lateral_forces_n,
+        wheelset,
         warning,
     } = run_coupled(&mut sim, total, speed_kmh, progress)?;
     let m = sim.n_wheels();
@@ -950,6 +1024,7 @@ pub fn run_speed(
         wheel_rails,
         lateral,
         lateral_forces_n,
+        wheelset,
         warning,
     })
 }
@@ -1159,6 +1234,21 @@ impl TrackSide for SessionTrack {
 
     fn lateral_probe(&self) -> Option<LateralValues> {
         self.session.lateral_probe_values().first().copied()
+    }
+
+    fn lateral_points(&self) -> Option<RailLateral<'_>> {
+        let (free, compliance, velocity_offsets) = self.session.lateral_points();
+        (free.len() == 4 && compliance.len() == 16).then_some(RailLateral {
+            free,
+            compliance,
+            velocity_offsets,
+        })
+    }
+
+    fn set_lateral_forces(&mut self, y_n: &[f64]) {
+        for (s, &y) in self.steps.iter_mut().zip(y_n) {
+            s.lateral_force_n = y;
+        }
     }
 
     fn probe(&self) -> ProbeValues {

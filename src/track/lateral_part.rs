@@ -72,6 +72,8 @@ pub struct LateralPart {
     next: LateralState,
     initial: LateralState,
     points: Vec<LateralLoadPoint>,
+    /// `gᵀ (vq₀ u + vq₁ u̇ + vq₂ ü)` of each point of the last `begin` in the committed state.
+    velocity_offsets: Vec<f64>,
 }
 
 impl LateralPart {
@@ -107,6 +109,7 @@ impl LateralPart {
             next: zeros(),
             initial: zeros(),
             points: Vec::with_capacity(2 * max_wheels),
+            velocity_offsets: Vec::with_capacity(2 * max_wheels),
         })
     }
 
@@ -261,6 +264,14 @@ impl LateralPart {
             let p = self.locate(xj)?;
             self.points.push(LateralLoadPoint::moment(&p));
         }
+        let vq = self.stepper.coefficients().vq;
+        let s = &self.state;
+        self.velocity_offsets.clear();
+        self.velocity_offsets.extend(
+            self.points
+                .iter()
+                .map(|g| vq[0] * g.apply(&s.u) + vq[1] * g.apply(&s.v) + vq[2] * g.apply(&s.a)),
+        );
         match self.stepper.begin_continuing(&self.state, &self.points) {
             Err(TrackError::NotContinuing) => self.stepper.begin(&self.state, &self.points),
             r => r,
@@ -283,6 +294,14 @@ impl LateralPart {
     #[must_use]
     pub fn free(&self) -> &[f64] {
         self.stepper.free()
+    }
+
+    /// At each point of the last [`Self::begin`], `r` of its collocation velocity
+    /// `u̇_c = c_C u_c − r` (`r = vq · (u, u̇, ü)` of the committed state,
+    /// [`StepCoefficients::vq`]): the velocity is affine in the displacement within the step.
+    #[must_use]
+    pub fn velocity_offsets(&self) -> &[f64] {
+        &self.velocity_offsets
     }
 
     /// Compliance between the points of the last [`Self::begin`], row-major `2n × 2n`.

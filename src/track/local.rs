@@ -833,6 +833,8 @@ pub struct LocalTrack {
     lat_g: Vec<f64>,
     /// Scratch: a part's lateral loads.
     lat_f: Vec<f64>,
+    /// 3-D track, after `begin`: the collocation-velocity offsets of the points of `lat_free`.
+    lat_r: Vec<f64>,
 }
 
 /// `σ_r`: +1 on rail 0, −1 on rail 1.
@@ -895,6 +897,7 @@ impl LocalTrack {
             lat_free: vec![0.0; 2 * max_wheels],
             lat_g: vec![0.0; 4 * max_wheels * max_wheels],
             lat_f: vec![0.0; 2 * max_wheels],
+            lat_r: vec![0.0; 2 * max_wheels],
         })
     }
 
@@ -1270,20 +1273,24 @@ impl LocalTrack {
         let part = |k: usize| {
             self.modes[k]
                 .lateral()
-                .map_or((&[][..], &[][..]), |l| (l.free(), l.compliance()))
+                .map_or((&[][..], &[][..], &[][..]), |l| {
+                    (l.free(), l.compliance(), l.velocity_offsets())
+                })
         };
         if self.modes.len() == 1 {
-            let (f, g) = part(0);
+            let (f, g, r) = part(0);
             self.lat_free[..m].copy_from_slice(f);
             self.lat_g[..m * m].copy_from_slice(g);
+            self.lat_r[..m].copy_from_slice(r);
             return;
         }
-        let ((fs, gs), (fa, ga)) = (part(0), part(1));
+        let ((fs, gs, rs), (fa, ga, ra)) = (part(0), part(1));
         let rails = &self.rails;
         let sg = |i: usize| sign(rails.get(i % n).copied().unwrap_or(0));
         for i in 0..m {
             let si = sg(i);
             self.lat_free[i] = fs[i] + si * fa[i];
+            self.lat_r[i] = rs[i] + si * ra[i];
             for j in 0..m {
                 self.lat_g[i * m + j] = 0.5 * (gs[i * m + j] + si * sg(j) * ga[i * m + j]);
             }
@@ -1299,6 +1306,16 @@ impl LocalTrack {
             return &[];
         }
         &self.lat_free[..2 * self.w_free().len()]
+    }
+
+    /// 3-D track, after [`Self::begin`]: at the points of [`Self::lateral_free`], `r` of the
+    /// collocation velocity `u̇_c = c_C u_c − r` (m/s, rad/s); empty on a vertical track.
+    #[must_use]
+    pub fn lateral_velocity_offsets(&self) -> &[f64] {
+        if !self.is_3d() {
+            return &[];
+        }
+        &self.lat_r[..2 * self.w_free().len()]
     }
 
     /// 3-D track, after [`Self::begin`]: the compliance between the points of

@@ -1116,6 +1116,21 @@ impl TrackSession {
         &self.probe_values
     }
 
+    /// 3-D track, for the last prepared or solved step: the free responses at each wheel's
+    /// lateral points (`[surface₀ … surfaceₙ₋₁, roll₀ … rollₙ₋₁]`: the running surface's lateral
+    /// displacement, m, then the roll, rad, without any wheel force), the compliance between
+    /// them for lateral forces and moments (row-major `2n × 2n`), and the offsets `r` of their
+    /// collocation velocities `u̇_c = c_C u_c − r` ([`StepCoefficients::vq`]). Empty on a
+    /// vertical track.
+    #[must_use]
+    pub fn lateral_points(&self) -> (&[f64], &[f64], &[f64]) {
+        (
+            self.track.lateral_free(),
+            self.track.lateral_compliance(),
+            self.track.lateral_velocity_offsets(),
+        )
+    }
+
     /// 3-D track: every probe's lateral and roll motion as of the last answer, in the order of
     /// [`StepOutput::probes`] (the running surface's lateral displacement, velocity and
     /// acceleration, the roll and its rate); empty on a vertical track.

@@ -394,7 +394,8 @@ pub fn from_params(p: &Vehicle) -> LinearVehicle {
             p.linear.as_ref().unwrap_or(&LinearVehicleParams::default()),
             p.wheel_radius_m,
         ),
-        VehicleKind::TwoDof => two_dof(p),
+        // The lateral wheelset's vertical side: the 2-DOF masses on each wheel.
+        VehicleKind::TwoDof | VehicleKind::WheelsetLateral => two_dof(p),
         VehicleKind::HalfCar => half_car_train(
             &p.half_car,
             p.cars,
