@@ -9,7 +9,8 @@
 //!   the hunting mode's real part crosses zero (bisection).
 //! - The 3-D track: the growth rate `σ` of the simulated hunting mode (from the ratio of its
 //!   successive peaks after a 0.3 s transient, 2 s from `y₀ = 1 mm`), its critical speed by
-//!   regula falsi on `σ(V)`, for Δt = 2e-4, 1e-4, 5e-5 s and 1, 2, 4 elements per bay.
+//!   regula falsi on `σ(V)`, for Δt = 2e-4, 1e-4, 5e-5 s and 1, 2, 4, 8 elements per bay
+//!   (`--cases DT:EPB,…` for others, e.g. `--cases 1e-4:16`).
 //! - The same track made very stiff (rail `E I_z`, `G K` and the lateral and roll supports
 //!   × 1000), which must reproduce the rigid rails.
 //! - The lateral wheel force: the largest `|Y|` on the rail over the run at 90 % of the rigid
@@ -85,7 +86,10 @@ fn rigid_eigenvalue(s: &Scenario, v: f64) -> (f64, f64) {
         .iter()
         .filter(|z| z.im > 0.0)
         .map(|z| (z.re, z.im))
-        .fold((f64::NEG_INFINITY, 0.0), |m, z| if z.0 > m.0 { z } else { m })
+        .fold(
+            (f64::NEG_INFINITY, 0.0),
+            |m, z| if z.0 > m.0 { z } else { m },
+        )
 }
 
 /// One simulated run at `v` (m/s): the hunting mode's growth rate (1/s) and the largest lateral
@@ -141,12 +145,28 @@ fn root(mut f: impl FnMut(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
 fn main() {
     let mut out = PathBuf::from("out");
     let mut quick = false;
+    let mut only: Option<Vec<(f64, usize)>> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--out" => out = PathBuf::from(args.next().expect("--out DIR")),
             "--quick" => quick = true,
-            other => panic!("unknown argument {other}: use --out DIR, --quick"),
+            "--cases" => {
+                // DT:EPB,DT:EPB,…
+                let text = args.next().expect("--cases DT:EPB,…");
+                only = Some(
+                    text.split(',')
+                        .map(|c| {
+                            let (dt, epb) = c.split_once(':').expect("DT:EPB");
+                            (
+                                dt.parse().expect("Δt, s"),
+                                epb.parse().expect("elements per bay"),
+                            )
+                        })
+                        .collect(),
+                );
+            }
+            other => panic!("unknown argument {other}: use --out DIR, --quick, --cases DT:EPB,…"),
         }
     }
     std::fs::create_dir_all(&out).expect("the output directory");
@@ -159,21 +179,36 @@ fn main() {
     let bracket = (0.6 * rigid_vc, 1.2 * rigid_vc);
     println!("| Δt (s) | elements per bay | critical speed, 3-D track (km/h) | very stiff track (km/h) |");
     println!("|---|---|---|---|");
-    let cases: &[(f64, usize)] = if quick {
-        &[(1e-4, 1)]
-    } else {
-        &[(2e-4, 1), (1e-4, 1), (5e-5, 1), (1e-4, 2), (1e-4, 4)]
-    };
-    for &(dt, epb) in cases {
+    let cases: Vec<(f64, usize)> = only.clone().unwrap_or_else(|| {
+        if quick {
+            vec![(1e-4, 1)]
+        } else {
+            vec![
+                (2e-4, 1),
+                (1e-4, 1),
+                (5e-5, 1),
+                (1e-4, 2),
+                (1e-4, 4),
+                (1e-4, 8),
+            ]
+        }
+    });
+    for &(dt, epb) in &cases {
         let flexible = scenario(dt, epb, false);
         let vc = root(|v| simulate(&flexible, v).0, bracket.0, bracket.1);
         let stiff = if epb == 1 && dt == 1e-4 {
             let s = scenario(dt, epb, true);
-            format!("{:.2}", 3.6 * root(|v| simulate(&s, v).0, bracket.0, bracket.1))
+            format!(
+                "{:.2}",
+                3.6 * root(|v| simulate(&s, v).0, bracket.0, bracket.1)
+            )
         } else {
             "–".to_string()
         };
         println!("| {dt:e} | {epb} | {:.2} | {stiff} |", vc * 3.6);
+    }
+    if only.is_some() {
+        return;
     }
     let (flexible, stiff) = (scenario(1e-4, 1, false), scenario(1e-4, 1, true));
     let v = 0.9 * rigid_vc;
@@ -186,13 +221,18 @@ fn main() {
         y_flexible,
         y_stiff
     );
-    let speeds: Vec<f64> = (0..=8).map(|i| rigid_vc * (0.7 + 0.075 * f64::from(i))).collect();
+    let speeds: Vec<f64> = (0..=8)
+        .map(|i| rigid_vc * (0.7 + 0.075 * f64::from(i)))
+        .collect();
     let curve = |s: &Scenario| -> Vec<(f64, f64)> {
-        speeds.iter().map(|&v| (v * 3.6, simulate(s, v).0)).collect()
+        speeds
+            .iter()
+            .map(|&v| (v * 3.6, simulate(s, v).0))
+            .collect()
     };
     let series = vec![
         Series {
-            label: "rigid rails (eigenvalue)".into(),
+            label: "rigid rails (eigenvalue; under the very stiff track)".into(),
             points: (0..=80)
                 .map(|i| {
                     let v = rigid_vc * (0.7 + 0.0075 * f64::from(i));
@@ -205,7 +245,7 @@ fn main() {
             points: curve(&stiff),
         },
         Series {
-            label: "3-D track, defaults (simulated)".into(),
+            label: "3-D track, defaults, 1 element per bay (simulated)".into(),
             points: curve(&flexible),
         },
         Series {

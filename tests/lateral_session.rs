@@ -451,12 +451,14 @@ fn lateral_inputs_are_checked_and_a_refused_step_changes_nothing() {
 
 #[test]
 fn a_moving_window_carries_the_lateral_state() {
-    // A wheel with Q, Y and e crossing 40 m of an 80 m line at 80 m/s, on the whole line and
+    // A wheel with Q, Y and e crossing 40 m of an 80 m line at 80 m/s (1 and 3 elements per
+    // bay: a shift moves 3 epb + 1 DOFs per bay), on the whole line and
     // in a 36 m window that shifts with it: the rail under the wheel agrees to 1e-9 of the
     // peak (the window's far ends see the loads' decayed tails only; observed ≤ 1e-12).
-    let line = |window: f64| {
+    let line = |window: f64, epb: usize| {
         typed(|s| {
             s.track.model = TrackModel::ThreeD;
+            s.track.elements_per_bay = epb;
             s.track.rails = 2;
             s.track.length_m = 80.0;
             s.track.window_m = window;
@@ -508,18 +510,24 @@ fn a_moving_window_carries_the_lateral_state() {
         }
         rows
     };
-    let (a, b) = (run(&line(0.0)), run(&line(36.0)));
+    for epb in [1, 3] {
+        let (a, b) = (run(&line(0.0, epb)), run(&line(36.0, epb)));
+        check_window(&a, &b, epb);
+    }
+}
+
+fn check_window(a: &[Vec<f64>], b: &[Vec<f64>], epb: usize) {
     for c in 0..6 {
         let peak = a.iter().map(|r| r[c].abs()).fold(0.0, f64::max);
         let worst = a
             .iter()
-            .zip(&b)
+            .zip(b)
             .map(|(x, y)| (x[c] - y[c]).abs())
             .fold(0.0, f64::max);
         eprintln!("column {c}: worst {:.2e} of peak {peak:.2e}", worst / peak);
         assert!(
             peak > 0.0 && worst <= 1e-9 * peak,
-            "column {c}: {worst} of {peak}"
+            "epb {epb}, column {c}: {worst} of {peak}"
         );
     }
 }

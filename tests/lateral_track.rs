@@ -25,7 +25,7 @@ use railtrack::scenario::model::TrackModel;
 use railtrack::scenario::Scenario;
 
 /// The rail's `(v, φ)` at supports `0, spacing, …` under a lateral force `y` and a moment `m`
-/// at `x_p` (see the module text).
+/// at `x_p` (see the module text), and at `x_p` itself.
 #[allow(clippy::too_many_arguments)]
 fn coupled_reference(
     ei: f64,
@@ -38,7 +38,7 @@ fn coupled_reference(
     x_p: f64,
     y: f64,
     m: f64,
-) -> Vec<(f64, f64)> {
+) -> (Vec<(f64, f64)>, (f64, f64)) {
     // Rows v, v′, v″, v‴, φ, φ′; columns: coefficient of v(0), of v′(0), of φ(0), constant.
     type State = [[f64; 4]; 6];
     let field = |s: &mut State, l: f64| {
@@ -59,17 +59,20 @@ fn coupled_reference(
     s[1][1] = 1.0;
     s[4][2] = 1.0;
     let mut at = Vec::new();
+    let mut at_load = (s[0], s[4]);
     let mut x = 0.0;
     for i in 0..supports {
         let xi = i as f64 * spacing;
         if x_p > x && x_p < xi {
             field(&mut s, x_p - x);
+            at_load = (s[0], s[4]);
             load(&mut s);
             x = x_p;
         }
         field(&mut s, xi - x);
         x = xi;
         if (x_p - xi).abs() < 1e-12 {
+            at_load = (s[0], s[4]);
             load(&mut s);
         }
         at.push((s[0], s[4]));
@@ -84,7 +87,10 @@ fn coupled_reference(
     let b = nalgebra::Vector3::from_fn(|r, _| -s[[2, 3, 5][r]][3]);
     let u = a.lu().solve(&b).expect("end conditions are independent");
     let value = |row: [f64; 4]| row[0] * u[0] + row[1] * u[1] + row[2] * u[2] + row[3];
-    at.iter().map(|&(v, p)| (value(v), value(p))).collect()
+    (
+        at.iter().map(|&(v, p)| (value(v), value(p))).collect(),
+        (value(at_load.0), value(at_load.1)),
+    )
 }
 
 /// A 6 m, 10-bay 3-D track with `epb` elements per bay and the given heights.
@@ -103,6 +109,17 @@ fn short_3d_track(epb: usize, h_f: f64, h: f64) -> Scenario {
 /// The reference of `s` for a lateral force `y` and a moment `m` at `x_p`, with the lateral
 /// support `k_lat` (pad and ballast in series, or the pad alone when the sleepers are held).
 fn reference(s: &Scenario, k_lat: f64, x_p: f64, y: f64, m: f64) -> Vec<(f64, f64)> {
+    reference_with_load_point(s, k_lat, x_p, y, m).0
+}
+
+/// As [`reference`], with `(v, φ)` under the load.
+fn reference_with_load_point(
+    s: &Scenario,
+    k_lat: f64,
+    x_p: f64,
+    y: f64,
+    m: f64,
+) -> (Vec<(f64, f64)>, (f64, f64)) {
     let t = &s.track;
     coupled_reference(
         t.rail.lateral_bending_stiffness_nm2(),
@@ -247,6 +264,55 @@ fn a_contact_offset_twists_the_rail_as_a_torsion_bar_on_roll_springs() {
             }
         }
     }
+}
+
+#[test]
+fn the_response_under_a_load_between_nodes_converges_with_elements_per_bay() {
+    // A wheel anywhere in a bay: Y on the running surface and e Q, heights as in service. The
+    // nodes are exact for any mesh (the other tests); under the load the elements interpolate
+    // (cubic v, linear φ), which cannot follow the kink of φ under a point moment on a torsion
+    // bar nor the jump of v‴. The worst error over the bay falls with the element length, φ's
+    // as O(h) (observed 43 %, 23 %, 12 %, 6.2 %, 3.1 % at 1, 2, 4, 8, 16 elements per bay),
+    // v's as O(h³) (3.1e-2, 3.9e-3, 4.9e-4, 5.4e-5, 6.8e-6).
+    use railtrack::track::lateral::{LateralLoad, LateralSystem, SleeperLateral};
+    let (q, y, e) = (1e5, 2e4, 0.01);
+    let mut worst = Vec::new();
+    for epb in [1, 2, 4, 8, 16] {
+        let s = typed(|s| {
+            s.track.length_m = 6.0;
+            s.run.start_x_m = 0.0;
+            s.run.probe_x_m = 0.0;
+            s.track.elements_per_bay = epb;
+            s.track.model = TrackModel::ThreeD;
+        });
+        let h = s.track.rail.head_height_m;
+        let sys = LateralSystem::new(&s.track, SleeperLateral::Free).unwrap();
+        let mut w = (0.0_f64, 0.0_f64);
+        for k in 1..40 {
+            let x_p = 3.0 + 0.6 * f64::from(k) / 40.0;
+            let u = sys
+                .static_displacement(&[LateralLoad::of_wheel(x_p, q, y, e, h)])
+                .unwrap();
+            let p = sys.locate(x_p).unwrap();
+            let (v, phi) = (p.lateral(&u), p.roll(&u));
+            let (_, (v_ref, phi_ref)) =
+                reference_with_load_point(&s, series_lateral(&s), x_p, y, h * y + e * q);
+            w.0 = w.0.max((v - v_ref).abs() / v_ref.abs());
+            w.1 = w.1.max((phi - phi_ref).abs() / phi_ref.abs());
+        }
+        eprintln!(
+            "epb {epb}: worst relative error under the load: v {:.2e}, φ {:.2e}",
+            w.0, w.1
+        );
+        worst.push(w);
+    }
+    for (k, pair) in worst.windows(2).enumerate() {
+        // Halving the element halves φ's error (O(h)) and divides v's by about 8 (O(h³)).
+        let (rv, rp) = (pair[1].0 / pair[0].0, pair[1].1 / pair[0].1);
+        assert!(rp < 0.6, "φ: {worst:?} (step {k}: ratio {rp})");
+        assert!(rv < 0.2, "v: {worst:?} (step {k}: ratio {rv})");
+    }
+    assert!(worst[4].1 <= 0.035 && worst[1].0 <= 5e-3, "{worst:?}");
 }
 
 #[test]

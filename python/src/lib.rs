@@ -92,9 +92,16 @@ fn run<'py>(
     for (v, r) in speeds.iter().zip(runs) {
         // The 3-D track's columns follow the vertical ones, as in history.csv.
         let with_lateral = !r.lateral.is_empty();
+        let wheelset_cols = ["wheelset_lat_disp_m", "wheelset_yaw_rad"];
+        let with_wheelset = !r.wheelset.is_empty();
         let cols: Vec<String> = base
             .iter()
             .chain(if with_lateral { &lateral[..] } else { &[] })
+            .chain(if with_wheelset {
+                &wheelset_cols[..]
+            } else {
+                &[]
+            })
             .map(|s| (*s).to_string())
             .collect();
         let mut data: Vec<Bound<'py, PyBytes>> = (0..base.len())
@@ -105,6 +112,9 @@ fn run<'py>(
                 (0..lateral.len())
                     .map(|c| column_bytes(py, r.lateral.iter().map(|h| h.values()[c]))),
             );
+        }
+        if with_wheelset {
+            data.extend((0..2).map(|c| column_bytes(py, r.wheelset.iter().map(|w| w[c]))));
         }
         let summary = serde_json::to_string(&r.summary)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

@@ -114,6 +114,18 @@ def test_3d_run_has_the_lateral_columns_of_the_command_line(tmp_path):
         np.testing.assert_array_equal(r.history[k], ref[k], err_msg=k)
 
 
+def test_the_lateral_wheelset_run_equals_the_command_line(tmp_path):
+    over = {**SHORT, "track.model": "3d", "track.rails": 2, "vehicle.kind": "wheelset-lateral"}
+    (r,) = railtrack.run(overrides=over)
+    subprocess.run([cli(), "run", "--no-plots", "--out", str(tmp_path), *sets(over)],
+                   check=True, capture_output=True)
+    ref = read_csv(tmp_path / "300kmh" / "history.csv")
+    assert "wheelset_yaw_rad" in ref and "lateral_force_w1_n" in ref
+    for k in r.history:
+        np.testing.assert_array_equal(r.history[k], ref[k], err_msg=k)
+    assert np.abs(r.history["wheelset_lat_disp_m"]).max() > 0
+
+
 def test_3d_static_and_receptance_equal_the_command_line(tmp_path):
     three_d = {"track.model": "3d"}
     rail, sleepers = railtrack.static(loads=[(90.0, 1e5, 0, 2e4, 0.01)], overrides=three_d)
