@@ -22,7 +22,8 @@ use railtrack::scenario::model::{IntegratorKind, TrackModel};
 use railtrack::scenario::Scenario;
 use railtrack::sim::run_speed;
 use railtrack::track::{
-    Coupling, SessionSetup, StepErrorKind, StepInput, TrackSession, WheelSetup, WheelStep,
+    Coupling, SessionSetup, StepErrorKind, StepInput, StepOutput, TrackSession, WheelSetup,
+    WheelStep,
 };
 
 /// A 30 m 3-D track without irregularities, `rails` rails, Newmark.
@@ -35,6 +36,32 @@ fn track_3d(rails: u8) -> Scenario {
         s.run.probe_x_m = 15.0;
         s.solver.integrator = IntegratorKind::Newmark;
         s.solver.dt_s = 1e-4;
+    })
+}
+
+/// Starts `session` with `wheels` in `coupling`.
+fn start<'a>(
+    session: &'a mut TrackSession,
+    wheels: &[WheelSetup],
+    coupling: Coupling,
+) -> Result<&'a StepOutput, railtrack::track::StepError> {
+    session.start(&SessionSetup {
+        wheels,
+        coupling,
+        law: None,
+        next_x_m: None,
+    })
+}
+
+/// One committing step of `session`.
+fn step<'a>(
+    session: &'a mut TrackSession,
+    wheels: &[WheelStep],
+) -> Result<&'a StepOutput, railtrack::track::StepError> {
+    session.step(&StepInput {
+        wheels,
+        tentative: false,
+        prepare_next: false,
     })
 }
 
@@ -127,13 +154,7 @@ fn a_session_started_under_lateral_loads_is_in_the_static_equilibrium_and_stays(
             })
             .collect();
         let mut session = TrackSession::new(&s, 4).unwrap();
-        let start = session
-            .start(&SessionSetup {
-                wheels: &wheels,
-                coupling: Coupling::Force,
-                law: None,
-                next_x_m: None,
-            })
+        let start = start(&mut session, &wheels, Coupling::Force)
             .unwrap()
             .clone();
         let expected: Vec<(f64, f64, f64)> = wheels
@@ -175,13 +196,7 @@ fn a_session_started_under_lateral_loads_is_in_the_static_equilibrium_and_stays(
             })
             .collect();
         for _ in 0..50 {
-            let out = session
-                .step(&StepInput {
-                    wheels: &steps,
-                    tentative: false,
-                    prepare_next: false,
-                })
-                .unwrap();
+            let out = step(&mut session, &steps).unwrap();
             check("after steps", out);
         }
     }
@@ -205,14 +220,7 @@ fn the_compliance_blocks_predict_the_stepped_contact_point() {
         let wheels: Vec<WheelSetup> = (0..3)
             .map(|j| wheel(x0[j], 8e4, rail(j), 0.0, 0.0))
             .collect();
-        session
-            .start(&SessionSetup {
-                wheels: &wheels,
-                coupling: Coupling::Force,
-                law: None,
-                next_x_m: None,
-            })
-            .unwrap();
+        start(&mut session, &wheels, Coupling::Force).unwrap();
         let dt = s.solver.dt_s;
         let mut peak = [0.0_f64; 3];
         let mut worst = [0.0_f64; 3];
@@ -230,13 +238,7 @@ fn the_compliance_blocks_predict_the_stepped_contact_point() {
                     }
                 })
                 .collect();
-            let out = session
-                .step(&StepInput {
-                    wheels: &steps,
-                    tentative: false,
-                    prepare_next: false,
-                })
-                .unwrap();
+            let out = step(&mut session, &steps).unwrap();
             let n = 3;
             for i in 0..n {
                 let o = &out.wheels[i];
@@ -295,14 +297,7 @@ fn displacement_coupling_solves_the_contact_at_the_offset_contact_point() {
     let law = ContactLaw::from_params(&s.contact);
     let mut session = TrackSession::new(&s, 2).unwrap();
     let wheels = [wheel(12.0, 8e4, 0, 0.0, 0.0), wheel(12.0, 8e4, 1, 0.0, 0.0)];
-    let start = session
-        .start(&SessionSetup {
-            wheels: &wheels,
-            coupling: Coupling::Displacement,
-            law: None,
-            next_x_m: None,
-        })
-        .unwrap();
+    let start = start(&mut session, &wheels, Coupling::Displacement).unwrap();
     let z0: Vec<f64> = start
         .wheels
         .iter()
@@ -324,13 +319,7 @@ fn displacement_coupling_solves_the_contact_at_the_offset_contact_point() {
                 }
             })
             .collect();
-        let out = session
-            .step(&StepInput {
-                wheels: &steps,
-                tentative: false,
-                prepare_next: false,
-            })
-            .unwrap();
+        let out = step(&mut session, &steps).unwrap();
         for (j, o) in out.wheels.iter().enumerate() {
             let q = law.force(steps[j].disp_m - o.rail_disp_m);
             assert!(
@@ -430,21 +419,9 @@ fn lateral_inputs_are_checked_and_a_refused_step_changes_nothing() {
             contact_offset_m: e,
             ..good[0]
         }];
-        let err = session
-            .step(&StepInput {
-                wheels: &bad,
-                tentative: false,
-                prepare_next: false,
-            })
-            .unwrap_err();
+        let err = step(&mut session, &bad).unwrap_err();
         assert!(err.message.contains(field), "{}", err.message);
-        let got = session
-            .step(&StepInput {
-                wheels: &good,
-                tentative: false,
-                prepare_next: false,
-            })
-            .unwrap();
+        let got = step(&mut session, &good).unwrap();
         assert_eq!(got, &expected);
     }
 }
@@ -473,14 +450,7 @@ fn a_moving_window_carries_the_lateral_state() {
             wheel(20.0, 8e4, 0, 2e4, 0.01),
             wheel(20.0, 8e4, 1, 2e4, -0.01),
         ];
-        session
-            .start(&SessionSetup {
-                wheels: &wheels,
-                coupling: Coupling::Force,
-                law: None,
-                next_x_m: None,
-            })
-            .unwrap();
+        start(&mut session, &wheels, Coupling::Force).unwrap();
         let mut rows = Vec::new();
         for k in 1..=5000 {
             let x = 20.0 + 80.0 * k as f64 * s.solver.dt_s;
@@ -494,13 +464,7 @@ fn a_moving_window_carries_the_lateral_state() {
                     ..WheelStep::default()
                 })
                 .collect();
-            let out = session
-                .step(&StepInput {
-                    wheels: &steps,
-                    tentative: false,
-                    prepare_next: false,
-                })
-                .unwrap();
+            let out = step(&mut session, &steps).unwrap();
             rows.push(
                 out.wheels
                     .iter()

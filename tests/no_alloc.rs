@@ -102,52 +102,39 @@ fn the_half_car_over_soft_and_hanging_sleepers_on_a_timoshenko_rail_does_not_all
 }
 
 /// The moving window on a long uniform line: 2 000 steps at 300 km/h move the wheel 16.7 m,
-/// about 28 shifts of one bay, none of which may allocate.
+/// about 28 shifts of one bay, none of which may allocate; on the vertical track and on the
+/// 3-D track with two rails under the lateral wheelset (the vertical and the lateral–torsional
+/// parts of both halves, the creep forces' solve).
 #[test]
 fn the_moving_window_does_not_allocate() {
-    let s = typed(|s| {
-        s.track.length_m = 2000.0;
-        s.track.window_m = 60.0;
-        s.run.start_x_m = 1000.0;
-        s.run.probe_x_m = 1010.0;
-    });
-    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
-    sim.advance().unwrap();
-    let before = ALLOCATIONS.with(Cell::get);
-    for _ in 0..2000 {
+    use railtrack::scenario::model::TrackModel;
+    for (model, rails) in [(TrackModel::Vertical, 1), (TrackModel::ThreeD, 2)] {
+        let s = typed(|s| {
+            s.track.model = model;
+            s.track.rails = rails;
+            if model == TrackModel::ThreeD {
+                s.vehicle.kind = VehicleKind::WheelsetLateral;
+            }
+            s.track.length_m = 2000.0;
+            s.track.window_m = 60.0;
+            s.run.start_x_m = 1000.0;
+            s.run.probe_x_m = 1010.0;
+        });
+        let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
         sim.advance().unwrap();
-        let _ = sim.row();
+        let before = ALLOCATIONS.with(Cell::get);
+        for _ in 0..2000 {
+            sim.advance().unwrap();
+            let _ = sim.row();
+            let _ = sim.lateral_row();
+        }
+        let after = ALLOCATIONS.with(Cell::get);
+        assert_eq!(
+            after - before,
+            0,
+            "allocations during 2000 windowed steps ({model})"
+        );
     }
-    let after = ALLOCATIONS.with(Cell::get);
-    assert_eq!(after - before, 0, "allocations during 2000 windowed steps");
-}
-
-/// The 3-D track on two rails in a moving window: the vertical and the lateral–torsional parts
-/// of both halves step, shift and report without allocating.
-#[test]
-fn the_3d_track_does_not_allocate() {
-    let s = typed(|s| {
-        s.track.model = railtrack::scenario::model::TrackModel::ThreeD;
-        s.track.rails = 2;
-        s.track.length_m = 2000.0;
-        s.track.window_m = 60.0;
-        s.run.start_x_m = 1000.0;
-        s.run.probe_x_m = 1010.0;
-    });
-    let mut sim = railtrack::sim::InProcess::from_scenario(&s, 300.0).unwrap();
-    sim.advance().unwrap();
-    let before = ALLOCATIONS.with(Cell::get);
-    for _ in 0..2000 {
-        sim.advance().unwrap();
-        let _ = sim.row();
-        let _ = sim.lateral_row();
-    }
-    let after = ALLOCATIONS.with(Cell::get);
-    assert_eq!(
-        after - before,
-        0,
-        "allocations during 2000 steps of the 3-D track"
-    );
 }
 
 /// A co-simulation session step, typed and through the server's wire conversion, in both

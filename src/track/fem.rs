@@ -455,6 +455,22 @@ pub fn assemble(track: &Track) -> TrackMatrices {
     }
 }
 
+/// Moves the rows of a state vector `v` by `d` towards its start (`k > 0`: a moving window
+/// moved ahead by `k` bays of `d / |k|` DOFs) or its end (`k < 0`); the rows that come in are
+/// zero (at rest).
+pub fn shift_rows(v: &mut [f64], k: i64, d: usize) {
+    let n = v.len();
+    if d >= n {
+        v.fill(0.0);
+    } else if k > 0 {
+        v.copy_within(d.., 0);
+        v[n - d..].fill(0.0);
+    } else {
+        v.copy_within(..n - d, d);
+        v[..d].fill(0.0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

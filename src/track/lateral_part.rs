@@ -217,16 +217,7 @@ impl LateralPart {
         let d = (k.unsigned_abs() as usize) * self.dofs_per_bay();
         let st = &mut self.state;
         for v in [&mut st.u, &mut st.v, &mut st.a, &mut st.acc] {
-            let n = v.len();
-            if d >= n {
-                v.fill(0.0);
-            } else if k > 0 {
-                v.copy_within(d.., 0);
-                v[n - d..].fill(0.0);
-            } else {
-                v.copy_within(..n - d, d);
-                v[..d].fill(0.0);
-            }
+            crate::track::fem::shift_rows(v, k, d);
         }
         let n = self.dofs.n_dof;
         for (p, f) in st.load_points.iter_mut().zip(st.load_n.iter_mut()) {

@@ -577,16 +577,7 @@ impl ModalTrack {
             let ds = k as f64 * self.line.sleeper_spacing_m;
             let st = &mut self.state;
             for v in [&mut st.u, &mut st.v, &mut st.a, &mut st.acc] {
-                let n = v.len();
-                if d >= n {
-                    v.fill(0.0);
-                } else if k > 0 {
-                    v.copy_within(d.., 0);
-                    v[n - d..].fill(0.0);
-                } else {
-                    v.copy_within(..n - d, d);
-                    v[..d].fill(0.0);
-                }
+                crate::track::fem::shift_rows(v, k, d);
             }
             for x in &mut st.load_x_m {
                 *x -= ds;

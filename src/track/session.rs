@@ -278,6 +278,24 @@ pub struct WheelAnswer {
     pub rail_roll_rate_rad_s: f64,
 }
 
+impl WheelAnswer {
+    /// The rail under the wheel at the end of the step: the vertical displacement, velocity
+    /// and acceleration `(w, ẇ, ẅ)` of the rail's centre line, the lateral values (zero on a
+    /// vertical track) and the contact offset `e`: the contact point moves by `w + e φ`.
+    fn set_rail(&mut self, vertical: (f64, f64, f64), lateral: &LateralValues, e: f64) {
+        let (u, v, a) = vertical;
+        // Without an offset the centre line's values as they are (−0.0 stays −0.0).
+        let at = |x: f64, roll: f64| if e == 0.0 { x } else { x + e * roll };
+        self.rail_disp_m = at(u, lateral.roll_rad);
+        self.rail_vel_m_s = at(v, lateral.roll_rate_rad_s);
+        self.rail_acc_m_s2 = at(a, lateral.roll_acc_rad_s2);
+        self.rail_lat_disp_m = lateral.lat_disp_m;
+        self.rail_lat_vel_m_s = lateral.lat_vel_m_s;
+        self.rail_roll_rad = lateral.roll_rad;
+        self.rail_roll_rate_rad_s = lateral.roll_rate_rad_s;
+    }
+}
+
 /// The states at one probe at the end of the step (rail at `x_m`, the sleeper nearest to it).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ProbeAnswer {
@@ -482,6 +500,22 @@ pub struct TrackSession {
     /// 3-D track: the contact points' free vertical displacements and compliance (per point).
     w_eff: Vec<f64>,
     h_eff: Vec<f64>,
+}
+
+/// The contact points' free displacements and compliance: `track`'s on a vertical track, the
+/// combined `w_eff`, `h_eff` on a 3-D one (a function of the fields, so that the caller may
+/// borrow the others mutably).
+fn contact_arrays<'a>(
+    track: &'a LocalTrack,
+    w_eff: &'a [f64],
+    h_eff: &'a [f64],
+) -> (&'a [f64], &'a [f64]) {
+    if track.is_3d() {
+        let p = track.w_free().len();
+        (&w_eff[..p], &h_eff[..p * p])
+    } else {
+        (track.w_free(), track.compliance())
+    }
 }
 
 /// Checks a wheel's lateral force and contact offset: finite, the offset on the rail head,
@@ -849,24 +883,17 @@ impl TrackSession {
                 rail_irregularity_end_m: self.rail_irregularity(j, w.x_m),
                 ..WheelAnswer::default()
             };
-            if let Ok((u, v, a)) = self.track.rail_at_on(w.x_m, w.rail, false) {
-                o.rail_disp_m = u;
-                o.rail_vel_m_s = v;
-                o.rail_acc_m_s2 = a;
-            }
-            if self.track.is_3d() {
-                if let Ok(l) = self.track.lateral_at_on(w.x_m, w.rail, false) {
-                    let e = w.contact_offset_m;
-                    o.rail_disp_m += e * l.roll_rad;
-                    o.rail_vel_m_s += e * l.roll_rate_rad_s;
-                    o.rail_acc_m_s2 += e * l.roll_acc_rad_s2;
-                    o.rail_lat_disp_m = l.lat_disp_m;
-                    o.rail_lat_vel_m_s = l.lat_vel_m_s;
-                    o.rail_roll_rad = l.roll_rad;
-                    o.rail_roll_rate_rad_s = l.roll_rate_rad_s;
-                    o.rail_lat_disp_colloc_m = l.lat_disp_m;
-                    o.rail_roll_colloc_rad = l.roll_rad;
-                }
+            if let Ok(vertical) = self.track.rail_at_on(w.x_m, w.rail, false) {
+                let lateral = if self.track.is_3d() {
+                    self.track
+                        .lateral_at_on(w.x_m, w.rail, false)
+                        .unwrap_or_default()
+                } else {
+                    LateralValues::default()
+                };
+                o.set_rail(vertical, &lateral, w.contact_offset_m);
+                o.rail_lat_disp_colloc_m = lateral.lat_disp_m;
+                o.rail_roll_colloc_rad = lateral.roll_rad;
             }
             o.rail_disp_colloc_m = o.rail_disp_m;
             self.out.wheels[j] = o;
@@ -1073,12 +1100,7 @@ impl TrackSession {
     /// The free displacements and compliance of the contact points: the track's on a vertical
     /// track, with the lateral forces and offsets in `y_lat`, `e_off` on a 3-D one.
     fn contact_arrays(&self) -> (&[f64], &[f64]) {
-        if self.track.is_3d() {
-            let p = self.track.w_free().len();
-            (&self.w_eff[..p], &self.h_eff[..p * p])
-        } else {
-            (self.track.w_free(), self.track.compliance())
-        }
+        contact_arrays(&self.track, &self.w_eff, &self.h_eff)
     }
 
     /// 3-D track (after a `begin`): the contact points' vertical free displacements
@@ -1206,11 +1228,7 @@ impl TrackSession {
             self.irr[k] = 0.0;
             self.q[k] = self.q[k].max(0.0);
         }
-        let (w_free, hm): (&[f64], &[f64]) = if self.track.is_3d() {
-            (&self.w_eff[..p], &self.h_eff[..p * p])
-        } else {
-            (self.track.w_free(), self.track.compliance())
-        };
+        let (w_free, hm) = contact_arrays(&self.track, &self.w_eff, &self.h_eff);
         self.contact
             .solve_compliance(
                 &self.point_laws,
@@ -1235,11 +1253,7 @@ impl TrackSession {
         let displacement = self.coupling == Coupling::Displacement;
         let three_d = self.track.is_3d();
         {
-            let (w_free, hm): (&[f64], &[f64]) = if three_d {
-                (&self.w_eff[..p], &self.h_eff[..p * p])
-            } else {
-                (self.track.w_free(), self.track.compliance())
-            };
+            let (w_free, hm) = contact_arrays(&self.track, &self.w_eff, &self.h_eff);
             for j in 0..n {
                 let mut hq = 0.0;
                 for k in 0..p {
@@ -1293,18 +1307,7 @@ impl TrackSession {
             };
             let e = self.e_off[j];
             let o = &mut self.out.wheels[j];
-            o.rail_disp_m = u;
-            o.rail_vel_m_s = v;
-            o.rail_acc_m_s2 = a;
-            if three_d {
-                o.rail_disp_m += e * lateral.roll_rad;
-                o.rail_vel_m_s += e * lateral.roll_rate_rad_s;
-                o.rail_acc_m_s2 += e * lateral.roll_acc_rad_s2;
-                o.rail_lat_disp_m = lateral.lat_disp_m;
-                o.rail_lat_vel_m_s = lateral.lat_vel_m_s;
-                o.rail_roll_rad = lateral.roll_rad;
-                o.rail_roll_rate_rad_s = lateral.roll_rate_rad_s;
-            }
+            o.set_rail((u, v, a), &lateral, e);
             o.rail_irregularity_end_m = end;
         }
         self.report_probes(input.tentative);
@@ -1356,12 +1359,7 @@ impl TrackSession {
         if self.track.is_3d() {
             self.combine_contact();
         }
-        let (w_free, hm): (&[f64], &[f64]) = if self.track.is_3d() {
-            let p = self.track.w_free().len();
-            (&self.w_eff[..p], &self.h_eff[..p * p])
-        } else {
-            (self.track.w_free(), self.track.compliance())
-        };
+        let (w_free, hm) = contact_arrays(&self.track, &self.w_eff, &self.h_eff);
         for (j, &x) in self.x[..n].iter().enumerate() {
             let o = &mut self.out.wheels[j];
             o.next_w_free_m = w_free[j];
