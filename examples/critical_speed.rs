@@ -16,6 +16,11 @@
 //! - The lateral wheel force: the largest `|Y|` on the rail over the run at 90 % of the rigid
 //!   critical speed, on both tracks.
 //!
+//! `--rail-beta S` replaces the rail's stiffness-proportional damping `track.rail.rayleigh_beta`
+//! (default 2e-4 s), e.g. 0: that damping under a moving point load has no mesh limit (its
+//! dissipation under the wheel grows as the elements shrink), so the critical speed converges
+//! in the mesh only without it.
+//!
 //! Writes `critical_speed.png` (growth rate against speed) into DIR (default `out`) and prints
 //! the tables in Markdown.
 
@@ -27,8 +32,9 @@ use railtrack::scenario::model::{TrackModel, VehicleKind};
 use railtrack::scenario::Scenario;
 use railtrack::sim::run_speed;
 
-/// The restrained wheelset on the 3-D track: a 200 m line under a 40 m window, no flat.
-fn scenario(dt_s: f64, epb: usize, stiff: bool) -> Scenario {
+/// The restrained wheelset on the 3-D track: a 200 m line under a 40 m window, no flat; the
+/// rail's stiffness-proportional damping `rail_beta` (s; `None`: the default).
+fn scenario(dt_s: f64, epb: usize, stiff: bool, rail_beta: Option<f64>) -> Scenario {
     Scenario::paper2016_with(|s| {
         s.track.model = TrackModel::ThreeD;
         s.track.rails = 2;
@@ -41,6 +47,9 @@ fn scenario(dt_s: f64, epb: usize, stiff: bool) -> Scenario {
         s.vehicle.kind = VehicleKind::WheelsetLateral;
         s.solver.dt_s = dt_s;
         s.solver.duration_s = 2.0;
+        if let Some(b) = rail_beta {
+            s.track.rail.rayleigh_beta = b;
+        }
         if stiff {
             for k in [
                 &mut s.track.rail.lateral_second_moment_m4,
@@ -146,11 +155,13 @@ fn main() {
     let mut out = PathBuf::from("out");
     let mut quick = false;
     let mut only: Option<Vec<(f64, usize)>> = None;
+    let mut beta: Option<f64> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--out" => out = PathBuf::from(args.next().expect("--out DIR")),
             "--quick" => quick = true,
+            "--rail-beta" => beta = Some(args.next().expect("--rail-beta S").parse().expect("s")),
             "--cases" => {
                 // DT:EPB,DT:EPB,…
                 let text = args.next().expect("--cases DT:EPB,…");
@@ -166,11 +177,13 @@ fn main() {
                         .collect(),
                 );
             }
-            other => panic!("unknown argument {other}: use --out DIR, --quick, --cases DT:EPB,…"),
+            other => panic!(
+                "unknown argument {other}: use --out DIR, --quick, --cases DT:EPB,…, --rail-beta S"
+            ),
         }
     }
     std::fs::create_dir_all(&out).expect("the output directory");
-    let base = scenario(1e-4, 1, false);
+    let base = scenario(1e-4, 1, false, beta);
     let rigid_vc = root(|v| rigid_eigenvalue(&base, v).0, 10.0, 300.0);
     println!(
         "rigid rails: critical speed {rigid_vc:.2} m/s ({:.1} km/h)\n",
@@ -194,10 +207,10 @@ fn main() {
         }
     });
     for &(dt, epb) in &cases {
-        let flexible = scenario(dt, epb, false);
+        let flexible = scenario(dt, epb, false, beta);
         let vc = root(|v| simulate(&flexible, v).0, bracket.0, bracket.1);
         let stiff = if epb == 1 && dt == 1e-4 {
-            let s = scenario(dt, epb, true);
+            let s = scenario(dt, epb, true, beta);
             format!(
                 "{:.2}",
                 3.6 * root(|v| simulate(&s, v).0, bracket.0, bracket.1)
@@ -210,7 +223,10 @@ fn main() {
     if only.is_some() {
         return;
     }
-    let (flexible, stiff) = (scenario(1e-4, 1, false), scenario(1e-4, 1, true));
+    let (flexible, stiff) = (
+        scenario(1e-4, 1, false, beta),
+        scenario(1e-4, 1, true, beta),
+    );
     let v = 0.9 * rigid_vc;
     let (_, y_flexible) = simulate(&flexible, v);
     let (_, y_stiff) = simulate(&stiff, v);
