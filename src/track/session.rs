@@ -1062,41 +1062,6 @@ impl TrackSession {
         self.contact_arrays()
     }
 
-    /// 3-D track: the lateral forces (N) and contact offsets (m) with which the prepared step's
-    /// contact points are formed ([`Self::points`]; by default those of the last step or the
-    /// start), as a caller predicts them for the step it is about to take.
-    ///
-    /// # Errors
-    /// No session, another wheel count, a vertical track with a non-zero value, or a value out
-    /// of range; nothing changes then.
-    pub fn set_lateral_inputs(
-        &mut self,
-        lateral_n: &[f64],
-        offsets_m: &[f64],
-    ) -> Result<(), StepError> {
-        self.require_started()?;
-        let n = self.n_wheels;
-        if lateral_n.len() != n || offsets_m.len() != n {
-            return refuse(
-                StepErrorKind::WheelCount,
-                format!(
-                    "{} lateral forces and {} contact offsets for {n} wheels",
-                    lateral_n.len(),
-                    offsets_m.len()
-                ),
-            );
-        }
-        for j in 0..n {
-            check_lateral(self.track.is_3d(), j, lateral_n[j], offsets_m[j])?;
-        }
-        self.y_lat[..n].copy_from_slice(lateral_n);
-        self.e_off[..n].copy_from_slice(offsets_m);
-        if self.track.is_3d() && self.prepared {
-            self.combine_contact();
-        }
-        Ok(())
-    }
-
     /// The free displacements and compliance of the contact points: the track's on a vertical
     /// track, with the lateral forces and offsets in `y_lat`, `e_off` on a 3-D one.
     fn contact_arrays(&self) -> (&[f64], &[f64]) {
