@@ -30,7 +30,7 @@ use nalgebra::{DMatrix, Matrix4};
 use railtrack::output::plot::{line_plot, Series};
 use railtrack::scenario::model::{TrackModel, VehicleKind};
 use railtrack::scenario::Scenario;
-use railtrack::sim::run_speed;
+use railtrack::sim::{run_speed, wheelset_creep};
 
 /// The restrained wheelset on the 3-D track: a 200 m line under a 40 m window, no flat; the
 /// rail's stiffness-proportional damping `rail_beta` (s; `None`: the default).
@@ -68,18 +68,16 @@ fn scenario(dt_s: f64, epb: usize, stiff: bool, rail_beta: Option<f64>) -> Scena
 /// The hunting eigenvalue `(σ, ω)` of the rigid-track equations at `v` (m/s).
 fn rigid_eigenvalue(s: &Scenario, v: f64) -> (f64, f64) {
     let w = &s.vehicle.wheelset;
+    let [f11, f22] = wheelset_creep(s).expect("Kalker's coefficients");
     let (r0, b) = (s.vehicle.wheel_radius_m, 0.5 * s.track.rail_spacing_m);
     let k = [
-        [w.primary_lateral_stiffness_n_m, -2.0 * w.creep_f22_n],
+        [w.primary_lateral_stiffness_n_m, -2.0 * f22],
         [
-            2.0 * w.creep_f11_n * b * w.conicity / r0,
+            2.0 * f11 * b * w.conicity / r0,
             w.primary_yaw_stiffness_n_m_rad,
         ],
     ];
-    let c = [
-        [2.0 * w.creep_f22_n / v, 0.0],
-        [0.0, 2.0 * w.creep_f11_n * b * b / v],
-    ];
+    let c = [[2.0 * f22 / v, 0.0], [0.0, 2.0 * f11 * b * b / v]];
     let mass = [w.mass_kg, w.yaw_inertia_kg_m2];
     let mut a = Matrix4::<f64>::zeros();
     a[(0, 2)] = 1.0;

@@ -22,7 +22,7 @@ use common::typed;
 use nalgebra::{DMatrix, Matrix4};
 use railtrack::scenario::model::{TrackModel, VehicleKind};
 use railtrack::scenario::Scenario;
-use railtrack::sim::{run_speed, SpeedRun};
+use railtrack::sim::{run_speed, wheelset_creep, SpeedRun};
 
 /// The wheelset on a very stiff 3-D line of `length_m` under a 40 m window, no flat.
 fn stiff(configure: impl Fn(&mut Scenario), length_m: f64) -> Scenario {
@@ -112,7 +112,8 @@ fn hunting_eigenvalue(s: &Scenario, v: f64) -> (f64, f64) {
     let w = &s.vehicle.wheelset;
     let (r0, b) = (s.vehicle.wheel_radius_m, 0.5 * s.track.rail_spacing_m);
     let (m, i) = (w.mass_kg, w.yaw_inertia_kg_m2);
-    let (f11, f22, lambda) = (w.creep_f11_n, w.creep_f22_n, w.conicity);
+    let [f11, f22] = wheelset_creep(s).unwrap();
+    let lambda = w.conicity;
     let k = [
         [w.primary_lateral_stiffness_n_m, -2.0 * f22],
         [2.0 * f11 * b * lambda / r0, w.primary_yaw_stiffness_n_m_rad],
@@ -172,7 +173,7 @@ fn measured_mode(y: &[f64], dt: f64, skip_s: f64) -> (f64, f64) {
 
 #[test]
 fn the_restrained_wheelset_hunts_at_the_rigid_track_eigenvalues_and_critical_speed() {
-    // The default restrained wheelset: critical speed ≈ 68.5 m/s on rigid rails.
+    // The default restrained wheelset: critical speed ≈ 67.6 m/s on rigid rails.
     let base = stiff(|_| {}, 200.0);
     let vc = critical_speed(&base);
     eprintln!(
@@ -248,9 +249,89 @@ fn bad_wheelset_keys_are_refused_with_the_key_and_range() {
             ],
             "vehicle.wheelset.creep_f22_n",
         ),
+        (
+            vec![
+                "vehicle.kind=\"wheelset-lateral\"",
+                "track.model=\"3d\"",
+                "track.rails=2",
+                "vehicle.wheelset.poisson_ratio=0.6",
+            ],
+            "vehicle.wheelset.poisson_ratio",
+        ),
+        (
+            vec![
+                "vehicle.kind=\"wheelset-lateral\"",
+                "track.model=\"3d\"",
+                "track.rails=2",
+                "vehicle.wheelset.rail_crown_radius_m=0",
+            ],
+            "vehicle.wheelset.rail_crown_radius_m",
+        ),
+        (
+            vec![
+                "vehicle.kind=\"wheelset-lateral\"",
+                "track.model=\"3d\"",
+                "track.rails=2",
+                "vehicle.wheelset.wheel_tread_radius_m=-0.5",
+            ],
+            "vehicle.wheelset.wheel_tread_radius_m",
+        ),
     ] {
         let args: Vec<String> = sets.iter().map(|s| (*s).to_string()).collect();
         let err = Scenario::load(None, &args).unwrap_err().to_string();
         assert!(err.contains(key), "{sets:?}: {err}");
     }
+}
+
+fn wheelset_scenario(sets: &[&str]) -> Scenario {
+    let mut args: Vec<String> = [
+        "vehicle.kind=\"wheelset-lateral\"",
+        "track.model=\"3d\"",
+        "track.rails=2",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    args.extend(sets.iter().map(|s| (*s).to_string()));
+    Scenario::load(None, &args).unwrap()
+}
+
+#[test]
+fn kalker_creep_coefficients_follow_hertz_and_yield_to_given_values() {
+    let base = wheelset_scenario(&[]);
+    let [f11, f22] = wheelset_creep(&base).unwrap();
+    eprintln!(
+        "default wheel load {:.0} N: f11 {f11:.4e} N, f22 {f22:.4e} N",
+        base.vehicle.static_wheel_load_n()
+    );
+    // Kalker's coefficients of a new wheel (r = 0.458 m) on a 60E1 crown at about 84 kN:
+    // C₁₁ > C₂₂ for ν = 0.3 and an ellipse long in the rolling direction (Table E.3), and of
+    // the order of 10 MN.
+    assert!(f11 > f22 && f22 > 5e6 && f11 < 2e7, "{f11} {f22}");
+    // Hertz: at fixed curvatures the ellipse keeps its shape and a b ∝ N^(2/3), so the
+    // coefficients scale with N^(2/3). Double the wheel load:
+    let sprung = base.vehicle.sprung_mass_kg;
+    let unsprung = base.vehicle.unsprung_mass_kg;
+    let heavy = wheelset_scenario(&[&format!(
+        "vehicle.sprung_mass_kg={}",
+        2.0 * sprung + unsprung
+    )]);
+    let ratio = heavy.vehicle.static_wheel_load_n() / base.vehicle.static_wheel_load_n();
+    assert!((ratio - 2.0).abs() < 1e-12);
+    let [g11, g22] = wheelset_creep(&heavy).unwrap();
+    let scale = ratio.powf(2.0 / 3.0);
+    assert!((g11 / f11 - scale).abs() < 1e-9 * scale, "{}", g11 / f11);
+    assert!((g22 / f22 - scale).abs() < 1e-9 * scale, "{}", g22 / f22);
+    // A given coefficient wins over Kalker's, the other stays Kalker's.
+    let given = wheelset_scenario(&["vehicle.wheelset.creep_f22_n=3e6"]);
+    assert_eq!(wheelset_creep(&given).unwrap(), [f11, 3e6]);
+    // An ellipse outside Kalker's table is refused when the run is built, naming the keys.
+    let flat = wheelset_scenario(&["vehicle.wheelset.rail_crown_radius_m=500"]);
+    let err = run_speed(&flat, 100.0, &mut |_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("vehicle.wheelset.rail_crown_radius_m") && err.contains("a/b"),
+        "{err}"
+    );
 }

@@ -13,6 +13,8 @@
 //!
 //! which [`ContactSolver::solve`] solves by safeguarded Newton in the `m` unknowns `Q`.
 
+pub mod creep;
+
 use thiserror::Error;
 
 use crate::scenario::model::{Contact, ContactModel};

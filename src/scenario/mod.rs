@@ -881,8 +881,27 @@ impl Scenario {
                 "must be in (0, 0.5]".to_string(),
             ));
         }
-        positive("vehicle.wheelset.creep_f11_n", w.creep_f11_n)?;
-        positive("vehicle.wheelset.creep_f22_n", w.creep_f22_n)?;
+        if let Some(f) = w.creep_f11_n {
+            positive("vehicle.wheelset.creep_f11_n", f)?;
+        }
+        if let Some(f) = w.creep_f22_n {
+            positive("vehicle.wheelset.creep_f22_n", f)?;
+        }
+        positive(
+            "vehicle.wheelset.rail_crown_radius_m",
+            w.rail_crown_radius_m,
+        )?;
+        if let Some(r) = w.wheel_tread_radius_m {
+            positive("vehicle.wheelset.wheel_tread_radius_m", r)?;
+        }
+        positive("vehicle.wheelset.shear_modulus_pa", w.shear_modulus_pa)?;
+        if !(w.poisson_ratio.is_finite() && (0.0..=0.5).contains(&w.poisson_ratio)) {
+            return Err(range(
+                "vehicle.wheelset.poisson_ratio",
+                w.poisson_ratio,
+                "must be in [0, 0.5] (Kalker's table)".to_string(),
+            ));
+        }
         if !(w.initial_lateral_m.is_finite() && w.initial_lateral_m.abs() <= MAX_WHEELSET_LATERAL_M)
         {
             return Err(range(

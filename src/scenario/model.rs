@@ -460,11 +460,13 @@ pub enum VehicleKind {
 /// frame that runs straight at the speed. The half distance between the contact points is
 /// half of `track.rail_spacing_m`, the rolling radius `vehicle.wheel_radius_m`.
 ///
-/// Creep coefficients: Kalker's `f₁₁ = G c² C₁₁`, `f₂₂ = G c² C₂₂` depend on the contact
-/// ellipse (`c² = a b`), which the scenario does not describe; give them for your wheel load
-/// and profiles. The defaults (1.0e7 N each) are the order of magnitude of Kalker's linear
-/// coefficients at a wheel load of about 80 kN on new profiles, an assumption, not a
-/// measurement. Mass, yaw inertia and primary stiffnesses are typical values assumed here.
+/// Creep coefficients: Kalker's `f₁₁ = G a b C₁₁`, `f₂₂ = G a b C₂₂` of the Hertz ellipse
+/// (`a`, `b`) of the static wheel load on the wheel's rolling radius and tread radius and the
+/// rail's crown radius, with `C₁₁`, `C₂₂` from Kalker's Table E.3
+/// ([`crate::contact::creep`]); `creep_f11_n` / `creep_f22_n` override them. The rail crown
+/// radius is the 300 mm head radius of a 60E1 rail (EN 13674-1); the steels are
+/// `E = 210 GPa`, `ν = 0.3`. Mass, yaw inertia and primary stiffnesses are typical values
+/// assumed here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Wheelset {
@@ -479,10 +481,24 @@ pub struct Wheelset {
     pub primary_yaw_stiffness_n_m_rad: f64,
     /// Conicity `λ` of the wheel treads (default 0.15).
     pub conicity: f64,
-    /// Kalker's longitudinal creep coefficient `f₁₁` per wheel, N (default 1.0e7).
-    pub creep_f11_n: f64,
-    /// Kalker's lateral creep coefficient `f₂₂` per wheel, N (default 1.0e7).
-    pub creep_f22_n: f64,
+    /// Kalker's longitudinal creep coefficient `f₁₁` per wheel, N (absent: from Kalker's
+    /// table for the Hertz ellipse).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub creep_f11_n: Option<f64>,
+    /// Kalker's lateral creep coefficient `f₂₂` per wheel, N (absent: from Kalker's table for
+    /// the Hertz ellipse).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub creep_f22_n: Option<f64>,
+    /// Transverse radius of the rail head's crown at the contact, m (default 0.3: 60E1).
+    pub rail_crown_radius_m: f64,
+    /// Transverse radius of the wheel tread at the contact, m (convex; absent: a straight
+    /// cone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel_tread_radius_m: Option<f64>,
+    /// Shear modulus of wheel and rail steel, Pa (default 8.077e10: `E = 210 GPa`, `ν = 0.3`).
+    pub shear_modulus_pa: f64,
+    /// Poisson's ratio of wheel and rail steel (default 0.3; Kalker's table covers 0 to 0.5).
+    pub poisson_ratio: f64,
     /// Lateral displacement at the start, m (towards rail 1; default 0.001).
     pub initial_lateral_m: f64,
 }
@@ -495,8 +511,12 @@ impl Default for Wheelset {
             primary_lateral_stiffness_n_m: 2.0e6,
             primary_yaw_stiffness_n_m_rad: 2.0e6,
             conicity: 0.15,
-            creep_f11_n: 1.0e7,
-            creep_f22_n: 1.0e7,
+            creep_f11_n: None,
+            creep_f22_n: None,
+            rail_crown_radius_m: 0.3,
+            wheel_tread_radius_m: None,
+            shear_modulus_pa: 210e9 / (2.0 * 1.3),
+            poisson_ratio: 0.3,
             initial_lateral_m: 0.001,
         }
     }

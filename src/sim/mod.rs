@@ -717,6 +717,42 @@ impl Coupled<SessionTrack> {
     }
 }
 
+/// The lateral wheelset's creep coefficients `[f₁₁, f₂₂]` per wheel, N: each as
+/// `vehicle.wheelset.creep_f11_n` / `creep_f22_n` gives it, else Kalker's
+/// ([`crate::contact::creep::linear_creep`]) for the Hertz ellipse of the static wheel load
+/// ([`crate::scenario::model::Vehicle::static_wheel_load_n`]) on the rolling radius
+/// `vehicle.wheel_radius_m`, the tread radius `vehicle.wheelset.wheel_tread_radius_m` and the
+/// crown radius `vehicle.wheelset.rail_crown_radius_m`.
+///
+/// # Errors
+/// An ellipse outside Kalker's table (the message names the keys that set it).
+pub fn wheelset_creep(scenario: &Scenario) -> Result<[f64; 2], VehicleError> {
+    let v = &scenario.vehicle;
+    let w = &v.wheelset;
+    if let (Some(f11), Some(f22)) = (w.creep_f11_n, w.creep_f22_n) {
+        return Ok([f11, f22]);
+    }
+    let c = crate::contact::creep::linear_creep(
+        v.wheel_radius_m,
+        w.wheel_tread_radius_m,
+        w.rail_crown_radius_m,
+        v.static_wheel_load_n(),
+        w.shear_modulus_pa,
+        w.poisson_ratio,
+    )
+    .map_err(|e| VehicleError::Shape {
+        name: "lateral wheelset".into(),
+        what: format!(
+            "Kalker's creep coefficients from vehicle.wheel_radius_m, \
+             vehicle.wheelset.wheel_tread_radius_m and vehicle.wheelset.rail_crown_radius_m: {e}"
+        ),
+    })?;
+    Ok([
+        w.creep_f11_n.unwrap_or(c.f11_n),
+        w.creep_f22_n.unwrap_or(c.f22_n),
+    ])
+}
+
 /// The lateral wheelset of a `vehicle.kind = "wheelset-lateral"` scenario at `speed_kmh` on
 /// wheels of `radius_m`, integrated with `coeffs` (`None` for the other vehicles).
 ///
@@ -733,6 +769,7 @@ pub fn scenario_wheelset(
     }
     LateralWheelset::new(
         &scenario.vehicle.wheelset,
+        wheelset_creep(scenario)?,
         speed_kmh / 3.6,
         radius_m,
         0.5 * scenario.track.rail_spacing_m,

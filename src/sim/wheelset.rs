@@ -61,14 +61,16 @@ pub struct LateralWheelset {
 }
 
 impl LateralWheelset {
-    /// The wheelset of `p` at `speed_m_s` on wheels of radius `radius_m`, contact points
-    /// `half_distance_m` either side of the track's centre line, integrated with `coeffs`; at
-    /// rest at `p.initial_lateral_m` with zero yaw.
+    /// The wheelset of `p` with the creep coefficients `creep_n = [f₁₁, f₂₂]` per wheel (N;
+    /// [`super::wheelset_creep`] resolves them from a scenario) at `speed_m_s` on wheels of
+    /// radius `radius_m`, contact points `half_distance_m` either side of the track's centre
+    /// line, integrated with `coeffs`; at rest at `p.initial_lateral_m` with zero yaw.
     ///
     /// # Errors
     /// A speed that is not positive, or a singular step matrix.
     pub fn new(
         p: &Wheelset,
+        creep_n: [f64; 2],
         speed_m_s: f64,
         radius_m: f64,
         half_distance_m: f64,
@@ -84,16 +86,12 @@ impl LateralWheelset {
             )));
         }
         let (v, b) = (speed_m_s, half_distance_m);
+        let [f11, f22] = creep_n;
         let vehicle = LinearVehicle {
             name: "lateral wheelset".into(),
             dof_names: vec!["lateral".into(), "yaw".into()],
             mass: vec![p.mass_kg, 0.0, 0.0, p.yaw_inertia_kg_m2],
-            damping: vec![
-                2.0 * p.creep_f22_n / v,
-                0.0,
-                0.0,
-                2.0 * p.creep_f11_n * b * b / v,
-            ],
+            damping: vec![2.0 * f22 / v, 0.0, 0.0, 2.0 * f11 * b * b / v],
             stiffness: vec![
                 p.primary_lateral_stiffness_n_m,
                 0.0,
@@ -109,8 +107,8 @@ impl LateralWheelset {
         let stepper = VehicleStepper::new(&vehicle, coeffs)?;
         let mut w = Self {
             speed_m_s,
-            f11: p.creep_f11_n,
-            f22: p.creep_f22_n,
+            f11,
+            f22,
             half_distance_m,
             radius_m,
             conicity: p.conicity,
