@@ -153,6 +153,14 @@ impl Kernels {
         dispatch!(self, update_impl, update_fma, (c, s, uc, out, hist))
     }
 
+    /// `Σ aᵢ bᵢ` over the common length, in eight interleaved partial sums (lane `k` adds
+    /// the products `i ≡ k mod 8`, the tail goes to the first lanes; the lanes are then
+    /// added pairwise), so the sum vectorizes.
+    #[must_use]
+    pub fn dot(&self, a: &[f64], b: &[f64]) -> f64 {
+        dispatch!(self, dot_impl, dot_fma, (a, b))
+    }
+
     /// `y = A p + B q` for the pair of band matrices `m`.
     pub fn mul2(&self, m: &PairedBands, p: &[f64], q: &[f64], y: &mut [f64]) {
         with_bandwidth!(
@@ -331,6 +339,24 @@ fn history_impl<const FMA: bool>(
         p[i] = fmadd!(FMA, c.p[2], a[i], fmadd!(FMA, c.p[1], v[i], c.p[0] * u[i]));
         q[i] = fmadd!(FMA, c.q[2], a[i], fmadd!(FMA, c.q[1], v[i], c.q[0] * u[i]));
     }
+}
+
+#[inline(always)]
+fn dot_impl<const FMA: bool>(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0_f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] = fmadd!(FMA, x[k], y[k], acc[k]);
+        }
+    }
+    for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[k] = fmadd!(FMA, *x, *y, acc[k]);
+    }
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 
 #[inline(always)]
@@ -727,6 +753,12 @@ unsafe fn history_fma(c: &StepCoefficients, s: [&[f64]; 3], p: &mut [f64], q: &m
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+unsafe fn dot_fma(a: &[f64], b: &[f64]) -> f64 {
+    dot_impl::<true>(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn update_fma(
     c: &StepCoefficients,
     s: [&[f64]; 3],
@@ -935,6 +967,31 @@ mod tests {
                 backward_fma::<5>(&ls, &inv, &mut b);
             }
             assert_eq!(a, b, "backward 5, FMA");
+        }
+    }
+
+    #[test]
+    fn the_dot_product_is_exact_on_integers_at_every_length() {
+        // Small integers: every partial sum is exact in any order, so each length (the tail
+        // included) must give the exact sum, in both variants.
+        for n in 0..40 {
+            let a: Vec<f64> = (0..n).map(|i| (i % 7) as f64 - 3.0).collect();
+            let b: Vec<f64> = (0..n).map(|i| (i % 5) as f64 + 1.0).collect();
+            let exact: i64 = (0..n)
+                .map(|i| ((i % 7) as i64 - 3) * ((i % 5) as i64 + 1))
+                .sum();
+            for k in [Kernels::baseline(), Kernels::detect()] {
+                assert_eq!(k.dot(&a, &b), exact as f64, "n = {n}");
+            }
+        }
+        // Rounding: within n ε Σ|aᵢ bᵢ| of the plain sum.
+        let a: Vec<f64> = (0..1001).map(|i| (i as f64 * 0.37).sin()).collect();
+        let b: Vec<f64> = (0..1001).map(|i| (i as f64 * 0.11).cos()).collect();
+        let plain: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        let bound =
+            1001.0 * f64::EPSILON * a.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum::<f64>();
+        for k in [Kernels::baseline(), Kernels::detect()] {
+            assert!((k.dot(&a, &b) - plain).abs() <= bound);
         }
     }
 

@@ -670,7 +670,9 @@ impl LateralStepper {
                 let ext = self.extent[i];
                 super::fem::copy_twin(&mut self.y, n, i, j, ext, sign);
                 self.extent.push(ext);
-                self.free[j] = dot(&self.y[j * n + ext.0..j * n + ext.1], &self.z[ext.0..ext.1]);
+                self.free[j] = self
+                    .kernels
+                    .dot(&self.y[j * n + ext.0..j * n + ext.1], &self.z[ext.0..ext.1]);
                 if kappa != 0.0 {
                     self.free[j] += kappa * pt.apply(&state.u);
                 }
@@ -684,7 +686,7 @@ impl LateralStepper {
                 .factor
                 .forward_decaying(y, first, rhs_end, COMPLIANCE_TAIL_TOL);
             self.extent.push((first, end));
-            self.free[j] = dot(&y[first..end], &self.z[first..end]);
+            self.free[j] = self.kernels.dot(&y[first..end], &self.z[first..end]);
             if kappa != 0.0 {
                 self.free[j] += kappa * pt.apply(&state.u);
             }
@@ -695,7 +697,7 @@ impl LateralStepper {
                 let (sj, ej) = self.extent[j];
                 let (lo, hi) = (si.max(sj), ei.min(ej));
                 let gij = if lo < hi {
-                    dot(
+                    self.kernels.dot(
                         &self.y[i * n + lo..i * n + hi],
                         &self.y[j * n + lo..j * n + hi],
                     )
@@ -758,10 +760,6 @@ impl LateralStepper {
             .extend((0..self.points.len()).map(|j| f.get(j).copied().unwrap_or(0.0)));
         self.continuing = true;
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 #[cfg(test)]

@@ -609,13 +609,13 @@ impl TrackStepper {
         for j in 0..m {
             let (sj, ej) = self.extent[j];
             let yj = &self.y[j * n..(j + 1) * n];
-            self.w_free[j] = dot(&yj[sj..ej], &self.z[sj..ej]);
+            self.w_free[j] = self.kernels.dot(&yj[sj..ej], &self.z[sj..ej]);
             for i in 0..=j {
                 let (si, ei) = self.extent[i];
                 let (lo, hi) = (si.max(sj), ei.min(ej));
                 let yi = &self.y[i * n..(i + 1) * n];
                 let hij = if lo < hi {
-                    dot(&yi[lo..hi], &yj[lo..hi])
+                    self.kernels.dot(&yi[lo..hi], &yj[lo..hi])
                 } else {
                     0.0
                 };
@@ -686,9 +686,4 @@ impl TrackStepper {
             .end_accelerations(&next.a, &state.a, state.acceleration(), &mut next.acc);
         self.continuing = true;
     }
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
