@@ -40,7 +40,8 @@ use crate::track::fem::{
     element_at, hermite_mass, hermite_stiffness, shear_parameter, timoshenko_mass,
     timoshenko_shape, timoshenko_stiffness,
 };
-use crate::track::system::{TrackError, COMPLIANCE_TAIL_TOL};
+use crate::track::points::{GeneralizedPoint, PointSolves};
+use crate::track::system::TrackError;
 
 /// Largest contact offset `|e|` from the rail's centre line a load may have, m (a rail head is
 /// 65–75 mm wide).
@@ -399,6 +400,15 @@ pub struct LateralLoadPoint {
     pub weights: [f64; 6],
 }
 
+impl GeneralizedPoint<6> for LateralLoadPoint {
+    fn point_dofs(&self) -> &[usize; 6] {
+        &self.dofs
+    }
+    fn point_weights(&self) -> &[f64; 6] {
+        &self.weights
+    }
+}
+
 impl LateralLoadPoint {
     /// A lateral force on the running surface, `head_height_m` above the shear centre, at `p`:
     /// its response is the running surface's lateral displacement `v + h φ`.
@@ -441,13 +451,6 @@ impl LateralLoadPoint {
         for (&d, &w) in self.dofs.iter().zip(&self.weights) {
             y[d] += f * w;
         }
-    }
-
-    /// The DOFs it touches, `first..end`.
-    fn span(&self) -> (usize, usize) {
-        let first = self.dofs.iter().copied().min().unwrap_or(0);
-        let last = self.dofs.iter().copied().max().unwrap_or(0);
-        (first, last + 1)
     }
 }
 
@@ -513,12 +516,9 @@ pub struct LateralStepper {
     z: Vec<f64>,
     uc: Vec<f64>,
     /// `L⁻¹ g` of each point over its extent (beyond it the solution has decayed below
-    /// [`COMPLIANCE_TAIL_TOL`] and counts as zero).
-    y: Vec<f64>,
-    extent: Vec<(usize, usize)>,
+    /// [`crate::track::system::COMPLIANCE_TAIL_TOL`] and counts as zero), the free responses and the compliance.
+    solves: PointSolves,
     points: Vec<LateralLoadPoint>,
-    free: Vec<f64>,
-    g: Vec<f64>,
     /// `p`, `q` hold the history terms of the last `finish`'s state.
     continuing: bool,
 }
@@ -574,11 +574,8 @@ impl LateralStepper {
             q: vec![0.0; n],
             z: vec![0.0; n],
             uc: vec![0.0; n],
-            y: vec![0.0; n * max_points],
-            extent: Vec::with_capacity(max_points),
+            solves: PointSolves::new(n, max_points),
             points: Vec::with_capacity(max_points),
-            free: vec![0.0; max_points],
-            g: vec![0.0; max_points * max_points],
             continuing: false,
         })
     }
@@ -646,7 +643,6 @@ impl LateralStepper {
 
     fn begin_common(&mut self, state: &LateralState, points: &[LateralLoadPoint]) {
         self.continuing = false;
-        let n = self.z.len();
         self.kernels
             .mul2(&self.mass_damping, &self.p, &self.q, &mut self.z);
         let kappa = self.coeffs.hht_kappa;
@@ -659,53 +655,11 @@ impl LateralStepper {
         self.factor.forward(&mut self.z);
         self.points.clear();
         self.points.extend_from_slice(points);
-        self.extent.clear();
-        let m = points.len();
-        for (j, pt) in points.iter().enumerate() {
-            // A twin of an earlier point (the other wheel of a wheelset): its solve, exactly.
-            let twin = points[..j].iter().enumerate().find_map(|(i, p)| {
-                super::fem::twin_sign(&p.dofs, &p.weights, &pt.dofs, &pt.weights).map(|s| (i, s))
-            });
-            if let Some((i, sign)) = twin {
-                let ext = self.extent[i];
-                super::fem::copy_twin(&mut self.y, n, i, j, ext, sign);
-                self.extent.push(ext);
-                self.free[j] = self
-                    .kernels
-                    .dot(&self.y[j * n + ext.0..j * n + ext.1], &self.z[ext.0..ext.1]);
-                if kappa != 0.0 {
-                    self.free[j] += kappa * pt.apply(&state.u);
-                }
-                continue;
-            }
-            let y = &mut self.y[j * n..(j + 1) * n];
-            let (first, rhs_end) = pt.span();
-            y[first..rhs_end].fill(0.0);
-            pt.add_to(y, 1.0);
-            let end = self
-                .factor
-                .forward_decaying(y, first, rhs_end, COMPLIANCE_TAIL_TOL);
-            self.extent.push((first, end));
-            self.free[j] = self.kernels.dot(&y[first..end], &self.z[first..end]);
-            if kappa != 0.0 {
-                self.free[j] += kappa * pt.apply(&state.u);
-            }
-        }
-        for i in 0..m {
-            let (si, ei) = self.extent[i];
-            for j in 0..=i {
-                let (sj, ej) = self.extent[j];
-                let (lo, hi) = (si.max(sj), ei.min(ej));
-                let gij = if lo < hi {
-                    self.kernels.dot(
-                        &self.y[i * n + lo..i * n + hi],
-                        &self.y[j * n + lo..j * n + hi],
-                    )
-                } else {
-                    0.0
-                };
-                self.g[i * m + j] = gij;
-                self.g[j * m + i] = gij;
+        self.solves
+            .solve(&self.factor, &self.kernels, &self.z, &self.points);
+        if kappa != 0.0 {
+            for (f, pt) in self.solves.free_mut().iter_mut().zip(points) {
+                *f += kappa * pt.apply(&state.u);
             }
         }
     }
@@ -713,30 +667,20 @@ impl LateralStepper {
     /// The response at each point of the last [`Self::begin`] without the point loads.
     #[must_use]
     pub fn free(&self) -> &[f64] {
-        &self.free[..self.points.len()]
+        self.solves.free()
     }
 
     /// The compliance between the points of the last [`Self::begin`], row-major, m/N (rad/(N·m)
     /// between moments, m/(N·m) or rad/N across).
     #[must_use]
     pub fn compliance(&self) -> &[f64] {
-        let m = self.points.len();
-        &self.g[..m * m]
+        self.solves.compliance()
     }
 
     /// Second half of a step: applies the generalized loads `f` (one per point of the last
     /// [`Self::begin`]; missing ones are zero) and writes the state at `t + Δt` into `next`.
     pub fn finish(&mut self, state: &LateralState, f: &[f64], next: &mut LateralState) {
-        let n = self.z.len();
-        self.uc.copy_from_slice(&self.z);
-        for (j, &fj) in f.iter().enumerate().take(self.points.len()) {
-            if fj != 0.0 {
-                let (s, e) = self.extent[j];
-                for (u, y) in self.uc[s..e].iter_mut().zip(&self.y[j * n + s..j * n + e]) {
-                    *u += y * fj;
-                }
-            }
-        }
+        self.solves.collocation_rhs(&self.z, f, &mut self.uc);
         self.factor.backward(&mut self.uc);
         let kappa = self.coeffs.hht_kappa;
         if kappa != 0.0 {

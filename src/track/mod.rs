@@ -12,6 +12,7 @@ pub mod fem;
 pub mod lateral;
 pub mod lateral_part;
 mod local;
+mod points;
 mod session;
 pub mod system;
 

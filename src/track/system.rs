@@ -373,9 +373,8 @@ impl TrackSystem {
     }
 }
 
-/// Relative size below which the decaying tail of `L⁻¹ N(x)` is dropped (round-off level: the
-/// neglected contributions to `H` and `w_free` are below 1e-18 of the retained ones).
-pub const COMPLIANCE_TAIL_TOL: f64 = 1e-18;
+use super::points::PointSolves;
+pub use super::points::COMPLIANCE_TAIL_TOL;
 
 /// One factorized effective stiffness with the scratch for stepping up to `max_wheels` wheels.
 #[derive(Debug, Clone)]
@@ -392,14 +391,12 @@ pub struct TrackStepper {
     continuing: bool,
     z: Vec<f64>,
     uc: Vec<f64>,
-    y: Vec<f64>,
+    /// The load points' solves, free displacements and compliance.
+    solves: PointSolves,
     points: Vec<RailPoint>,
     /// Load points of the hanging sleepers' supports, after the wheels in `points`.
     supports: Vec<RailPoint>,
     x_m: Vec<f64>,
-    extent: Vec<(usize, usize)>,
-    w_free: Vec<f64>,
-    h: Vec<f64>,
     n_wheels: usize,
 }
 
@@ -442,13 +439,10 @@ impl TrackStepper {
             continuing: false,
             z: vec![0.0; n],
             uc: vec![0.0; n],
-            y: vec![0.0; n * cap],
+            solves: PointSolves::new(n, cap),
             points: Vec::with_capacity(cap),
             supports,
             x_m: Vec::with_capacity(max_wheels),
-            extent: Vec::with_capacity(cap),
-            w_free: vec![0.0; cap],
-            h: vec![0.0; cap * cap],
             n_wheels: 0,
         })
     }
@@ -514,8 +508,8 @@ impl TrackStepper {
                 self.z[pt.dofs[0]] -= kappa * pt.weights[0] * f;
             }
             self.begin_from_rhs();
-            for (j, pt) in self.points.iter().enumerate() {
-                self.w_free[j] += kappa * pt.interpolate(&state.u);
+            for (w, pt) in self.solves.free_mut().iter_mut().zip(&self.points) {
+                *w += kappa * pt.interpolate(&state.u);
             }
             return Ok(());
         }
@@ -579,50 +573,9 @@ impl TrackStepper {
 
     /// Everything of `begin` after the right-hand side is in `z`.
     fn begin_from_rhs(&mut self) {
-        let m = self.points.len();
         self.factor.forward(&mut self.z);
-        let n = self.z.len();
-        self.extent.clear();
-        for (j, pt) in self.points.iter().enumerate() {
-            // A twin of an earlier point (the other wheel of a wheelset): its solve, exactly.
-            let twin = self.points[..j].iter().enumerate().find_map(|(i, p)| {
-                super::fem::twin_sign(&p.dofs, &p.weights, &pt.dofs, &pt.weights).map(|s| (i, s))
-            });
-            if let Some((i, sign)) = twin {
-                let ext = self.extent[i];
-                super::fem::copy_twin(&mut self.y, n, i, j, ext, sign);
-                self.extent.push(ext);
-                continue;
-            }
-            let y = &mut self.y[j * n..(j + 1) * n];
-            let s = pt.first_dof();
-            let rhs_end = pt.dofs[3] + 1;
-            y[s..rhs_end].fill(0.0);
-            for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
-                y[d] += w;
-            }
-            let e = self
-                .factor
-                .forward_decaying(y, s, rhs_end, COMPLIANCE_TAIL_TOL);
-            self.extent.push((s, e));
-        }
-        for j in 0..m {
-            let (sj, ej) = self.extent[j];
-            let yj = &self.y[j * n..(j + 1) * n];
-            self.w_free[j] = self.kernels.dot(&yj[sj..ej], &self.z[sj..ej]);
-            for i in 0..=j {
-                let (si, ei) = self.extent[i];
-                let (lo, hi) = (si.max(sj), ei.min(ej));
-                let yi = &self.y[i * n..(i + 1) * n];
-                let hij = if lo < hi {
-                    self.kernels.dot(&yi[lo..hi], &yj[lo..hi])
-                } else {
-                    0.0
-                };
-                self.h[i * m + j] = hij;
-                self.h[j * m + i] = hij;
-            }
-        }
+        self.solves
+            .solve(&self.factor, &self.kernels, &self.z, &self.points);
     }
 
     /// Displacement along each load point without point forces (after [`Self::begin`]): the
@@ -630,15 +583,14 @@ impl TrackStepper {
     /// support pushes up).
     #[must_use]
     pub fn w_free(&self) -> &[f64] {
-        &self.w_free[..self.points.len()]
+        self.solves.free()
     }
 
     /// Compliance `H` between the load points (wheels, then supports), row-major
     /// `n_points × n_points`, m/N (after [`Self::begin`]).
     #[must_use]
     pub fn compliance(&self) -> &[f64] {
-        let m = self.points.len();
-        &self.h[..m * m]
+        self.solves.compliance()
     }
 
     /// Second half of a step: applies the point forces `q_n` (N, compressive positive: one per
@@ -646,18 +598,8 @@ impl TrackStepper {
     /// are zero) and writes the state at `t + Δt` into `next`.
     pub fn finish(&mut self, state: &TrackState, q_n: &[f64], next: &mut TrackState) {
         let _ftz = FlushDenormals::new();
-        let n = self.z.len();
         let uc = &mut self.uc;
-        uc.copy_from_slice(&self.z);
-        for (j, &qj) in q_n.iter().enumerate().take(self.points.len()) {
-            if qj != 0.0 {
-                let (s, e) = self.extent[j];
-                let yj = &self.y[j * n + s..j * n + e];
-                for (u, y) in uc[s..e].iter_mut().zip(yj) {
-                    *u += y * qj;
-                }
-            }
-        }
+        self.solves.collocation_rhs(&self.z, q_n, uc);
         self.factor.backward(uc);
         let kappa = self.coeffs.hht_kappa;
         if kappa != 0.0 {
