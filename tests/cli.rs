@@ -487,3 +487,41 @@ fn receptance_direction_lateral_and_roll_write_the_same_columns_on_the_3d_track(
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_wheelset_run_names_its_creep_coefficients_and_their_source() {
+    let out = temp_dir("wheelset-creep");
+    let run = |extra: &[&str]| {
+        let o = railtrack()
+            .args(["run", "--out"])
+            .arg(&out)
+            .args([
+                "--set",
+                "track.model=\"3d\"",
+                "--set",
+                "track.rails=2",
+                "--set",
+                "vehicle.kind=\"wheelset-lateral\"",
+                "--set",
+                "run.speeds_kmh=[200]",
+                "--set",
+                "solver.duration_s=0.002",
+                "--no-plots",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let kalker = run(&[]);
+    assert!(
+        kalker.contains("f11 = 12.82")
+            && kalker.contains("(Kalker)")
+            && kalker.contains("Hertz ellipse"),
+        "{kalker}"
+    );
+    let given = run(&["--set", "vehicle.wheelset.creep_f11_n=5e6"]);
+    assert!(given.contains("f11 = 5.0000 MN (given)"), "{given}");
+    let _ = std::fs::remove_dir_all(&out);
+}

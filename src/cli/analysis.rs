@@ -137,9 +137,42 @@ impl IrregularityArgs {
     }
 }
 
+/// For the lateral wheelset: the creep coefficients in use, and Kalker's with the Hertz
+/// ellipse they come from.
+fn print_wheelset_creep(scenario: &Scenario) -> Result<(), String> {
+    if scenario.vehicle.kind != railtrack::scenario::model::VehicleKind::WheelsetLateral {
+        return Ok(());
+    }
+    let w = &scenario.vehicle.wheelset;
+    let [f11, f22] = railtrack::sim::wheelset_creep(scenario).map_err(|e| e.to_string())?;
+    let origin = |given: Option<f64>| if given.is_some() { "given" } else { "Kalker" };
+    match railtrack::sim::wheelset_kalker(scenario) {
+        Ok(k) => out!(
+            "lateral wheelset: f11 = {:.4} MN ({}), f22 = {:.4} MN ({}); Hertz ellipse a = {:.2} mm \
+             (rolling), b = {:.2} mm at {:.1} kN, Kalker's C11 = {:.3}, C22 = {:.3}",
+            f11 / 1e6,
+            origin(w.creep_f11_n),
+            f22 / 1e6,
+            origin(w.creep_f22_n),
+            k.ellipse.a_m * 1e3,
+            k.ellipse.b_m * 1e3,
+            scenario.vehicle.static_wheel_load_n() / 1e3,
+            k.c[0],
+            k.c[1]
+        ),
+        Err(_) => out!(
+            "lateral wheelset: f11 = {:.4} MN, f22 = {:.4} MN (given)",
+            f11 / 1e6,
+            f22 / 1e6
+        ),
+    }
+    Ok(())
+}
+
 fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Result<(), String> {
     let scenario = Scenario::load(path, sets).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    print_wheelset_creep(&scenario)?;
     let mut runs: Vec<SpeedRun> = Vec::new();
     for &speed in &scenario.run.speeds_kmh {
         let bar = ProgressBar::new(1);

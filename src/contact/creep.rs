@@ -27,8 +27,9 @@
 use thiserror::Error;
 
 /// Rows of Kalker's Table E.3: `g = 0.1, 0.2, …, 1.0`; per row `[C₁₁; C₂₂; C₂₃]`, each at
-/// `ν = 0, ¼, ½`. `SLENDER_ACROSS`: `a/b = g` (the ellipse short in the rolling direction);
+/// `ν = 0, ¼, ½`. (Kalker's 3.14 are table values, not π.) `SLENDER_ACROSS`: `a/b = g` (the ellipse short in the rolling direction);
 /// `SLENDER_ALONG`: `b/a = g` (long in the rolling direction). Both end in the circle (`g = 1`).
+#[allow(clippy::approx_constant)]
 const SLENDER_ACROSS: [[[f64; 3]; 3]; 10] = [
     [
         [2.51, 3.31, 4.85],
@@ -90,8 +91,8 @@ pub enum CreepError {
     },
     /// The ellipse is more slender than Kalker's table reaches.
     #[error(
-        "the contact ellipse has a/b = {a_over_b:.4} (curvatures A = {a_curv} 1/m rolling, \
-         B = {b_curv} 1/m lateral): Kalker's table covers 0.1 ≤ a/b ≤ 10; give the creep \
+        "the contact ellipse has a/b = {a_over_b:.4} (curvatures A = {a_curv:.4} 1/m rolling, \
+         B = {b_curv:.4} 1/m lateral): Kalker's table covers 0.1 ≤ a/b ≤ 10; give the creep \
          coefficients instead"
     )]
     OutsideTable {
@@ -224,7 +225,7 @@ pub fn kalker_coefficients(nu: f64, a_over_b: f64) -> Result<[f64; 3], CreepErro
             b_curv: f64::NAN,
         });
     }
-    let s = ((g * 10.0 - 1.0).max(0.0)).min(9.0);
+    let s = (g * 10.0 - 1.0).clamp(0.0, 9.0);
     let row = (s.floor() as usize).min(8);
     let w = s - row as f64;
     // Weights of the parabola through ν = 0, ¼, ½.
@@ -321,7 +322,7 @@ mod tests {
     #[test]
     fn elliptic_integrals_match_their_closed_forms() {
         // k = 1/√2: K = Γ(1/4)²/(4√π), and Legendre's relation gives E = π/(4K) + K/2.
-        let gamma_quarter = 3.625_609_908_221_908_3_f64;
+        let gamma_quarter = 3.625_609_908_221_908_f64;
         let k_exact = gamma_quarter * gamma_quarter / (4.0 * PI.sqrt());
         let e_exact = PI / (4.0 * k_exact) + 0.5 * k_exact;
         let (k, e) = elliptic_k_e(std::f64::consts::FRAC_1_SQRT_2);

@@ -719,20 +719,38 @@ impl Coupled<SessionTrack> {
 
 /// The lateral wheelset's creep coefficients `[f₁₁, f₂₂]` per wheel, N: each as
 /// `vehicle.wheelset.creep_f11_n` / `creep_f22_n` gives it, else Kalker's
-/// ([`crate::contact::creep::linear_creep`]) for the Hertz ellipse of the static wheel load
-/// ([`crate::scenario::model::Vehicle::static_wheel_load_n`]) on the rolling radius
-/// `vehicle.wheel_radius_m`, the tread radius `vehicle.wheelset.wheel_tread_radius_m` and the
-/// crown radius `vehicle.wheelset.rail_crown_radius_m`.
+/// ([`wheelset_kalker`]).
 ///
 /// # Errors
 /// An ellipse outside Kalker's table (the message names the keys that set it).
 pub fn wheelset_creep(scenario: &Scenario) -> Result<[f64; 2], VehicleError> {
-    let v = &scenario.vehicle;
-    let w = &v.wheelset;
+    let w = &scenario.vehicle.wheelset;
     if let (Some(f11), Some(f22)) = (w.creep_f11_n, w.creep_f22_n) {
         return Ok([f11, f22]);
     }
-    let c = crate::contact::creep::linear_creep(
+    let c = wheelset_kalker(scenario)?;
+    Ok([
+        w.creep_f11_n.unwrap_or(c.f11_n),
+        w.creep_f22_n.unwrap_or(c.f22_n),
+    ])
+}
+
+/// Kalker's linear creep of the lateral wheelset's contacts
+/// ([`crate::contact::creep::linear_creep`]): the Hertz ellipse of the static wheel load
+/// ([`crate::scenario::model::Vehicle::static_wheel_load_n`]) on the rolling radius
+/// `vehicle.wheel_radius_m`, the tread radius `vehicle.wheelset.wheel_tread_radius_m` and the
+/// crown radius `vehicle.wheelset.rail_crown_radius_m`, for `vehicle.wheelset.shear_modulus_pa`
+/// and `…poisson_ratio`, and its coefficients from Kalker's table (whether or not the scenario
+/// gives its own).
+///
+/// # Errors
+/// An ellipse outside Kalker's table (the message names the keys that set it).
+pub fn wheelset_kalker(
+    scenario: &Scenario,
+) -> Result<crate::contact::creep::LinearCreep, VehicleError> {
+    let v = &scenario.vehicle;
+    let w = &v.wheelset;
+    crate::contact::creep::linear_creep(
         v.wheel_radius_m,
         w.wheel_tread_radius_m,
         w.rail_crown_radius_m,
@@ -746,11 +764,7 @@ pub fn wheelset_creep(scenario: &Scenario) -> Result<[f64; 2], VehicleError> {
             "Kalker's creep coefficients from vehicle.wheel_radius_m, \
              vehicle.wheelset.wheel_tread_radius_m and vehicle.wheelset.rail_crown_radius_m: {e}"
         ),
-    })?;
-    Ok([
-        w.creep_f11_n.unwrap_or(c.f11_n),
-        w.creep_f22_n.unwrap_or(c.f22_n),
-    ])
+    })
 }
 
 /// The lateral wheelset of a `vehicle.kind = "wheelset-lateral"` scenario at `speed_kmh` on
