@@ -1318,12 +1318,14 @@ fn a_3d_fmu_carries_the_lateral_forces_and_answers_the_rails_lateral_motion() {
         s.solver.integrator().coefficients(s.solver.dt_s),
     );
     let mut x = x0.clone();
+    let (mut q_prev, mut y_prev) = ([0.0; 2], y0);
     for k in 0..20 {
         let tk = k as f64 * dt;
         let w = (0.3 * k as f64).sin();
         let x1: Vec<f64> = x.iter().map(|x| x + 0.005).collect();
         let q = [loads[0] + 2e3 * w, loads[1] - 1e3 * w];
         let y = [y0[0] + 3e3 * w, y0[1] + 1e3 * w];
+        (q_prev, y_prev) = (q, y);
         assert_eq!(f.set(Var::WheelX, &x1), OK);
         assert_eq!(f.set(Var::Input, &q), OK);
         assert_eq!(f.set(Var::LateralForce, &y), OK);
@@ -1348,6 +1350,47 @@ fn a_3d_fmu_carries_the_lateral_forces_and_answers_the_rails_lateral_motion() {
         assert_eq!(fmu(&f), lateral(o), "step {k}");
         x = x1;
     }
+    // h = 2 Δt: the first internal step takes every input halfway from the previous
+    // communication point's value, the second the values set (the lateral ones exactly).
+    let x1: Vec<f64> = x.iter().map(|x| x + 0.01).collect();
+    let (q, y, e1) = (
+        [loads[0] + 5e3, loads[1] - 2e3],
+        [y0[0] - 6e3, y0[1] + 4e3],
+        [0.015, -0.01],
+    );
+    assert_eq!(f.set(Var::WheelX, &x1), OK);
+    assert_eq!(f.set(Var::Input, &q), OK);
+    assert_eq!(f.set(Var::LateralForce, &y), OK);
+    assert_eq!(f.set(Var::ContactOffset, &e1), OK);
+    assert_eq!(f.step(20.0 * dt, 2.0 * dt), OK, "{}", f.last_log());
+    let mut last = Vec::new();
+    for i in 0..2 {
+        let (s_c, s_e, s_in) = (
+            (i as f64 + theta.collocation) / 2.0,
+            (i + 1) as f64 / 2.0,
+            (i + 1) as f64 / 2.0,
+        );
+        let lerp = |a: f64, b: f64| if i == 1 { b } else { a + s_in * (b - a) };
+        let steps: Vec<WheelStep> = (0..2)
+            .map(|j| WheelStep {
+                x_m: x[j] + s_c * (x1[j] - x[j]),
+                x_end_m: x[j] + s_e * (x1[j] - x[j]),
+                force_n: q_prev[j] + s_in * (q[j] - q_prev[j]),
+                lateral_force_n: lerp(y_prev[j], y[j]),
+                contact_offset_m: lerp(e[j], e1[j]),
+                ..WheelStep::default()
+            })
+            .collect();
+        let o = t
+            .step(&StepInput {
+                wheels: &steps,
+                tentative: false,
+                prepare_next: false,
+            })
+            .unwrap();
+        last = lateral(o);
+    }
+    assert_eq!(fmu(&f), last, "a communication step of two internal steps");
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&vertical_dir);
 }

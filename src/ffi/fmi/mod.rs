@@ -19,6 +19,7 @@
 //!   is `t + θΔt`, the time of the co-simulation protocol (θ = 1 for Newmark and HHT-α, the
 //!   scheme's θ for Wilson-θ; the constant output `collocation_theta`). Earlier internal steps
 //!   interpolate linearly from the previous call's value.
+//! - 3-D track: `wheel_lateral_force_n` and `contact_offset_m` as `wheel_force_n`.
 //!
 //! The outputs after the call: `contact_force_n` and `penetration_m` at the last collocation
 //! time, `w_free_m` and `compliance` of the last internal step (`w = w_free + H Q`, m and m/N,
@@ -122,11 +123,12 @@ pub enum Var {
     /// Rail acceleration under each wheel at the end of the step, m/s².
     RailAcc,
     /// 3-D track: the lateral force of each wheel on its rail's running surface, N, positive
-    /// towards rail 1 (input, held over the communication step; its start value is the static
-    /// lateral load of the initialization).
+    /// towards rail 1 (input: the value at the last internal step's collocation time, the
+    /// earlier internal steps interpolate linearly from the previous communication point's, as
+    /// for `wheel_force_n`; its start value is the static lateral load of the initialization).
     LateralForce,
     /// 3-D track: the contact point's offset from the rail's centre line, m, positive towards
-    /// rail 1, |e| ≤ 0.05 m (input, held over the communication step).
+    /// rail 1, |e| ≤ 0.05 m (input, interpolated over the internal steps as the lateral force).
     ContactOffset,
     /// 3-D track: lateral displacement of the running surface under each wheel at the end of
     /// the step, m, positive towards rail 1.
@@ -480,8 +482,10 @@ pub struct FmuState {
 const FMU_STATE_MAGIC: [u8; 4] = *b"RTFS";
 /// Version of the serialized FMU state (2: sealed with a CRC-32C, `codec::seal`; 3: the track
 /// states carry the end-of-step accelerations of generalized-α's Arnold–Brüls form; 4: the
-/// session's checkpoint of format 6, with the 3-D track's lateral–torsional states).
-const FMU_STATE_FORMAT: u32 = 4;
+/// session's checkpoint of format 6, with the 3-D track's lateral–torsional states; 5: the
+/// previous communication point's lateral forces and contact offsets, which the internal
+/// steps interpolate from).
+const FMU_STATE_FORMAT: u32 = 5;
 
 /// The part of the state a serialized FMU state carries besides the session.
 #[derive(Serialize, Deserialize)]
@@ -532,7 +536,7 @@ impl Model {
             n_rails: usize::from(scenario.track.rails.max(1)),
             vals: vec![0.0; layout.total()],
             x_prev: vec![0.0; n],
-            inp_prev: vec![0.0; n],
+            inp_prev: vec![0.0; if lateral { 3 * n } else { n }],
             x_set: false,
             inp_set: false,
             steps: 0,
@@ -713,7 +717,7 @@ impl Model {
         }
         let wheels: Vec<WheelSetup> = (0..n)
             .map(|j| {
-                let (y, e) = self.lateral_inputs(&l, j);
+                let (y, e) = self.lateral_inputs(&l, j, 1.0);
                 WheelSetup {
                     x_m: starts[j],
                     static_load_n: loads[j],
@@ -804,15 +808,21 @@ impl Model {
         Ok(())
     }
 
-    /// Wheel `j`'s lateral force and contact offset (zero on a vertical track).
-    fn lateral_inputs(&self, l: &Layout, j: usize) -> (f64, f64) {
+    /// Wheel `j`'s lateral force and contact offset (zero on a vertical track) at the fraction
+    /// `s` of the way from the previous communication point's values to the current ones.
+    fn lateral_inputs(&self, l: &Layout, j: usize, s: f64) -> (f64, f64) {
         if !l.lateral {
             return (0.0, 0.0);
         }
-        (
-            self.vals[l.range(Var::LateralForce).start + j],
-            self.vals[l.range(Var::ContactOffset).start + j],
-        )
+        let n = l.n;
+        let (y0, e0) = (self.inp_prev[n + j], self.inp_prev[2 * n + j]);
+        let y1 = self.vals[l.range(Var::LateralForce).start + j];
+        let e1 = self.vals[l.range(Var::ContactOffset).start + j];
+        if s >= 1.0 {
+            // The last internal step takes the values set, exactly.
+            return (y1, e1);
+        }
+        (y0 + s * (y1 - y0), e0 + s * (e1 - e0))
     }
 
     /// Wheel `j`'s lateral outputs from its answer (a 3-D track only).
@@ -861,8 +871,12 @@ impl Model {
     fn communication_point(&mut self, l: &Layout) {
         self.x_prev
             .copy_from_slice(&self.vals[l.range(Var::WheelX)]);
-        self.inp_prev
-            .copy_from_slice(&self.vals[l.range(Var::Input)]);
+        let n = l.n;
+        self.inp_prev[..n].copy_from_slice(&self.vals[l.range(Var::Input)]);
+        if l.lateral {
+            self.inp_prev[n..2 * n].copy_from_slice(&self.vals[l.range(Var::LateralForce)]);
+            self.inp_prev[2 * n..].copy_from_slice(&self.vals[l.range(Var::ContactOffset)]);
+        }
         self.sync_time();
     }
 
@@ -930,7 +944,7 @@ impl Model {
             let xc = x0 + s_c * (x1 - x0);
             let u = u0 + s_in * (u1 - u0);
             let irr = self.irr.at(j, xc);
-            let (y, e) = self.lateral_inputs(l, j);
+            let (y, e) = self.lateral_inputs(l, j, s_in);
             let w = &mut self.steps_in[j];
             *w = WheelStep {
                 x_m: xc,
@@ -1065,7 +1079,10 @@ impl Model {
         let s: Saved = crate::codec::decode(payload)
             .map_err(|e| format!("FMU state: its content does not decode ({e})"))?;
         let n = self.layout.n;
-        if s.vals.len() != self.vals.len() || s.x_prev.len() != n || s.inp_prev.len() != n {
+        if s.vals.len() != self.vals.len()
+            || s.x_prev.len() != n
+            || s.inp_prev.len() != self.inp_prev.len()
+        {
             return Err(format!(
                 "serialized state of another FMU ({} values; this one has {})",
                 s.vals.len(),
