@@ -1303,6 +1303,17 @@ fn a_3d_fmu_carries_the_lateral_forces_and_answers_the_rails_lateral_motion() {
             .flat_map(|w| [w.rail_disp_m, w.rail_lat_disp_m, w.rail_roll_rad])
             .collect()
     };
+    // The typed step with the FMU's inputs, and the values the FMU answers.
+    let typed_step = |t: &mut TrackSession, steps: &[WheelStep]| -> Vec<f64> {
+        lateral(
+            t.step(&StepInput {
+                wheels: steps,
+                tentative: false,
+                prepare_next: false,
+            })
+            .unwrap(),
+        )
+    };
     let fmu = |f: &Fmu3| -> Vec<f64> {
         let (w, v, r) = (
             f.get(Var::RailDisp, 2),
@@ -1340,14 +1351,7 @@ fn a_3d_fmu_carries_the_lateral_forces_and_answers_the_rails_lateral_motion() {
                 ..WheelStep::default()
             })
             .collect();
-        let o = t
-            .step(&StepInput {
-                wheels: &steps,
-                tentative: false,
-                prepare_next: false,
-            })
-            .unwrap();
-        assert_eq!(fmu(&f), lateral(o), "step {k}");
+        assert_eq!(fmu(&f), typed_step(&mut t, &steps), "step {k}");
         x = x1;
     }
     // h = 2 Δt: the first internal step takes every input halfway from the previous
@@ -1365,30 +1369,20 @@ fn a_3d_fmu_carries_the_lateral_forces_and_answers_the_rails_lateral_motion() {
     assert_eq!(f.step(20.0 * dt, 2.0 * dt), OK, "{}", f.last_log());
     let mut last = Vec::new();
     for i in 0..2 {
-        let (s_c, s_e, s_in) = (
-            (i as f64 + theta.collocation) / 2.0,
-            (i + 1) as f64 / 2.0,
-            (i + 1) as f64 / 2.0,
-        );
-        let lerp = |a: f64, b: f64| if i == 1 { b } else { a + s_in * (b - a) };
+        let (s_c, s_e) = ((i as f64 + theta.collocation) / 2.0, (i + 1) as f64 / 2.0);
+        // The inputs halfway, then the values set.
+        let input = |a: f64, b: f64| if i == 1 { b } else { a + 0.5 * (b - a) };
         let steps: Vec<WheelStep> = (0..2)
             .map(|j| WheelStep {
                 x_m: x[j] + s_c * (x1[j] - x[j]),
                 x_end_m: x[j] + s_e * (x1[j] - x[j]),
-                force_n: q_prev[j] + s_in * (q[j] - q_prev[j]),
-                lateral_force_n: lerp(y_prev[j], y[j]),
-                contact_offset_m: lerp(e[j], e1[j]),
+                force_n: input(q_prev[j], q[j]),
+                lateral_force_n: input(y_prev[j], y[j]),
+                contact_offset_m: input(e[j], e1[j]),
                 ..WheelStep::default()
             })
             .collect();
-        let o = t
-            .step(&StepInput {
-                wheels: &steps,
-                tentative: false,
-                prepare_next: false,
-            })
-            .unwrap();
-        last = lateral(o);
+        last = typed_step(&mut t, &steps);
     }
     assert_eq!(fmu(&f), last, "a communication step of two internal steps");
     let _ = std::fs::remove_dir_all(&dir);

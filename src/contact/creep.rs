@@ -91,17 +91,12 @@ pub enum CreepError {
     },
     /// The ellipse is more slender than Kalker's table reaches.
     #[error(
-        "the contact ellipse has a/b = {a_over_b:.4} (curvatures A = {a_curv:.4} 1/m rolling, \
-         B = {b_curv:.4} 1/m lateral): Kalker's table covers 0.1 ≤ a/b ≤ 10; give the creep \
-         coefficients instead"
+        "the contact ellipse has a/b = {a_over_b:.4} (a along the rail): Kalker's table covers \
+         0.1 ≤ a/b ≤ 10; give the creep coefficients instead"
     )]
     OutsideTable {
         /// The ellipse's `a/b`.
         a_over_b: f64,
-        /// The curvature coefficient `A` in the rolling direction, 1/m.
-        a_curv: f64,
-        /// The curvature coefficient `B` across, 1/m.
-        b_curv: f64,
     },
 }
 
@@ -219,11 +214,7 @@ pub fn kalker_coefficients(nu: f64, a_over_b: f64) -> Result<[f64; 3], CreepErro
     };
     // A tolerance of a few ulps keeps g = 0.1 itself inside.
     if !(g.is_finite() && g >= MIN_TABLE_RATIO * (1.0 - 1e-12)) {
-        return Err(CreepError::OutsideTable {
-            a_over_b,
-            a_curv: f64::NAN,
-            b_curv: f64::NAN,
-        });
+        return Err(CreepError::OutsideTable { a_over_b });
     }
     let s = (g * 10.0 - 1.0).clamp(0.0, 9.0);
     let row = (s.floor() as usize).min(8);
@@ -297,14 +288,7 @@ pub fn linear_creep(
     let b_curv = 0.5 * (1.0 / crown_radius_m + tread_radius_m.map_or(0.0, |r| 1.0 / r));
     let e_star = shear_modulus_pa / (1.0 - nu);
     let ellipse = HertzEllipse::solve(a_curv, b_curv, normal_n, e_star);
-    let c = kalker_coefficients(nu, ellipse.a_m / ellipse.b_m).map_err(|e| match e {
-        CreepError::OutsideTable { a_over_b, .. } => CreepError::OutsideTable {
-            a_over_b,
-            a_curv,
-            b_curv,
-        },
-        other => other,
-    })?;
+    let c = kalker_coefficients(nu, ellipse.a_m / ellipse.b_m)?;
     let gab = shear_modulus_pa * ellipse.a_m * ellipse.b_m;
     Ok(LinearCreep {
         ellipse,

@@ -487,6 +487,17 @@ const FMU_STATE_MAGIC: [u8; 4] = *b"RTFS";
 /// steps interpolate from).
 const FMU_STATE_FORMAT: u32 = 5;
 
+/// An input at the fraction `s` of a communication step, from the previous communication
+/// point's value `prev` to the value `set`: linear in between, and `set` itself (exactly) at the
+/// last internal step (`s = 1`).
+fn input_at(prev: f64, set: f64, s: f64) -> f64 {
+    if s >= 1.0 {
+        set
+    } else {
+        prev + s * (set - prev)
+    }
+}
+
 /// The part of the state a serialized FMU state carries besides the session.
 #[derive(Serialize, Deserialize)]
 struct Saved {
@@ -818,11 +829,7 @@ impl Model {
         let (y0, e0) = (self.inp_prev[n + j], self.inp_prev[2 * n + j]);
         let y1 = self.vals[l.range(Var::LateralForce).start + j];
         let e1 = self.vals[l.range(Var::ContactOffset).start + j];
-        if s >= 1.0 {
-            // The last internal step takes the values set, exactly.
-            return (y1, e1);
-        }
-        (y0 + s * (y1 - y0), e0 + s * (e1 - e0))
+        (input_at(y0, y1, s), input_at(e0, e1, s))
     }
 
     /// Wheel `j`'s lateral outputs from its answer (a 3-D track only).
@@ -942,7 +949,7 @@ impl Model {
             let u0 = self.inp_prev[j];
             let u1 = self.vals[l.range(Var::Input).start + j];
             let xc = x0 + s_c * (x1 - x0);
-            let u = u0 + s_in * (u1 - u0);
+            let u = input_at(u0, u1, s_in);
             let irr = self.irr.at(j, xc);
             let (y, e) = self.lateral_inputs(l, j, s_in);
             let w = &mut self.steps_in[j];
