@@ -2,6 +2,7 @@
 //! the tentative state, and the probes. The in-process run and the co-simulation server both
 //! step the track through this type.
 
+use super::gauges::SupportGauges;
 use super::{ProbeValues, StructureKind, StructureValues};
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
@@ -95,6 +96,18 @@ impl Probe {
         )
     }
 
+    /// The DOFs and coefficients of the supports at the probe's sleeper.
+    pub(crate) fn supports(&self) -> ProbeSupports {
+        ProbeSupports {
+            rail_dof: self.rail_over_sleeper_dof,
+            sleeper_dof: self.sleeper_dof,
+            base_dof: self.ballast_base_dof,
+            pad: [self.pad_k, self.pad_c],
+            ballast: [self.ballast_k, self.ballast_c],
+            hanging: self.ballast_gap > 0.0,
+        }
+    }
+
     /// The ballast force under the probe's sleeper at displacement `zs`, velocity `vs`, N.
     fn ballast_force(&self, s: &TrackState, zs: f64, vs: f64) -> f64 {
         if self.ballast_gap > 0.0 {
@@ -137,6 +150,23 @@ impl Probe {
             rail_moment_n_m: self.moment.apply(&s.u),
         }
     }
+}
+
+/// The supports at a probe's sleeper ([`Probe::supports`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ProbeSupports {
+    /// The rail node over the sleeper.
+    pub rail_dof: usize,
+    /// The sleeper (on slab track the slab node under the fastener).
+    pub sleeper_dof: usize,
+    /// The deck node under the sleeper (`None`: the ground).
+    pub base_dof: Option<usize>,
+    /// Pad stiffness, N/m, and damping, N·s/m.
+    pub pad: [f64; 2],
+    /// Ballast stiffness, N/m, and damping, N·s/m.
+    pub ballast: [f64; 2],
+    /// A ballast gap: the unilateral law.
+    pub hanging: bool,
 }
 
 use crate::scenario::model::WINDOW_MARGIN_M;
@@ -790,17 +820,18 @@ impl ModalTrack {
             .map_or_else(StructureValues::default, |p| p.structure_values(s))
     }
 
-    /// A probe at every sleeper (fastener) of the modelled track, for envelopes along the line
-    /// (`None` with a moving window: its sleepers change).
+    /// The supports of every sleeper (fastener) of the modelled track, for envelopes along the
+    /// line (`None` with a moving window: its sleepers change).
     #[must_use]
-    pub fn sleeper_probes(&self) -> Option<Vec<Probe>> {
+    pub fn sleeper_gauges(&self) -> Option<SupportGauges> {
         if self.window.is_some() {
             return None;
         }
         let sp = self.system.params.sleeper_spacing_m;
         (0..self.system.dofs().sleeper.len())
             .map(|i| Probe::new(&self.system, i as f64 * sp).ok())
-            .collect()
+            .collect::<Option<Vec<Probe>>>()
+            .map(|p| SupportGauges::new(&p))
     }
 
     /// Whether each sleeper (fastener) of the modelled track rests on a bridge deck.
@@ -812,12 +843,10 @@ impl ModalTrack {
             .collect()
     }
 
-    /// The pad and ballast force of every probe of `probes` ([`Self::sleeper_probes`]) in the
+    /// The pad and ballast force at every sleeper of `gauges` ([`Self::sleeper_gauges`]) in the
     /// committed state, N, into `pad` and `ballast`.
-    pub fn support_forces(&self, probes: &[Probe], pad: &mut [f64], ballast: &mut [f64]) {
-        for ((p, f), b) in probes.iter().zip(pad).zip(ballast) {
-            (*f, *b) = p.support_forces(&self.state);
-        }
+    pub fn support_forces(&self, gauges: &SupportGauges, pad: &mut [f64], ballast: &mut [f64]) {
+        gauges.forces(&self.state, pad, ballast);
     }
 
     /// Whether the track has a structure that moves: a deck or a slab.
@@ -1633,26 +1662,26 @@ impl LocalTrack {
         self.modes[0].sleepers_on_deck()
     }
 
-    /// A probe at every sleeper of each part ([`ModalTrack::sleeper_probes`]); `None` with a
-    /// moving window.
+    /// The supports of every sleeper of each part ([`ModalTrack::sleeper_gauges`]); `None` with
+    /// a moving window.
     #[must_use]
-    pub fn sleeper_probes(&self) -> Option<Vec<Vec<Probe>>> {
-        self.modes.iter().map(ModalTrack::sleeper_probes).collect()
+    pub fn sleeper_gauges(&self) -> Option<Vec<SupportGauges>> {
+        self.modes.iter().map(ModalTrack::sleeper_gauges).collect()
     }
 
     /// The pad and ballast force at every sleeper under rail `rail` in the committed state
-    /// (N; a two-rail track's sum of its parts), with `probes` of [`Self::sleeper_probes`] and
+    /// (N; a two-rail track's sum of its parts), with `gauges` of [`Self::sleeper_gauges`] and
     /// `scratch` of the same length as `pad` for the second part.
     pub fn support_forces_on(
         &self,
-        probes: &[Vec<Probe>],
+        gauges: &[SupportGauges],
         rail: u8,
         pad: &mut [f64],
         ballast: &mut [f64],
         scratch: &mut [f64],
     ) {
-        self.modes[0].support_forces(&probes[0], pad, ballast);
-        if let (Some(anti), Some(p)) = (self.modes.get(1), probes.get(1)) {
+        self.modes[0].support_forces(&gauges[0], pad, ballast);
+        if let (Some(anti), Some(p)) = (self.modes.get(1), gauges.get(1)) {
             let sg = sign(rail);
             let n = scratch.len() / 2;
             let (sp, sb) = scratch.split_at_mut(n);

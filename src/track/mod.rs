@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod deck;
 pub mod fem;
+pub mod gauges;
 pub mod lateral;
 pub mod lateral_part;
 mod local;
