@@ -174,3 +174,73 @@ fn a_lateral_load_and_its_torque_anywhere_in_an_element_give_the_nodal_solution(
         }
     }
 }
+
+/// The step's compliance under a wheel tends to the static compliance as `Δt` grows (the mass
+/// and damping terms of `K̂ = K + c_M M + c_C C` fall as `1/Δt²` and `1/Δt`): with the element's
+/// own response it is the exact static compliance at any point of an element, which the nodes
+/// of the fine mesh give. Vertical, lateral on the running surface (`v + h φ` and `φ` per unit
+/// `Y`) and roll per unit moment, on the 3-D track of one element per bay.
+#[test]
+fn the_step_compliance_anywhere_in_an_element_is_the_exact_static_one_in_the_long_step_limit() {
+    use railtrack::scenario::model::TrackModel;
+    use railtrack::track::LocalTrack;
+    let three_d = |epb: usize| {
+        let mut s = track(RailElement::Timoshenko, 1, epb);
+        s.track.model = TrackModel::ThreeD;
+        s.validate().unwrap();
+        s
+    };
+    let (coarse, fine) = (three_d(1), three_d(FINE));
+    let h = coarse.track.rail.head_height_m;
+    let sp = coarse.track.sleeper_spacing_m;
+    let x0 = 75.0 * sp;
+    let (p, y, e) = (1.0e5, 2.0e4, 0.02);
+    let mut worst = [0.0_f64; 4];
+    for k in 1..=20 {
+        let x = x0 + k as f64 * sp / FINE as f64;
+        let mut t = LocalTrack::new(
+            &coarse.track,
+            coarse.solver.integrator().as_ref(),
+            1e6,
+            1,
+            &[x],
+        )
+        .unwrap();
+        t.begin(&[x]).unwrap();
+        let (hv, g) = (t.compliance()[0], t.lateral_compliance());
+        let (g_ss, g_rs, g_rr) = (g[0], g[2], g[3]);
+        let node = |loads: &[StaticLoad]| {
+            let r = static_analysis_loads(&fine, loads).unwrap();
+            *r.rail
+                .iter()
+                .find(|n| (n.x_m - x).abs() < 1e-9)
+                .expect("a node of the fine mesh at the wheel")
+        };
+        let v = node(&[load(x, p, 0)]);
+        let l = node(&[StaticLoad {
+            lateral_n: y,
+            ..load(x, 0.0, 0)
+        }]);
+        let m = node(&[StaticLoad {
+            offset_m: e,
+            ..load(x, p, 0)
+        }]);
+        let exact = [
+            v.rail_0_disp_m / p,
+            (l.rail_0_lat_disp_m + h * l.rail_0_roll_rad) / y,
+            l.rail_0_roll_rad / y,
+            m.rail_0_roll_rad / (e * p),
+        ];
+        for (w, (got, want)) in worst
+            .iter_mut()
+            .zip([hv, g_ss, g_rs, g_rr].iter().zip(exact))
+        {
+            *w = w.max((got - want).abs() / want.abs());
+        }
+    }
+    eprintln!("worst relative difference (vertical, v + h φ, φ per Y, φ per moment): {worst:?}");
+    for w in worst {
+        // The terms left of c_M M + c_C C at Δt = 1e6 s: below 1e-9 of K.
+        assert!(w < 1e-8, "{worst:?}");
+    }
+}

@@ -2,8 +2,24 @@
 //! whole line): the DOFs and coefficients of each sleeper's supports in flat arrays, read in
 //! one pass over a state.
 
-use super::local::Probe;
 use super::TrackState;
+
+/// The supports at a probe's sleeper ([`super::Probe`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ProbeSupports {
+    /// The rail node over the sleeper.
+    pub rail_dof: usize,
+    /// The sleeper (on slab track the slab node under the fastener).
+    pub sleeper_dof: usize,
+    /// The deck node under the sleeper (`None`: the ground).
+    pub base_dof: Option<usize>,
+    /// Pad stiffness, N/m, and damping, N·s/m.
+    pub pad: [f64; 2],
+    /// Ballast stiffness, N/m, and damping, N·s/m.
+    pub ballast: [f64; 2],
+    /// The ballast gap of a hanging sleeper, m (0: none).
+    pub gap_m: f64,
+}
 
 /// No deck under the sleeper: its ballast rests on the ground.
 const GROUND: usize = usize::MAX;
@@ -18,15 +34,15 @@ pub struct SupportGauges {
     base: Vec<usize>,
     pad: Vec<[f64; 2]>,
     ballast: Vec<[f64; 2]>,
-    /// The hanging sleepers (a ballast gap): their unilateral law, through their probes.
-    hanging: Vec<(usize, Probe)>,
+    /// The hanging sleepers: index and ballast gap, m (their unilateral law).
+    hanging: Vec<(usize, f64)>,
 }
 
 impl SupportGauges {
     /// The supports of the probes' sleepers, in their order.
     #[must_use]
-    pub fn new(probes: &[Probe]) -> Self {
-        let n = probes.len();
+    pub(crate) fn new(supports: &[ProbeSupports]) -> Self {
+        let n = supports.len();
         let mut g = Self {
             rail: Vec::with_capacity(n),
             sleeper: Vec::with_capacity(n),
@@ -35,15 +51,14 @@ impl SupportGauges {
             ballast: Vec::with_capacity(n),
             hanging: Vec::new(),
         };
-        for (i, p) in probes.iter().enumerate() {
-            let s = p.supports();
+        for (i, s) in supports.iter().enumerate() {
             g.rail.push(s.rail_dof);
             g.sleeper.push(s.sleeper_dof);
             g.base.push(s.base_dof.unwrap_or(GROUND));
             g.pad.push(s.pad);
             g.ballast.push(s.ballast);
-            if s.hanging {
-                g.hanging.push((i, p.clone()));
+            if s.gap_m > 0.0 {
+                g.hanging.push((i, s.gap_m));
             }
         }
         g
@@ -64,7 +79,7 @@ impl SupportGauges {
     /// The pad force `k_p (w − z) + c_p (ẇ − ż)` and the ballast force `k_b (z − y) + c_b (ż −
     /// ẏ)` (`y` the deck under the sleeper, zero on the ground; a hanging sleeper's by its
     /// unilateral law) of every sleeper in `s`, N, into `pad` and `ballast`, the same as
-    /// [`Probe::support_forces`] of each.
+    /// [`super::Probe::support_forces`] of each.
     pub fn forces(&self, s: &TrackState, pad: &mut [f64], ballast: &mut [f64]) {
         let (u, v) = (&s.u, &s.v);
         for i in 0..self.rail.len().min(pad.len()).min(ballast.len()) {
@@ -81,9 +96,19 @@ impl SupportGauges {
             let [kb, cb] = self.ballast[i];
             ballast[i] = kb * (zs - yb) + cb * (vs - vb);
         }
-        for (i, p) in &self.hanging {
-            if let (Some(f), Some(b)) = (pad.get_mut(*i), ballast.get_mut(*i)) {
-                (*f, *b) = p.support_forces(s);
+        for &(i, gap_m) in &self.hanging {
+            if let Some(b) = ballast.get_mut(i) {
+                let z = self.sleeper[i];
+                let [kb, cb] = self.ballast[i];
+                // The unilateral support's law (static form of the ramp).
+                *b = crate::contact::ContactLaw::Support {
+                    stiffness_n_m: kb,
+                    damping_ns_m: cb,
+                    gap_m,
+                    rate_per_s: 0.0,
+                    offset_m_s: -v[z],
+                }
+                .force(u[z]);
             }
         }
     }

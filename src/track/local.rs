@@ -2,12 +2,12 @@
 //! the tentative state, and the probes. The in-process run and the co-simulation server both
 //! step the track through this type.
 
-use super::gauges::SupportGauges;
+use super::gauges::{ProbeSupports, SupportGauges};
 use super::{ProbeValues, StructureKind, StructureValues};
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
 use crate::scenario::model::{Track, TrackModel};
-use crate::track::fem::{RailFunctional, RailPoint};
+use crate::track::fem::{RailBubble, RailFunctional, RailPoint};
 use crate::track::lateral::{LateralLoad, LateralState, SleeperLateral};
 use crate::track::lateral_part::{LateralPart, LateralValues};
 
@@ -30,6 +30,10 @@ pub struct Probe {
     /// The structure under the probe (a deck, else a slab) and its point there (`None`: the
     /// ground).
     structure: Option<(StructureKind, RailPoint)>,
+    /// Position in the system's coordinates, m.
+    local_x_m: f64,
+    /// The rail element's own response to the loads it carries.
+    bubble: RailBubble,
 }
 
 impl Probe {
@@ -65,6 +69,8 @@ impl Probe {
                 .locate_deck(x_m)
                 .map(|p| (StructureKind::Deck, p))
                 .or_else(|| dofs.locate_slab(x_m).map(|p| (StructureKind::Slab, p))),
+            local_x_m: x_m,
+            bubble: RailBubble::vertical(p, dofs),
         })
     }
 
@@ -104,7 +110,7 @@ impl Probe {
             base_dof: self.ballast_base_dof,
             pad: [self.pad_k, self.pad_c],
             ballast: [self.ballast_k, self.ballast_c],
-            hanging: self.ballast_gap > 0.0,
+            gap_m: self.ballast_gap,
         }
     }
 
@@ -139,7 +145,10 @@ impl Probe {
         );
         ProbeValues {
             x_m: self.x_m,
-            rail_disp_m: self.rail.interpolate(&s.u),
+            rail_disp_m: self.rail.interpolate(&s.u)
+                + self
+                    .bubble
+                    .deflection_under(self.local_x_m, &s.load_x_m, &s.load_n),
             rail_vel_m_s: self.rail.interpolate(&s.v),
             rail_acc_m_s2: self.rail.interpolate(s.acceleration()),
             sleeper_disp_m: zs,
@@ -150,23 +159,6 @@ impl Probe {
             rail_moment_n_m: self.moment.apply(&s.u),
         }
     }
-}
-
-/// The supports at a probe's sleeper ([`Probe::supports`]).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ProbeSupports {
-    /// The rail node over the sleeper.
-    pub rail_dof: usize,
-    /// The sleeper (on slab track the slab node under the fastener).
-    pub sleeper_dof: usize,
-    /// The deck node under the sleeper (`None`: the ground).
-    pub base_dof: Option<usize>,
-    /// Pad stiffness, N/m, and damping, N·s/m.
-    pub pad: [f64; 2],
-    /// Ballast stiffness, N/m, and damping, N·s/m.
-    pub ballast: [f64; 2],
-    /// A ballast gap: the unilateral law.
-    pub hanging: bool,
 }
 
 use crate::scenario::model::WINDOW_MARGIN_M;
@@ -225,6 +217,11 @@ pub struct ModalTrack {
     support_laws: Vec<crate::contact::ContactLaw>,
     /// The 3-D track's lateral–torsional half (`track.model = "3d"`).
     lateral: Option<LateralPart>,
+    /// The rail elements' own response to the loads they carry.
+    bubble: RailBubble,
+    /// The element of each wheel of the last `begin` and the wheel's distance from its first
+    /// node, m (`usize::MAX`: none).
+    elements: Vec<(usize, f64)>,
 }
 
 impl ModalTrack {
@@ -304,6 +301,7 @@ impl ModalTrack {
             s
         };
         let support_laws = system.hanging.iter().map(|s| s.law(0.0, 0.0)).collect();
+        let bubble = RailBubble::vertical(&stretch, system.dofs());
         let mut t = Self {
             line,
             window,
@@ -320,6 +318,8 @@ impl ModalTrack {
             local_x: Vec::with_capacity(max_wheels),
             support_laws,
             lateral,
+            bubble,
+            elements: Vec::with_capacity(max_wheels),
         };
         t.set_probes(probes_x_m)?;
         Ok(t)
@@ -716,6 +716,7 @@ impl ModalTrack {
         }
         self.local_x = local;
         r.map_err(|e| self.on_line(e))?;
+        self.add_bubbles();
         // The supports' collocation velocity is affine in their displacement within the step.
         let c = *self.stepper.coefficients();
         let s = &self.state;
@@ -725,6 +726,25 @@ impl ModalTrack {
             *law = hs.law(c.k_damp, offset);
         }
         Ok(())
+    }
+
+    /// The nodes see a wheel inside an element as its nodal loads: the element's own (clamped)
+    /// response between the wheels it carries completes the compliance of the last `begin`.
+    fn add_bubbles(&mut self) {
+        let b = self.bubble;
+        self.elements.clear();
+        self.elements.extend(
+            self.local_x
+                .iter()
+                .map(|&x| b.element(x).unwrap_or((usize::MAX, 0.0))),
+        );
+        for (i, &(ei, xi)) in self.elements.iter().enumerate() {
+            for (j, &(ej, xj)) in self.elements.iter().enumerate() {
+                if ei == ej && ei != usize::MAX {
+                    self.stepper.add_compliance(i, j, b.clamped(xi, xj));
+                }
+            }
+        }
     }
 
     /// An error about a modelled-stretch position, in line positions.
@@ -830,7 +850,8 @@ impl ModalTrack {
         let sp = self.system.params.sleeper_spacing_m;
         (0..self.system.dofs().sleeper.len())
             .map(|i| Probe::new(&self.system, i as f64 * sp).ok())
-            .collect::<Option<Vec<Probe>>>()
+            .map(|p| p.map(|p| p.supports()))
+            .collect::<Option<Vec<ProbeSupports>>>()
             .map(|p| SupportGauges::new(&p))
     }
 
@@ -948,11 +969,12 @@ impl ModalTrack {
     /// # Errors
     /// [`TrackError::OffTrack`] (also outside a moving window).
     pub fn rail_at(&self, x_m: f64, tentative: bool) -> Result<(f64, f64, f64), TrackError> {
-        let pt = self
-            .system
-            .locate(x_m - self.origin_m())
-            .map_err(|e| self.on_line(e))?;
-        Ok(self.motion_at(&pt, tentative))
+        let x = x_m - self.origin_m();
+        let pt = self.system.locate(x).map_err(|e| self.on_line(e))?;
+        let (u, v, a) = self.motion_at(&pt, tentative);
+        let s = if tentative { &self.next } else { &self.state };
+        let b = self.bubble.deflection_under(x, &s.load_x_m, &s.load_n);
+        Ok((u + b, v, a))
     }
 
     /// Locates the wheels' end-of-step positions (line) and reads the rail under them.
@@ -968,8 +990,10 @@ impl ModalTrack {
                 Err(e) => return Err(self.on_line(e)),
             }
         }
+        let (s, bubble) = (&self.state, &self.bubble);
         for (j, pt) in self.x_end.iter().enumerate() {
-            self.rail_disp[j] = pt.interpolate(&self.state.u);
+            self.rail_disp[j] = pt.interpolate(&s.u)
+                + bubble.deflection_under(self.local_x[j], &s.load_x_m, &s.load_n);
         }
         Ok(())
     }
