@@ -195,8 +195,7 @@ fn the_restrained_wheelset_hunts_at_the_rigid_track_eigenvalues_and_critical_spe
             sigma.signum() == sigma_e.signum(),
             "{v}: {sigma} vs {sigma_e}"
         );
-        // Observed: σ within 1.7e-3 1/s (the rail's own flexibility under the wheel, which the
-        // rigid track has not), ω within 1e-4 of the eigenvalue.
+        // Observed: σ within 2e-4 1/s, ω within 1e-4 of the eigenvalue.
         assert!(
             (sigma - sigma_e).abs() <= 0.01 * sigma_e.abs(),
             "{v}: σ {sigma} vs {sigma_e}"

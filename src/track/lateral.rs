@@ -471,11 +471,6 @@ pub struct LateralState {
     pub load_points: Vec<LateralLoadPoint>,
     /// Their generalized loads (N on a lateral point, N·m on a moment).
     pub load_n: Vec<f64>,
-    /// The same loads as the rail elements carry them, one per load position:
-    /// `[x_m, Y (N, at the shear centre), T (N·m, about it)]` (the elements' own response,
-    /// [`crate::track::fem::RailBubble`]).
-    #[serde(default)]
-    pub point_loads: Vec<[f64; 3]>,
 }
 
 impl LateralState {
@@ -489,7 +484,6 @@ impl LateralState {
             acc: Vec::new(),
             load_points: Vec::new(),
             load_n: Vec::new(),
-            point_loads: Vec::new(),
         }
     }
 
@@ -681,11 +675,6 @@ impl LateralStepper {
     #[must_use]
     pub fn compliance(&self) -> &[f64] {
         self.solves.compliance()
-    }
-
-    /// Adds `v` to the compliance between points `i` and `j` of the last [`Self::begin`].
-    pub(crate) fn add_compliance(&mut self, i: usize, j: usize, v: f64) {
-        self.solves.add_compliance(i, j, v);
     }
 
     /// Second half of a step: applies the generalized loads `f` (one per point of the last

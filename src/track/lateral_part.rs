@@ -10,18 +10,11 @@
 
 use crate::integrate::StepCoefficients;
 use crate::scenario::model::Track;
-use crate::track::fem::RailBubble;
 use crate::track::lateral::{
     assemble_lateral, LateralDofMap, LateralLoad, LateralLoadPoint, LateralPoint, LateralState,
     LateralStepper, LateralSystem, SleeperLateral,
 };
 use crate::track::system::TrackError;
-
-/// The elements' own response on the lateral–torsional mesh `dofs` of `stretch`'s rail.
-fn lateral_bubble(stretch: &Track, dofs: &LateralDofMap) -> RailBubble {
-    let n = dofs.rail_v.len().saturating_sub(1);
-    RailBubble::lateral(stretch, dofs.element_length_m, dofs.length_m(), n)
-}
 
 /// The lateral and roll motion of the rail at one point.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -98,10 +91,6 @@ pub struct LateralPart {
     points: Vec<LateralLoadPoint>,
     /// `gᵀ (vq₀ u + vq₁ u̇ + vq₂ ü)` of each point of the last `begin` in the committed state.
     velocity_offsets: Vec<f64>,
-    /// The wheels' positions of the last `begin`, m.
-    x_m: Vec<f64>,
-    /// The rail elements' own response to the loads they carry.
-    bubble: RailBubble,
 }
 
 impl LateralPart {
@@ -117,14 +106,12 @@ impl LateralPart {
         max_wheels: usize,
     ) -> Result<Self, TrackError> {
         let matrices = assemble_lateral(stretch, sleepers);
-        let bubble = lateral_bubble(stretch, &matrices.dofs);
         let stepper = LateralStepper::with_coefficients(&matrices, coeffs, 2 * max_wheels)?;
         let n = matrices.dofs.n_dof;
         let zeros = || {
             let mut s = LateralState::zeros(n);
             s.load_points.reserve(2 * max_wheels);
             s.load_n.reserve(2 * max_wheels);
-            s.point_loads.reserve(max_wheels);
             if coeffs.end_acceleration.is_some() {
                 s.acc.reserve(n);
             }
@@ -140,8 +127,6 @@ impl LateralPart {
             initial: zeros(),
             points: Vec::with_capacity(2 * max_wheels),
             velocity_offsets: Vec::with_capacity(2 * max_wheels),
-            x_m: Vec::with_capacity(max_wheels),
-            bubble,
         })
     }
 
@@ -258,9 +243,6 @@ impl LateralPart {
             s.load_points.push(p);
             s.load_n.push(f);
         }
-        s.point_loads.clear();
-        s.point_loads
-            .extend(loads.iter().map(|l| [l.x_m, l.lateral_n, l.moment_n_m]));
         self.initial.clone_from(&self.state);
         self.stepper.invalidate();
         Ok(())
@@ -281,10 +263,6 @@ impl LateralPart {
         let st = &mut self.state;
         for v in [&mut st.u, &mut st.v, &mut st.a, &mut st.acc] {
             crate::track::fem::shift_rows(v, k, d);
-        }
-        let ds = k as f64 * self.dofs.sleeper_spacing_m;
-        for l in &mut st.point_loads {
-            l[0] -= ds;
         }
         let n = self.dofs.n_dof;
         for (p, f) in st.load_points.iter_mut().zip(st.load_n.iter_mut()) {
@@ -330,59 +308,10 @@ impl LateralPart {
                 .iter()
                 .map(|g| vq[0] * g.apply(&s.u) + vq[1] * g.apply(&s.v) + vq[2] * g.apply(&s.a)),
         );
-        // The elements' own displacement in the committed state enters the offsets as the
-        // nodal one does (`vq₀ u`): the collocation velocity sees its change over the step,
-        // not its value (the bubble has no velocity or acceleration of its own in the state).
-        let n = x.len();
-        for (j, &xj) in x.iter().enumerate() {
-            let (vb, phib) = self.bubble_at(xj, &self.state);
-            self.velocity_offsets[j] += vq[0] * (vb + self.head_height_m * phib);
-            self.velocity_offsets[n + j] += vq[0] * phib;
-        }
         match self.stepper.begin_continuing(&self.state, &self.points) {
-            Err(TrackError::NotContinuing) => self.stepper.begin(&self.state, &self.points)?,
-            r => r?,
+            Err(TrackError::NotContinuing) => self.stepper.begin(&self.state, &self.points),
+            r => r,
         }
-        self.x_m.clear();
-        self.x_m.extend_from_slice(x);
-        self.add_bubbles();
-        Ok(())
-    }
-
-    /// The elements' own response between the wheels that one element carries, in the
-    /// compliance of the points `[surface…, roll…]`: a lateral force `Y` on the running surface
-    /// bends the element (`b_v`) and twists it by `h Y` (`t`), a moment `M` twists it; the
-    /// surface moves by `v + h φ`.
-    fn add_bubbles(&mut self) {
-        let (n, h, b) = (self.x_m.len(), self.head_height_m, self.bubble);
-        for i in 0..n {
-            for j in 0..n {
-                let (Some((ei, xi)), Some((ej, xj))) =
-                    (b.element(self.x_m[i]), b.element(self.x_m[j]))
-                else {
-                    continue;
-                };
-                if ei != ej {
-                    continue;
-                }
-                let (bv, t) = (b.clamped(xi, xj), b.clamped_twist(xi, xj));
-                self.stepper.add_compliance(i, j, bv + h * h * t);
-                self.stepper.add_compliance(i, n + j, h * t);
-                self.stepper.add_compliance(n + i, j, h * t);
-                self.stepper.add_compliance(n + i, n + j, t);
-            }
-        }
-    }
-
-    /// The elements' own lateral displacement (shear centre) and roll at `x_m` under the loads
-    /// of state `s`, m and rad.
-    fn bubble_at(&self, x_m: f64, s: &LateralState) -> (f64, f64) {
-        let b = &self.bubble;
-        s.point_loads
-            .iter()
-            .fold((0.0, 0.0), |(v, phi), &[xj, y, t]| {
-                (v + y * b.deflection(x_m, xj), phi + t * b.twist(x_m, xj))
-            })
     }
 
     /// The next [`Self::begin`] computes the history terms from the committed state.
@@ -422,12 +351,6 @@ impl LateralPart {
     /// [`Self::commit`].
     pub fn finish(&mut self, f: &[f64]) {
         self.stepper.finish(&self.state, f, &mut self.next);
-        let (n, h) = (self.x_m.len(), self.head_height_m);
-        let at = |k: usize| f.get(k).copied().unwrap_or(0.0);
-        self.next.point_loads.clear();
-        self.next
-            .point_loads
-            .extend((0..n).map(|j| [self.x_m[j], at(j), h * at(j) + at(n + j)]));
     }
 
     /// Makes the last finished step the committed state.
@@ -444,12 +367,11 @@ impl LateralPart {
         let p = self.locate(x_m)?;
         let s = if tentative { &self.next } else { &self.state };
         let surface = LateralLoadPoint::lateral_on_surface(&p, self.head_height_m);
-        let (vb, phib) = self.bubble_at(x_m, s);
         Ok(LateralValues {
-            lat_disp_m: surface.apply(&s.u) + vb + self.head_height_m * phib,
+            lat_disp_m: surface.apply(&s.u),
             lat_vel_m_s: surface.apply(&s.v),
             lat_acc_m_s2: surface.apply(s.acceleration()),
-            roll_rad: p.roll(&s.u) + phib,
+            roll_rad: p.roll(&s.u),
             roll_rate_rad_s: p.roll(&s.v),
             roll_acc_rad_s2: p.roll(s.acceleration()),
         })

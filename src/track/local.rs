@@ -7,7 +7,7 @@ use super::{ProbeValues, StructureKind, StructureValues};
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
 use crate::scenario::model::{Track, TrackModel};
-use crate::track::fem::{RailBubble, RailFunctional, RailPoint};
+use crate::track::fem::{RailFunctional, RailPoint};
 use crate::track::lateral::{LateralLoad, LateralState, SleeperLateral};
 use crate::track::lateral_part::{LateralPart, LateralValues};
 
@@ -30,10 +30,6 @@ pub struct Probe {
     /// The structure under the probe (a deck, else a slab) and its point there (`None`: the
     /// ground).
     structure: Option<(StructureKind, RailPoint)>,
-    /// Position in the system's coordinates, m.
-    local_x_m: f64,
-    /// The rail element's own response to the loads it carries.
-    bubble: RailBubble,
 }
 
 impl Probe {
@@ -69,8 +65,6 @@ impl Probe {
                 .locate_deck(x_m)
                 .map(|p| (StructureKind::Deck, p))
                 .or_else(|| dofs.locate_slab(x_m).map(|p| (StructureKind::Slab, p))),
-            local_x_m: x_m,
-            bubble: RailBubble::vertical(p, dofs),
         })
     }
 
@@ -145,10 +139,7 @@ impl Probe {
         );
         ProbeValues {
             x_m: self.x_m,
-            rail_disp_m: self.rail.interpolate(&s.u)
-                + self
-                    .bubble
-                    .deflection_under(self.local_x_m, &s.load_x_m, &s.load_n),
+            rail_disp_m: self.rail.interpolate(&s.u),
             rail_vel_m_s: self.rail.interpolate(&s.v),
             rail_acc_m_s2: self.rail.interpolate(s.acceleration()),
             sleeper_disp_m: zs,
@@ -217,11 +208,6 @@ pub struct ModalTrack {
     support_laws: Vec<crate::contact::ContactLaw>,
     /// The 3-D track's lateral–torsional half (`track.model = "3d"`).
     lateral: Option<LateralPart>,
-    /// The rail elements' own response to the loads they carry.
-    bubble: RailBubble,
-    /// The element of each wheel of the last `begin` and the wheel's distance from its first
-    /// node, m (`usize::MAX`: none).
-    elements: Vec<(usize, f64)>,
 }
 
 impl ModalTrack {
@@ -301,7 +287,6 @@ impl ModalTrack {
             s
         };
         let support_laws = system.hanging.iter().map(|s| s.law(0.0, 0.0)).collect();
-        let bubble = RailBubble::vertical(&stretch, system.dofs());
         let mut t = Self {
             line,
             window,
@@ -318,8 +303,6 @@ impl ModalTrack {
             local_x: Vec::with_capacity(max_wheels),
             support_laws,
             lateral,
-            bubble,
-            elements: Vec::with_capacity(max_wheels),
         };
         t.set_probes(probes_x_m)?;
         Ok(t)
@@ -716,7 +699,6 @@ impl ModalTrack {
         }
         self.local_x = local;
         r.map_err(|e| self.on_line(e))?;
-        self.add_bubbles();
         // The supports' collocation velocity is affine in their displacement within the step.
         let c = *self.stepper.coefficients();
         let s = &self.state;
@@ -726,25 +708,6 @@ impl ModalTrack {
             *law = hs.law(c.k_damp, offset);
         }
         Ok(())
-    }
-
-    /// The nodes see a wheel inside an element as its nodal loads: the element's own (clamped)
-    /// response between the wheels it carries completes the compliance of the last `begin`.
-    fn add_bubbles(&mut self) {
-        let b = self.bubble;
-        self.elements.clear();
-        self.elements.extend(
-            self.local_x
-                .iter()
-                .map(|&x| b.element(x).unwrap_or((usize::MAX, 0.0))),
-        );
-        for (i, &(ei, xi)) in self.elements.iter().enumerate() {
-            for (j, &(ej, xj)) in self.elements.iter().enumerate() {
-                if ei == ej && ei != usize::MAX {
-                    self.stepper.add_compliance(i, j, b.clamped(xi, xj));
-                }
-            }
-        }
     }
 
     /// An error about a modelled-stretch position, in line positions.
@@ -969,12 +932,11 @@ impl ModalTrack {
     /// # Errors
     /// [`TrackError::OffTrack`] (also outside a moving window).
     pub fn rail_at(&self, x_m: f64, tentative: bool) -> Result<(f64, f64, f64), TrackError> {
-        let x = x_m - self.origin_m();
-        let pt = self.system.locate(x).map_err(|e| self.on_line(e))?;
-        let (u, v, a) = self.motion_at(&pt, tentative);
-        let s = if tentative { &self.next } else { &self.state };
-        let b = self.bubble.deflection_under(x, &s.load_x_m, &s.load_n);
-        Ok((u + b, v, a))
+        let pt = self
+            .system
+            .locate(x_m - self.origin_m())
+            .map_err(|e| self.on_line(e))?;
+        Ok(self.motion_at(&pt, tentative))
     }
 
     /// Locates the wheels' end-of-step positions (line) and reads the rail under them.
@@ -990,10 +952,8 @@ impl ModalTrack {
                 Err(e) => return Err(self.on_line(e)),
             }
         }
-        let (s, bubble) = (&self.state, &self.bubble);
         for (j, pt) in self.x_end.iter().enumerate() {
-            self.rail_disp[j] = pt.interpolate(&s.u)
-                + bubble.deflection_under(self.local_x[j], &s.load_x_m, &s.load_n);
+            self.rail_disp[j] = pt.interpolate(&self.state.u);
         }
         Ok(())
     }
