@@ -1079,7 +1079,7 @@ impl SupportEnvelope {
 /// The support forces at every sleeper while a run goes on.
 #[derive(Debug, Clone)]
 struct EnvelopeRecorder {
-    gauges: Vec<crate::track::gauges::SupportGauges>,
+    supports: Vec<Vec<crate::track::supports::SleeperSupports>>,
     pad: Vec<f64>,
     ballast: Vec<f64>,
     scratch: Vec<f64>,
@@ -1089,8 +1089,8 @@ struct EnvelopeRecorder {
 impl EnvelopeRecorder {
     /// For every sleeper of `track`, the track of `scenario` (`None` with a moving window).
     fn new(track: &crate::track::LocalTrack, scenario: &Scenario) -> Option<Self> {
-        let gauges = track.sleeper_gauges()?;
-        let n = gauges[0].len();
+        let supports = track.sleeper_supports()?;
+        let n = supports[0].len();
         let sp = scenario.track.sleeper_spacing_m;
         let x_m: Vec<f64> = (0..n).map(|i| i as f64 * sp).collect();
         let decks = &scenario.track.bridges;
@@ -1110,7 +1110,7 @@ impl EnvelopeRecorder {
             b.min(end - SUPPORT_PEAK_END_ZONE_M),
         );
         Some(Self {
-            gauges,
+            supports,
             pad: vec![0.0; n],
             ballast: vec![0.0; n],
             scratch: vec![0.0; 2 * n],
@@ -1127,7 +1127,7 @@ impl EnvelopeRecorder {
 
     fn record(&mut self, track: &crate::track::LocalTrack) {
         track.support_forces_on(
-            &self.gauges,
+            &self.supports,
             0,
             &mut self.pad,
             &mut self.ballast,

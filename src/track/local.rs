@@ -2,7 +2,7 @@
 //! the tentative state, and the probes. The in-process run and the co-simulation server both
 //! step the track through this type.
 
-use super::gauges::{ProbeSupports, SupportGauges};
+use super::supports::SleeperSupports;
 use super::{ProbeValues, StructureKind, StructureValues};
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
@@ -18,15 +18,8 @@ pub struct Probe {
     pub x_m: f64,
     rail: RailPoint,
     moment: RailFunctional,
-    sleeper_dof: usize,
-    rail_over_sleeper_dof: usize,
-    pad_k: f64,
-    pad_c: f64,
-    ballast_k: f64,
-    ballast_c: f64,
-    ballast_gap: f64,
-    /// The deck's displacement DOF under the probe's sleeper (`None`: the ground).
-    ballast_base_dof: Option<usize>,
+    /// The supports at the nearest sleeper.
+    supports: SleeperSupports,
     /// The structure under the probe (a deck, else a slab) and its point there (`None`: the
     /// ground).
     structure: Option<(StructureKind, RailPoint)>,
@@ -48,19 +41,11 @@ impl Probe {
                 length_m: system.length_m(),
             })?;
         let s = dofs.nearest_sleeper(x_m);
-        let sup = p.support(s);
         Ok(Self {
             x_m,
             rail,
             moment,
-            sleeper_dof: dofs.sleeper[s],
-            rail_over_sleeper_dof: dofs.rail_w[s * dofs.elements_per_bay],
-            pad_k: sup.pad_stiffness_n_m,
-            pad_c: sup.pad_damping_ns_m,
-            ballast_k: sup.ballast_stiffness_n_m,
-            ballast_c: sup.ballast_damping_ns_m,
-            ballast_gap: sup.ballast_gap_m,
-            ballast_base_dof: dofs.sleeper_deck_dof(s),
+            supports: SleeperSupports::at(system, s),
             structure: dofs
                 .locate_deck(x_m)
                 .map(|p| (StructureKind::Deck, p))
@@ -85,68 +70,24 @@ impl Probe {
     /// in `state`, N (the support forces of [`Self::values`] alone).
     #[must_use]
     pub fn support_forces(&self, s: &TrackState) -> (f64, f64) {
-        let (zs, vs) = (s.u[self.sleeper_dof], s.v[self.sleeper_dof]);
-        let (wr, vr) = (
-            s.u[self.rail_over_sleeper_dof],
-            s.v[self.rail_over_sleeper_dof],
-        );
-        (
-            self.pad_k * (wr - zs) + self.pad_c * (vr - vs),
-            self.ballast_force(s, zs, vs),
-        )
-    }
-
-    /// The DOFs and coefficients of the supports at the probe's sleeper.
-    pub(crate) fn supports(&self) -> ProbeSupports {
-        ProbeSupports {
-            rail_dof: self.rail_over_sleeper_dof,
-            sleeper_dof: self.sleeper_dof,
-            base_dof: self.ballast_base_dof,
-            pad: [self.pad_k, self.pad_c],
-            ballast: [self.ballast_k, self.ballast_c],
-            gap_m: self.ballast_gap,
-        }
-    }
-
-    /// The ballast force under the probe's sleeper at displacement `zs`, velocity `vs`, N.
-    fn ballast_force(&self, s: &TrackState, zs: f64, vs: f64) -> f64 {
-        if self.ballast_gap > 0.0 {
-            // A hanging sleeper: the unilateral support's law (static form of the ramp).
-            crate::contact::ContactLaw::Support {
-                stiffness_n_m: self.ballast_k,
-                damping_ns_m: self.ballast_c,
-                gap_m: self.ballast_gap,
-                rate_per_s: 0.0,
-                offset_m_s: -vs,
-            }
-            .force(zs)
-        } else {
-            // On a deck the ballast spring acts between the sleeper and the deck under it.
-            let (yb, vb) = self
-                .ballast_base_dof
-                .map_or((0.0, 0.0), |d| (s.u[d], s.v[d]));
-            self.ballast_k * (zs - yb) + self.ballast_c * (vs - vb)
-        }
+        self.supports.forces(s)
     }
 
     /// The probe's values in `state`.
     #[must_use]
     pub fn values(&self, s: &TrackState) -> ProbeValues {
-        let (zs, vs) = (s.u[self.sleeper_dof], s.v[self.sleeper_dof]);
-        let (wr, vr) = (
-            s.u[self.rail_over_sleeper_dof],
-            s.v[self.rail_over_sleeper_dof],
-        );
+        let z = self.supports.sleeper_dof();
+        let (pad_force_n, ballast_force_n) = self.supports.forces(s);
         ProbeValues {
             x_m: self.x_m,
             rail_disp_m: self.rail.interpolate(&s.u),
             rail_vel_m_s: self.rail.interpolate(&s.v),
             rail_acc_m_s2: self.rail.interpolate(s.acceleration()),
-            sleeper_disp_m: zs,
-            sleeper_vel_m_s: vs,
-            sleeper_acc_m_s2: s.acceleration()[self.sleeper_dof],
-            pad_force_n: self.pad_k * (wr - zs) + self.pad_c * (vr - vs),
-            ballast_force_n: self.ballast_force(s, zs, vs),
+            sleeper_disp_m: s.u[z],
+            sleeper_vel_m_s: s.v[z],
+            sleeper_acc_m_s2: s.acceleration()[z],
+            pad_force_n,
+            ballast_force_n,
             rail_moment_n_m: self.moment.apply(&s.u),
         }
     }
@@ -806,16 +747,16 @@ impl ModalTrack {
     /// The supports of every sleeper (fastener) of the modelled track, for envelopes along the
     /// line (`None` with a moving window: its sleepers change).
     #[must_use]
-    pub fn sleeper_gauges(&self) -> Option<SupportGauges> {
+    pub fn sleeper_supports(&self) -> Option<Vec<SleeperSupports>> {
         if self.window.is_some() {
             return None;
         }
-        let sp = self.system.params.sleeper_spacing_m;
-        (0..self.system.dofs().sleeper.len())
-            .map(|i| Probe::new(&self.system, i as f64 * sp).ok())
-            .map(|p| p.map(|p| p.supports()))
-            .collect::<Option<Vec<ProbeSupports>>>()
-            .map(|p| SupportGauges::new(&p))
+        let n = self.system.dofs().sleeper.len();
+        Some(
+            (0..n)
+                .map(|i| SleeperSupports::at(&self.system, i))
+                .collect(),
+        )
     }
 
     /// Whether each sleeper (fastener) of the modelled track rests on a bridge deck.
@@ -827,10 +768,17 @@ impl ModalTrack {
             .collect()
     }
 
-    /// The pad and ballast force at every sleeper of `gauges` ([`Self::sleeper_gauges`]) in the
-    /// committed state, N, into `pad` and `ballast`.
-    pub fn support_forces(&self, gauges: &SupportGauges, pad: &mut [f64], ballast: &mut [f64]) {
-        gauges.forces(&self.state, pad, ballast);
+    /// The pad and ballast force at every sleeper of `supports` ([`Self::sleeper_supports`]) in
+    /// the committed state, N, into `pad` and `ballast`.
+    pub fn support_forces(
+        &self,
+        supports: &[SleeperSupports],
+        pad: &mut [f64],
+        ballast: &mut [f64],
+    ) {
+        for ((s, f), b) in supports.iter().zip(pad).zip(ballast) {
+            (*f, *b) = s.forces(&self.state);
+        }
     }
 
     /// Whether the track has a structure that moves: a deck or a slab.
@@ -1646,26 +1594,29 @@ impl LocalTrack {
         self.modes[0].sleepers_on_deck()
     }
 
-    /// The supports of every sleeper of each part ([`ModalTrack::sleeper_gauges`]); `None` with
-    /// a moving window.
+    /// The supports of every sleeper of each part ([`ModalTrack::sleeper_supports`]); `None`
+    /// with a moving window.
     #[must_use]
-    pub fn sleeper_gauges(&self) -> Option<Vec<SupportGauges>> {
-        self.modes.iter().map(ModalTrack::sleeper_gauges).collect()
+    pub fn sleeper_supports(&self) -> Option<Vec<Vec<SleeperSupports>>> {
+        self.modes
+            .iter()
+            .map(ModalTrack::sleeper_supports)
+            .collect()
     }
 
     /// The pad and ballast force at every sleeper under rail `rail` in the committed state
-    /// (N; a two-rail track's sum of its parts), with `gauges` of [`Self::sleeper_gauges`] and
+    /// (N; a two-rail track's sum of its parts), with `supports` of [`Self::sleeper_supports`] and
     /// `scratch` of the same length as `pad` for the second part.
     pub fn support_forces_on(
         &self,
-        gauges: &[SupportGauges],
+        supports: &[Vec<SleeperSupports>],
         rail: u8,
         pad: &mut [f64],
         ballast: &mut [f64],
         scratch: &mut [f64],
     ) {
-        self.modes[0].support_forces(&gauges[0], pad, ballast);
-        if let (Some(anti), Some(p)) = (self.modes.get(1), gauges.get(1)) {
+        self.modes[0].support_forces(&supports[0], pad, ballast);
+        if let (Some(anti), Some(p)) = (self.modes.get(1), supports.get(1)) {
             let sg = sign(rail);
             let n = scratch.len() / 2;
             let (sp, sb) = scratch.split_at_mut(n);

@@ -10,12 +10,12 @@ use serde::{Deserialize, Serialize};
 
 pub mod deck;
 pub mod fem;
-pub mod gauges;
 pub mod lateral;
 pub mod lateral_part;
 mod local;
 mod points;
 mod session;
+pub mod supports;
 pub mod system;
 
 pub use local::{two_rail_parts, LocalTrack, ModalTrack, Probe};
