@@ -26,8 +26,12 @@ use railtrack::sim::scenario_vehicle;
 const OK: c_int = 0;
 const ERROR: c_int = 3;
 
+/// A directory of its own for each call (tests run in parallel, and several unpack FMUs of the
+/// same kind).
 fn work_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("railtrack-fmu-{name}-{}", std::process::id()));
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("railtrack-fmu-{name}-{}-{k}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
 }
