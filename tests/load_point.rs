@@ -174,3 +174,56 @@ fn a_lateral_load_and_its_torque_anywhere_in_an_element_give_the_nodal_solution(
         }
     }
 }
+
+/// The step's compliance under a wheel tends to the static compliance as `Δt` grows (the mass
+/// and damping terms of `K̂ = K + c_M M + c_C C` fall as `1/Δt²` and `1/Δt`): with the element's
+/// own response it is the exact static compliance at any point of an element, which the nodes
+/// of the fine mesh give. Euler–Bernoulli and Timoshenko, one and two rails (the wheel on rail
+/// 1, and two wheels of an axle: no element response between rails). A probe there reads the
+/// static state under a load at it exactly as well.
+#[test]
+fn the_step_compliance_anywhere_in_an_element_is_the_exact_static_one_in_the_long_step_limit() {
+    use railtrack::track::LocalTrack;
+    for element in [RailElement::EulerBernoulli, RailElement::Timoshenko] {
+        for rails in [1_u8, 2] {
+            let coarse = track(element, rails, 1);
+            let sp = coarse.track.sleeper_spacing_m;
+            let x0 = 75.0 * sp;
+            let r = rails - 1;
+            let mut worst = 0.0_f64;
+            for k in 1..=20 {
+                let x = x0 + k as f64 * sp / FINE as f64;
+                let integrator = coarse.solver.integrator();
+                let mut t =
+                    LocalTrack::new(&coarse.track, integrator.as_ref(), 1e6, 2, &[x]).unwrap();
+                let wheels: Vec<f64> = vec![x; rails as usize];
+                if rails == 2 {
+                    t.set_rails(&[0, 1]).unwrap();
+                }
+                t.begin(&wheels).unwrap();
+                let m = wheels.len();
+                let h = t.compliance().to_vec();
+                // Unit loads: the fine mesh's nodes under the wheel on rail `r`, and the other
+                // rail's under it.
+                let (_, exact) = coarse_and_fine(element, rails, &[load(x, 1.0, r)])[0];
+                let got = h[(m - 1) * m + (m - 1)];
+                worst = worst.max((got - exact).abs() / exact.abs());
+                // A probe at the wheel reads the state's loads too: the static state under a
+                // load there.
+                t.set_static(&[(x, 1.0e5)]).unwrap();
+                let probe = t.probe_values(0, false).rail_disp_m;
+                let (_, w0) = coarse_and_fine(element, rails, &[load(x, 1.0e5, 0)])[0];
+                worst = worst.max((probe - w0).abs() / w0.abs());
+                if rails == 2 {
+                    let fine = static_analysis_loads(&track(element, 2, FINE), &[load(x, 1.0, 1)])
+                        .unwrap();
+                    let node = fine.rail.iter().find(|n| (n.x_m - x).abs() < 1e-9).unwrap();
+                    worst = worst.max((h[1] - node.rail_0_disp_m).abs() / exact.abs());
+                }
+            }
+            eprintln!("{element:?}, {rails} rail(s): worst relative difference {worst:.1e}");
+            // The terms left of c_M M + c_C C at Δt = 1e6 s: below 1e-9 of K.
+            assert!(worst < 1e-8, "{element:?}, {rails} rails: {worst:e}");
+        }
+    }
+}

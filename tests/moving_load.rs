@@ -1,7 +1,8 @@
 //! A very slow moving wheel reproduces the static deflection, sleeper ripple included.
 //!
 //! Reference: the static solution `K u = N(x) P` for the load standing at the wheel's position
-//! (verified against the transfer-matrix solution in `static_deflection.rs`). At speed `v` the
+//! (verified against the transfer-matrix solution in `static_deflection.rs`), with the rail
+//! element's own response under the load (`RailBubble`: exact between nodes, `load_point.rs`). At speed `v` the
 //! viscous pad and ballast dampers lag the deflection by a force ∝ `v`, so the difference from
 //! the static solution must shrink linearly with `v`.
 
@@ -9,6 +10,7 @@ mod common;
 
 use common::typed;
 use railtrack::sim::run_speed;
+use railtrack::track::fem::RailBubble;
 use railtrack::track::TrackSystem;
 
 /// Max relative deviation of the rail under the wheel from the static deflection, and the
@@ -25,11 +27,13 @@ fn slow_pass(speed_m_s: f64) -> (f64, f64, f64) {
     let p = s.vehicle.static_wheel_load_n();
     let run = run_speed(&s, speed_m_s * 3.6, &mut |_, _| {}).unwrap();
     let sys = TrackSystem::new(&s.track);
+    let bubble = RailBubble::vertical(&s.track, sys.dofs());
     let (mut worst, mut dyn_lo, mut dyn_hi, mut st_lo, mut st_hi) =
         (0.0_f64, f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for r in run.history.iter().step_by(50) {
         let u = sys.static_displacement(&[(r.wheel_x_m, p)]).unwrap();
-        let w_static = sys.locate(r.wheel_x_m).unwrap().interpolate(&u);
+        let w_static = sys.locate(r.wheel_x_m).unwrap().interpolate(&u)
+            + p * bubble.deflection(r.wheel_x_m, r.wheel_x_m);
         worst = worst.max((r.rail_disp_contact_m - w_static).abs() / w_static);
         if r.wheel_x_m >= 15.0 - 1e-9 {
             dyn_lo = dyn_lo.min(r.rail_disp_contact_m);
@@ -45,10 +49,12 @@ fn slow_pass(speed_m_s: f64) -> (f64, f64, f64) {
 fn slow_wheel_follows_the_static_deflection_with_its_sleeper_ripple() {
     let (e1, ripple_dyn, ripple_static) = slow_pass(0.2);
     let (e2, _, _) = slow_pass(0.1);
-    // Quasi-static: within 1e-5 of the static deflection at 0.2 m/s (observed 5.6e-6) …
+    // Quasi-static: within 1e-5 of the static deflection at 0.2 m/s (observed 5.1e-6) …
     assert!(e1 < 1e-5, "deviation {e1:e}");
-    // … and it falls as v²: halving the speed divides it by 4 (observed 3.9).
-    assert!((3.0..5.0).contains(&(e1 / e2)), "{e1:e} / {e2:e}");
+    // … and it falls with v: halving the speed divides it by 2.4 (the nodes' lag falls as v²;
+    // the element's own response is read at the end of a Wilson-θ step from the loads at its
+    // collocation position, θ − 1 steps ahead, which costs a term ∝ v).
+    assert!((2.0..5.0).contains(&(e1 / e2)), "{e1:e} / {e2:e}");
     // The ripple over one bay (soft mid-bay, stiff over the sleeper) matches the static one.
     assert!(ripple_static > 0.0);
     assert!(

@@ -431,28 +431,17 @@ fn vertical_load_points(
     systems: &[TrackSystem],
     us: &[Vec<f64>],
 ) -> Vec<LoadPoint> {
-    use crate::scenario::model::RailElement;
-    use crate::track::fem::{clamped_deflection, element_at};
-    let d = systems[0].dofs();
-    let (le, len, n_el) = (d.element_length_m, d.length_m(), d.n_elements());
-    let ei = t.rail.bending_stiffness_nm2();
-    let shear = match t.rail.element {
-        RailElement::EulerBernoulli => 0.0,
-        RailElement::Timoshenko => 1.0 / t.rail.shear_stiffness_n(),
-    };
-    let element = |x: f64| element_at(x, len, le, n_el).map(|(e, _)| e);
+    let bubble = crate::track::fem::RailBubble::vertical(t, systems[0].dofs());
     loads
         .iter()
         .map(|l| {
             let nodal = on_rail(systems, us, l.rail, &|d, u| {
                 d.locate(l.x_m).map_or(f64::NAN, |p| p.interpolate(u))
             });
-            let e = element(l.x_m);
-            let x0 = e.map_or(0.0, |e| e as f64 * le);
             let bubble: f64 = loads
                 .iter()
-                .filter(|o| o.rail == l.rail && e.is_some() && element(o.x_m) == e)
-                .map(|o| o.vertical_n * clamped_deflection(ei, shear, le, l.x_m - x0, o.x_m - x0))
+                .filter(|o| o.rail == l.rail)
+                .map(|o| o.vertical_n * bubble.deflection(l.x_m, o.x_m))
                 .sum();
             LoadPoint {
                 x_m: l.x_m,
@@ -540,21 +529,11 @@ fn add_lateral_load_points(
     loads: &[StaticLoad],
     parts: &[(LateralSystem, Vec<f64>)],
 ) {
-    use crate::scenario::model::RailElement;
-    use crate::track::fem::{clamped_deflection, clamped_twist, element_at};
-    let r = &t.rail;
-    let h = r.head_height_m;
+    let h = t.rail.head_height_m;
     let d = parts[0].0.dofs();
-    let le = d.element_length_m;
-    let len = le * (d.rail_v.len() - 1) as f64;
     let n_el = d.rail_v.len() - 1;
-    let ei = r.lateral_bending_stiffness_nm2();
-    let gk = r.torsional_stiffness_nm2();
-    let shear = match r.element {
-        RailElement::EulerBernoulli => 0.0,
-        RailElement::Timoshenko => 1.0 / r.shear_stiffness_n(),
-    };
-    let element = |x: f64| element_at(x, len, le, n_el).map(|(e, _)| e);
+    let le = d.element_length_m;
+    let bubble = crate::track::fem::RailBubble::lateral(t, le, le * n_el as f64, n_el);
     let nodal = |rail: u8, x: f64| -> (f64, f64) {
         let at = |k: usize| {
             let (sys, u) = &parts[k];
@@ -571,15 +550,9 @@ fn add_lateral_load_points(
     };
     for (lp, l) in result.load_points.iter_mut().zip(loads) {
         let (mut v, mut phi) = nodal(l.rail, l.x_m);
-        let e = element(l.x_m);
-        let x0 = e.map_or(0.0, |e| e as f64 * le);
-        for o in loads
-            .iter()
-            .filter(|o| o.rail == l.rail && e.is_some() && element(o.x_m) == e)
-        {
-            let (x, xi) = (l.x_m - x0, o.x_m - x0);
-            v += o.lateral_n * clamped_deflection(ei, shear, le, x, xi);
-            phi += (h * o.lateral_n + o.offset_m * o.vertical_n) * clamped_twist(gk, le, x, xi);
+        for o in loads.iter().filter(|o| o.rail == l.rail) {
+            v += o.lateral_n * bubble.deflection(l.x_m, o.x_m);
+            phi += (h * o.lateral_n + o.offset_m * o.vertical_n) * bubble.twist(l.x_m, o.x_m);
         }
         lp.rail_lat_disp_m = v;
         lp.rail_roll_rad = phi;

@@ -313,6 +313,135 @@ pub fn clamped_twist(gk: f64, h: f64, x: f64, xi: f64) -> f64 {
     }
 }
 
+/// The rail elements' own ("bubble") response to the point loads inside them: added to the
+/// interpolated nodal solution, it gives the exact static field at any point of the mesh
+/// ([`clamped_deflection`], [`clamped_twist`]; the supports act at the nodes, so an element
+/// between two nodes is a clamped beam under the loads it carries). Loads in another element
+/// add nothing. The rail's sections are uniform: one value for every element.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailBubble {
+    /// Bending stiffness in the plane of the loads, N·m².
+    ei: f64,
+    /// `1/κGA`, 1/N (0 for Euler–Bernoulli elements).
+    shear_flexibility: f64,
+    /// Torsional stiffness `G K`, N·m² (the lateral–torsional mesh; 0: not used).
+    gk: f64,
+    /// Element length, m.
+    h: f64,
+    /// Mesh length, m.
+    length_m: f64,
+    /// Number of elements.
+    n_elements: usize,
+}
+
+impl RailBubble {
+    /// The vertical bending elements of `track`'s rail on the mesh `dofs`.
+    #[must_use]
+    pub fn vertical(track: &Track, dofs: &DofMap) -> Self {
+        Self {
+            ei: track.rail.bending_stiffness_nm2(),
+            shear_flexibility: shear_flexibility(track),
+            gk: 0.0,
+            h: dofs.element_length_m,
+            length_m: dofs.length_m(),
+            n_elements: dofs.n_elements(),
+        }
+    }
+
+    /// The lateral bending and torsion elements of `track`'s rail on a mesh of `n_elements`
+    /// elements of `element_length_m` over `length_m`.
+    #[must_use]
+    pub fn lateral(track: &Track, element_length_m: f64, length_m: f64, n_elements: usize) -> Self {
+        Self {
+            ei: track.rail.lateral_bending_stiffness_nm2(),
+            shear_flexibility: shear_flexibility(track),
+            gk: track.rail.torsional_stiffness_nm2(),
+            h: element_length_m,
+            length_m,
+            n_elements,
+        }
+    }
+
+    /// The element holding `x_m` (m from the mesh's start) and the distance from its first node,
+    /// m; `None` off the mesh.
+    #[inline]
+    #[must_use]
+    pub fn element(&self, x_m: f64) -> Option<(usize, f64)> {
+        if self.n_elements == 0 {
+            return None;
+        }
+        element_at(x_m, self.length_m, self.h, self.n_elements).map(|(e, xi)| (e, xi * self.h))
+    }
+
+    /// Deflection at `x_m` per unit force at `at_m`, m/N (0 unless both lie in one element).
+    #[inline]
+    #[must_use]
+    pub fn deflection(&self, x_m: f64, at_m: f64) -> f64 {
+        self.pair(x_m, at_m)
+            .map_or(0.0, |(x, xi)| self.clamped(x, xi))
+    }
+
+    /// Two points in one element: their distances from its first node, m (`None` for points in
+    /// two elements or off the mesh).
+    #[inline]
+    #[must_use]
+    pub fn pair(&self, x_m: f64, at_m: f64) -> Option<(f64, f64)> {
+        if (x_m - at_m).abs() > self.h {
+            return None;
+        }
+        match (self.element(x_m), self.element(at_m)) {
+            (Some((e, x)), Some((f, xi))) if e == f => Some((x, xi)),
+            _ => None,
+        }
+    }
+
+    /// Deflection at `x_m` per unit force at `at_m`, both m from the first node of one element
+    /// ([`Self::element`]), m/N.
+    #[inline]
+    #[must_use]
+    pub fn clamped(&self, x_m: f64, at_m: f64) -> f64 {
+        clamped_deflection(self.ei, self.shear_flexibility, self.h, x_m, at_m)
+    }
+
+    /// Twist at `x_m` per unit torque at `at_m`, both m from the first node of one element,
+    /// rad/(N·m).
+    #[inline]
+    #[must_use]
+    pub fn clamped_twist(&self, x_m: f64, at_m: f64) -> f64 {
+        clamped_twist(self.gk, self.h, x_m, at_m)
+    }
+
+    /// Twist at `x_m` per unit torque at `at_m`, rad/(N·m) (0 unless both lie in one element,
+    /// and on a mesh without torsion).
+    #[inline]
+    #[must_use]
+    pub fn twist(&self, x_m: f64, at_m: f64) -> f64 {
+        if self.gk <= 0.0 {
+            return 0.0;
+        }
+        self.pair(x_m, at_m)
+            .map_or(0.0, |(x, xi)| self.clamped_twist(x, xi))
+    }
+
+    /// The deflection at `x_m` under forces `load_n` (N) at `load_x_m` (m), m.
+    #[must_use]
+    pub fn deflection_under(&self, x_m: f64, load_x_m: &[f64], load_n: &[f64]) -> f64 {
+        load_x_m
+            .iter()
+            .zip(load_n)
+            .map(|(&xi, &f)| f * self.deflection(x_m, xi))
+            .sum()
+    }
+}
+
+/// `1/κGA` of the rail's elements, 1/N (0 for Euler–Bernoulli).
+fn shear_flexibility(track: &Track) -> f64 {
+    match track.rail.element {
+        RailElement::EulerBernoulli => 0.0,
+        RailElement::Timoshenko => 1.0 / track.rail.shear_stiffness_n(),
+    }
+}
+
 /// The element of a uniform mesh of `n_elements` elements of `element_length_m` over
 /// `[0, length_m]` that holds `x_m`, and the local coordinate `ξ ∈ [0, 1]` there (the last
 /// element holds the end); `None` outside the mesh.

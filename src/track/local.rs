@@ -7,7 +7,7 @@ use super::{ProbeValues, StructureKind, StructureValues};
 use super::{TrackError, TrackState, TrackStepper, TrackSystem};
 use crate::integrate::Integrator;
 use crate::scenario::model::{Track, TrackModel};
-use crate::track::fem::{RailFunctional, RailPoint};
+use crate::track::fem::{RailBubble, RailFunctional, RailPoint};
 use crate::track::lateral::{LateralLoad, LateralState, SleeperLateral};
 use crate::track::lateral_part::{LateralPart, LateralValues};
 
@@ -23,6 +23,10 @@ pub struct Probe {
     /// The structure under the probe (a deck, else a slab) and its point there (`None`: the
     /// ground).
     structure: Option<(StructureKind, RailPoint)>,
+    /// Position in the system's coordinates, m.
+    local_x_m: f64,
+    /// The rail element's own response to the loads it carries.
+    bubble: RailBubble,
 }
 
 impl Probe {
@@ -50,6 +54,8 @@ impl Probe {
                 .locate_deck(x_m)
                 .map(|p| (StructureKind::Deck, p))
                 .or_else(|| dofs.locate_slab(x_m).map(|p| (StructureKind::Slab, p))),
+            local_x_m: x_m,
+            bubble: RailBubble::vertical(p, dofs),
         })
     }
 
@@ -80,7 +86,10 @@ impl Probe {
         let (pad_force_n, ballast_force_n) = self.supports.forces(s);
         ProbeValues {
             x_m: self.x_m,
-            rail_disp_m: self.rail.interpolate(&s.u),
+            rail_disp_m: self.rail.interpolate(&s.u)
+                + self
+                    .bubble
+                    .deflection_under(self.local_x_m, &s.load_x_m, &s.load_n),
             rail_vel_m_s: self.rail.interpolate(&s.v),
             rail_acc_m_s2: self.rail.interpolate(s.acceleration()),
             sleeper_disp_m: s.u[z],
@@ -149,6 +158,8 @@ pub struct ModalTrack {
     support_laws: Vec<crate::contact::ContactLaw>,
     /// The 3-D track's lateral–torsional half (`track.model = "3d"`).
     lateral: Option<LateralPart>,
+    /// The rail elements' own response to the loads they carry.
+    bubble: RailBubble,
 }
 
 impl ModalTrack {
@@ -228,6 +239,7 @@ impl ModalTrack {
             s
         };
         let support_laws = system.hanging.iter().map(|s| s.law(0.0, 0.0)).collect();
+        let bubble = RailBubble::vertical(&stretch, system.dofs());
         let mut t = Self {
             line,
             window,
@@ -244,6 +256,7 @@ impl ModalTrack {
             local_x: Vec::with_capacity(max_wheels),
             support_laws,
             lateral,
+            bubble,
         };
         t.set_probes(probes_x_m)?;
         Ok(t)
@@ -640,6 +653,7 @@ impl ModalTrack {
         }
         self.local_x = local;
         r.map_err(|e| self.on_line(e))?;
+        self.add_bubbles();
         // The supports' collocation velocity is affine in their displacement within the step.
         let c = *self.stepper.coefficients();
         let s = &self.state;
@@ -649,6 +663,19 @@ impl ModalTrack {
             *law = hs.law(c.k_damp, offset);
         }
         Ok(())
+    }
+
+    /// The nodes see a wheel inside an element as its nodal loads: the element's own (clamped)
+    /// response between the wheels it carries completes the compliance of the last `begin`.
+    fn add_bubbles(&mut self) {
+        let (b, x) = (self.bubble, &self.local_x);
+        for (i, &xi) in x.iter().enumerate() {
+            for (j, &xj) in x.iter().enumerate() {
+                if let Some((a, c)) = b.pair(xi, xj) {
+                    self.stepper.add_compliance(i, j, b.clamped(a, c));
+                }
+            }
+        }
     }
 
     /// An error about a modelled-stretch position, in line positions.
@@ -880,11 +907,12 @@ impl ModalTrack {
     /// # Errors
     /// [`TrackError::OffTrack`] (also outside a moving window).
     pub fn rail_at(&self, x_m: f64, tentative: bool) -> Result<(f64, f64, f64), TrackError> {
-        let pt = self
-            .system
-            .locate(x_m - self.origin_m())
-            .map_err(|e| self.on_line(e))?;
-        Ok(self.motion_at(&pt, tentative))
+        let x = x_m - self.origin_m();
+        let pt = self.system.locate(x).map_err(|e| self.on_line(e))?;
+        let (u, v, a) = self.motion_at(&pt, tentative);
+        let s = if tentative { &self.next } else { &self.state };
+        let b = self.bubble.deflection_under(x, &s.load_x_m, &s.load_n);
+        Ok((u + b, v, a))
     }
 
     /// Locates the wheels' end-of-step positions (line) and reads the rail under them.
@@ -900,8 +928,10 @@ impl ModalTrack {
                 Err(e) => return Err(self.on_line(e)),
             }
         }
+        let (s, bubble) = (&self.state, &self.bubble);
         for (j, pt) in self.x_end.iter().enumerate() {
-            self.rail_disp[j] = pt.interpolate(&self.state.u);
+            self.rail_disp[j] = pt.interpolate(&s.u)
+                + bubble.deflection_under(self.local_x[j], &s.load_x_m, &s.load_n);
         }
         Ok(())
     }

@@ -126,6 +126,16 @@ impl PointSolves {
         &self.g[..self.m * self.m]
     }
 
+    /// Adds `v` to the compliance between points `i` and `j` of the last [`Self::solve`] (the
+    /// elements' own response between two points of one element: the solves see the nodes
+    /// only).
+    pub(crate) fn add_compliance(&mut self, i: usize, j: usize, v: f64) {
+        let m = self.m;
+        if i < m && j < m {
+            self.g[i * m + j] += v;
+        }
+    }
+
     /// `uc = z + Σ_j f_j y_j` over the points of the last [`Self::solve`] (missing `f_j` are
     /// zero): the right-hand side of the backward sweep.
     pub(crate) fn collocation_rhs(&self, z: &[f64], f: &[f64], uc: &mut [f64]) {

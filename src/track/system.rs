@@ -459,6 +459,15 @@ impl TrackStepper {
         &self.coeffs
     }
 
+    /// Adds `v` (m/N) to the compliance between wheels `i` and `j` of the last `begin` (the
+    /// rail elements' own response, which the nodal system does not see:
+    /// [`crate::track::fem::RailBubble`]).
+    pub(crate) fn add_compliance(&mut self, i: usize, j: usize, v: f64) {
+        if i < self.n_wheels && j < self.n_wheels {
+            self.solves.add_compliance(i, j, v);
+        }
+    }
+
     /// Wheel capacity.
     #[must_use]
     pub fn max_wheels(&self) -> usize {
