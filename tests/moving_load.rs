@@ -62,3 +62,50 @@ fn slow_wheel_follows_the_static_deflection_with_its_sleeper_ripple() {
         "ripple {ripple_dyn:e} vs static {ripple_static:e}"
     );
 }
+
+#[test]
+fn each_rails_summary_follows_the_static_deflection_under_its_wheel() {
+    // A slow wheelset on two rails, one wheel on each (the flat off): the summary's peak of
+    // the rail under each rail's wheel is the largest static deflection at a load point
+    // (`static_loads.csv`, exact between nodes) over the positions the wheel passed, as the
+    // single wheel above follows it (observed deviation 5e-6 at 0.2 m/s).
+    use railtrack::analysis::{static_analysis_loads, StaticLoad};
+    let s = typed(|s| {
+        s.irregularity.wheel_flat.length_m = 0.0;
+        s.track.length_m = 30.0;
+        s.track.rails = 2;
+        s.track.sleeper.mass_kg *= 2.0;
+        s.run.start_x_m = 14.4;
+        s.run.probe_x_m = 15.0;
+        s.solver.dt_s = 1e-3;
+        s.solver.duration_s = 6.0;
+    });
+    let run = run_speed(&s, 0.2 * 3.6, &mut |_, _| {}).unwrap();
+    assert_eq!(run.summary.rails.len(), 2);
+    let p = s.vehicle.static_wheel_load_n();
+    let load = |x_m: f64, rail: u8| StaticLoad {
+        x_m,
+        vertical_n: p,
+        rail,
+        lateral_n: 0.0,
+        offset_m: 0.0,
+    };
+    let mut peak = [f64::MIN; 2];
+    for r in run.history.iter().step_by(25) {
+        let x = r.wheel_x_m;
+        let st = static_analysis_loads(&s, &[load(x, 0), load(x, 1)]).unwrap();
+        for (k, lp) in st.load_points.iter().enumerate() {
+            peak[k] = peak[k].max(lp.rail_disp_m);
+        }
+    }
+    for (r, want) in run.summary.rails.iter().zip(peak) {
+        let got = r.max_rail_disp_contact_m;
+        eprintln!("rail {}: {got:e} vs static {want:e}", r.rail);
+        assert!(
+            (got - want).abs() < 1e-4 * want,
+            "rail {}: {got:e} vs {want:e}",
+            r.rail
+        );
+        assert!(r.max_contact_force_n > 0.99 * p && r.max_contact_force_n < 1.01 * p);
+    }
+}

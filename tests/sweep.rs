@@ -225,12 +225,25 @@ fn every_case_equals_railtrack_run_bit_for_bit() {
     assert_eq!(row[col(&head, "steps")], s["steps"].to_string());
     // Every summary.json quantity has its column, under its name.
     for (k, v) in s.as_object().unwrap() {
-        let name = if v.is_array() {
-            format!("{k}[0]")
-        } else {
-            k.clone()
-        };
-        assert!(head.contains(&name), "cases.csv lacks {name}");
+        match v.get(0).and_then(|e| e.as_object()) {
+            // An array of records (`rails`): a column per field of each.
+            Some(fields) => {
+                for f in fields.keys().filter(|f| *f != "rail") {
+                    let name = format!("{k}[0].{f}");
+                    assert!(head.contains(&name), "cases.csv lacks {name}");
+                    let got: f64 = row[col(&head, &name)].parse().unwrap();
+                    assert_eq!(got.to_bits(), v[0][f].as_f64().unwrap().to_bits(), "{name}");
+                }
+            }
+            None => {
+                let name = if v.is_array() {
+                    format!("{k}[0]")
+                } else {
+                    k.clone()
+                };
+                assert!(head.contains(&name), "cases.csv lacks {name}");
+            }
+        }
     }
     let a = std::fs::read(out.join("cases/case-000004/history.csv")).unwrap();
     let b = std::fs::read(run_dir.join("300kmh/history.csv")).unwrap();

@@ -224,26 +224,7 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
             s.max_contact_force_n / 1e3,
             s.loss_of_contact_s * 1e3
         );
-        if let (Some(w), Some(a)) = (s.max_bridge_disp_m, s.max_abs_bridge_acc_m_s2) {
-            out!(
-                "{:>7}        deck: max w {:.3} mm, |a| {:.2} m/s² at the bridge probe; |a| {:.2} m/s² at most, at x = {:.2} m{}",
-                "",
-                w * 1e3,
-                a,
-                s.max_abs_bridge_acc_all_m_s2.unwrap_or(f64::NAN),
-                s.max_abs_bridge_acc_all_x_m.unwrap_or(f64::NAN),
-                s.max_abs_body_acc_m_s2
-                    .map_or(String::new(), |b| format!(" | body |a| {b:.3} m/s²"))
-            );
-        }
-        if let (Some(f), Some(x)) = (s.max_ballast_force_all_n, s.max_ballast_force_all_x_m) {
-            out!(
-                "{:>7}    supports: largest ballast force {:.1} kN at x = {:.2} m (every sleeper in sleeper_forces.csv)",
-                "",
-                f / 1e3,
-                x
-            );
-        }
+        print_structure_lines(s);
         runs.push(run);
     }
     let summaries: Vec<_> = runs.iter().map(|r| r.summary.clone()).collect();
@@ -255,6 +236,55 @@ fn cmd_run(path: Option<&Path>, out: &Path, sets: &[String], plots: bool) -> Res
     }
     out!("wrote {}", out.display());
     Ok(())
+}
+
+/// The lines under a speed's run line: each rail's peaks (two rails or the 3-D track), the deck
+/// and the supports (a bridge or a slab).
+fn print_structure_lines(s: &railtrack::sim::RunSummary) {
+    if s.rails.len() > 1
+        || s.rails
+            .iter()
+            .any(|r| r.max_abs_rail_roll_contact_rad.is_some())
+    {
+        for r in &s.rails {
+            let lateral = match (
+                r.max_abs_rail_lat_disp_contact_m,
+                r.max_abs_rail_roll_contact_rad,
+            ) {
+                (Some(v), Some(p)) => {
+                    format!(", |v + hφ| {:.3} mm, |roll| {:.3} mrad", v * 1e3, p * 1e3)
+                }
+                _ => String::new(),
+            };
+            out!(
+                "{:>7}      rail {}: under its wheels max contact force {:.1} kN, max w {:.3} mm{lateral}",
+                "",
+                r.rail,
+                r.max_contact_force_n / 1e3,
+                r.max_rail_disp_contact_m * 1e3
+            );
+        }
+    }
+    if let (Some(w), Some(a)) = (s.max_bridge_disp_m, s.max_abs_bridge_acc_m_s2) {
+        out!(
+            "{:>7}        deck: max w {:.3} mm, |a| {:.2} m/s² at the bridge probe; |a| {:.2} m/s² at most, at x = {:.2} m{}",
+            "",
+            w * 1e3,
+            a,
+            s.max_abs_bridge_acc_all_m_s2.unwrap_or(f64::NAN),
+            s.max_abs_bridge_acc_all_x_m.unwrap_or(f64::NAN),
+            s.max_abs_body_acc_m_s2
+                .map_or(String::new(), |b| format!(" | body |a| {b:.3} m/s²"))
+        );
+    }
+    if let (Some(f), Some(x)) = (s.max_ballast_force_all_n, s.max_ballast_force_all_x_m) {
+        out!(
+            "{:>7}    supports: largest ballast force {:.1} kN at x = {:.2} m (every sleeper in sleeper_forces.csv)",
+            "",
+            f / 1e3,
+            x
+        );
+    }
 }
 
 /// The deck's line of `railtrack static`: its largest deflection, where, and the sum of the

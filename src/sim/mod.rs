@@ -28,11 +28,13 @@ use crate::scenario::Scenario;
 use crate::track::lateral_part::LateralValues;
 
 mod moving;
+mod rails;
 mod wheelset;
 use crate::track::{
     Coupling, ProbeValues, SessionSetup, StepError, StepInput, TrackSession, WheelSetup, WheelStep,
 };
 pub use moving::run_moving_loads;
+pub use rails::RailPeaks;
 pub use wheelset::{LateralWheelset, RailLateral};
 
 /// The track as seen by the coupled step: the compliance form `w = w_free + H Q` of the next
@@ -932,6 +934,10 @@ pub struct RunSummary {
     pub max_rail_moment_n_m: f64,
     /// Largest contact force of each wheel, N (leading wheel first).
     pub max_contact_force_per_wheel_n: Vec<f64>,
+    /// The peaks of each rail that carries a wheel: its wheels' contact forces and the rail
+    /// under them (vertically the element's own response included; empty for moving loads).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rails: Vec<RailPeaks>,
     /// Largest deck displacement at the bridge probe (`run.bridge_probe_x_m`), m (downward
     /// positive; only on a track with a bridge).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -1353,6 +1359,14 @@ pub fn run_speed(
         .body_dof()
         .filter(|_| !scenario.track.bridges.is_empty());
     let mut body_acc = Vec::new();
+    let session = sim.track.session();
+    let mut rails = rails::RailRecorder::new(
+        &(0..sim.n_wheels())
+            .map(|j| session.track().rail_of(j))
+            .collect::<Vec<u8>>(),
+        session.track().n_rails(),
+        session.track().is_3d(),
+    );
     let Recorded {
         history,
         wheel_forces_n: forces,
@@ -1362,6 +1376,7 @@ pub fn run_speed(
         warning,
     } = run_coupled_with(&mut sim, total, speed_kmh, progress, &mut |sim| {
         bridge.record_local(sim.track.session().track());
+        rails.record(sim.track.session().output());
         if let Some(d) = body {
             body_acc.push(sim.vehicle_state().a[d]);
         }
@@ -1385,6 +1400,7 @@ pub fn run_speed(
         started.elapsed().as_secs_f64(),
     );
     bridge.summarize_into(&mut summary);
+    summary.rails = rails.peaks(&summary.max_contact_force_per_wheel_n);
     summarize_lateral(&mut summary, &lateral, &lateral_forces_n, &wheelset);
     let mut extra = bridge.columns();
     if body.is_some() {
@@ -1499,6 +1515,7 @@ pub fn summarize(
         max_ballast_force_n: max(|r| r.ballast_force_probe_n),
         max_rail_moment_n_m: amax(|r| r.rail_moment_probe_n_m),
         max_contact_force_per_wheel_n: per_wheel,
+        rails: Vec::new(),
         max_bridge_disp_m: None,
         max_abs_bridge_acc_m_s2: None,
         max_abs_bridge_acc_all_m_s2: None,

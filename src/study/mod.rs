@@ -1107,9 +1107,51 @@ fn csv_field(s: &str) -> String {
     }
 }
 
+/// The quantities of each rail's peaks in a summary ([`crate::sim::RailPeaks`]).
+const RAIL_QUANTITIES: [&str; 4] = [
+    "max_contact_force_n",
+    "max_rail_disp_contact_m",
+    "max_abs_rail_lat_disp_contact_m",
+    "max_abs_rail_roll_contact_rad",
+];
+
+/// Quantity `name` of one rail's peaks (`None`: not on this track).
+fn rail_quantity(p: &crate::sim::RailPeaks, name: &str) -> Option<f64> {
+    match name {
+        "max_contact_force_n" => Some(p.max_contact_force_n),
+        "max_rail_disp_contact_m" => Some(p.max_rail_disp_contact_m),
+        "max_abs_rail_lat_disp_contact_m" => p.max_abs_rail_lat_disp_contact_m,
+        "max_abs_rail_roll_contact_rad" => p.max_abs_rail_roll_contact_rad,
+        _ => None,
+    }
+}
+
+/// The rail columns of `cases.csv`: `(k, quantity)` for every rail position `k` and quantity
+/// that some case has.
+fn rail_columns(records: &[&CaseRecord]) -> Vec<(usize, &'static str)> {
+    let n = records
+        .iter()
+        .map(|r| r.summary.rails.len())
+        .max()
+        .unwrap_or(0);
+    (0..n)
+        .flat_map(|k| RAIL_QUANTITIES.iter().map(move |&f| (k, f)))
+        .filter(|&(k, f)| {
+            records.iter().any(|r| {
+                r.summary
+                    .rails
+                    .get(k)
+                    .and_then(|p| rail_quantity(p, f))
+                    .is_some()
+            })
+        })
+        .collect()
+}
+
 /// Writes `cases.csv` atomically: `case_id`, one column per axis (named by its key), the
 /// [`SUMMARY_QUANTITIES`], `max_contact_force_per_wheel_n[j]` for every wheel, `steps` and
-/// `wall_time_s`; numbers in their shortest round-trip form.
+/// `wall_time_s`, the bridge quantities of a track with a bridge, and `rails[k].<quantity>` of
+/// each rail's peaks; numbers in their shortest round-trip form.
 ///
 /// # Errors
 /// I/O errors, with the path.
@@ -1135,6 +1177,8 @@ pub fn write_cases_csv(
         .filter(|q| records.iter().any(|r| quantity(&r.summary, q).is_finite()))
         .collect();
     head.extend(extra.iter().map(|q| (*q).to_string()));
+    let rails = rail_columns(records);
+    head.extend(rails.iter().map(|(k, f)| format!("rails[{k}].{f}")));
     let mut text = head.join(",");
     text.push('\n');
     for r in records {
@@ -1153,6 +1197,10 @@ pub fn write_cases_csv(
         for q in &extra {
             let v = quantity(&r.summary, q);
             row.push(if v.is_finite() { num(v) } else { String::new() });
+        }
+        for &(k, f) in &rails {
+            let v = r.summary.rails.get(k).and_then(|p| rail_quantity(p, f));
+            row.push(v.map_or_else(String::new, num));
         }
         text.push_str(&row.join(","));
         text.push('\n');
