@@ -72,6 +72,15 @@ enum ScenarioCmd {
     },
     /// Print the embedded default scenario with its comments.
     Default,
+    /// Every key of the resolved scenario with its value, unit, the rule it is checked by and
+    /// the source of its default.
+    Keys {
+        /// Scenario file (TOML); without it the embedded default.
+        scenario: Option<PathBuf>,
+        /// Override a scenario key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -100,7 +109,7 @@ fn main() -> ExitCode {
     }
 }
 
-/// `railtrack scenario show` and `railtrack scenario default`.
+/// `railtrack scenario show`, `default` and `keys`.
 fn scenario(action: ScenarioCmd) -> Result<(), String> {
     use std::io::Write as _;
     match action {
@@ -110,6 +119,23 @@ fn scenario(action: ScenarioCmd) -> Result<(), String> {
         }
         ScenarioCmd::Default => {
             let _ = write!(std::io::stdout(), "{}", railtrack::scenario::PAPER2016_TOML);
+        }
+        ScenarioCmd::Keys { scenario, sets } => {
+            let s = Scenario::load(scenario.as_deref(), &sets).map_err(|e| e.to_string())?;
+            for k in s.keys() {
+                let unit = if k.unit.is_empty() {
+                    String::new()
+                } else {
+                    format!(" [{}]", k.unit)
+                };
+                let allowed = if k.allowed.is_empty() {
+                    String::new()
+                } else {
+                    format!("  allowed: {}", k.allowed)
+                };
+                out!("{} = {}{unit}{allowed}", k.key, k.value);
+                out!("    source: {}", k.source);
+            }
         }
     }
     Ok(())

@@ -11,6 +11,7 @@ use std::path::Path;
 pub mod bridge;
 pub mod hslm;
 pub mod irregularity;
+pub mod keys;
 pub mod model;
 pub mod vehicle;
 
@@ -1540,7 +1541,34 @@ fn range(key: &str, value: impl std::fmt::Display, allowed: String) -> ScenarioE
     }
 }
 
+thread_local! {
+    /// While [`Scenario::checked_rules`] runs: the key and rule of every check of one key.
+    static RULES: std::cell::RefCell<Option<Vec<(String, String)>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Notes the rule `rule` of `key` when [`Scenario::checked_rules`] listens.
+fn note_rule(key: &str, rule: impl FnOnce() -> String) {
+    RULES.with(|r| {
+        if let Some(v) = r.borrow_mut().as_mut() {
+            v.push((key.to_string(), rule()));
+        }
+    });
+}
+
+impl Scenario {
+    /// The rules [`Self::validate`] checks this scenario's keys by, one key at a time
+    /// (`(key, rule)`; checks that tie several keys together are not listed).
+    #[must_use]
+    pub fn checked_rules(&self) -> Vec<(String, String)> {
+        RULES.with(|r| *r.borrow_mut() = Some(Vec::new()));
+        let _ = self.validate();
+        RULES.with(|r| r.borrow_mut().take()).unwrap_or_default()
+    }
+}
+
 fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
+    note_rule(key, || "> 0".to_string());
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
@@ -1549,6 +1577,7 @@ fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
 }
 
 fn non_negative(key: &str, v: f64) -> Result<(), ScenarioError> {
+    note_rule(key, || "≥ 0".to_string());
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
@@ -1557,6 +1586,7 @@ fn non_negative(key: &str, v: f64) -> Result<(), ScenarioError> {
 }
 
 fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    note_rule(key, || format!("on the track, in [{lo}, {hi}] m"));
     if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(())
     } else {
