@@ -1046,9 +1046,11 @@ fn fmpy_validates_simulates_and_couples_the_fmu() {
             .parse()
             .unwrap();
         assert_eq!(rows, 21, "{sim}");
-        // The wheel stands at its start: the static load (84.2 kN) stays on it.
+        // The wheel rolls on at wheel_speed_m_s: in force coupling it carries its static load
+        // (84.2 kN); held at its equilibrium height it feels the rail's sleeper ripple only.
         let load = Scenario::paper2016().vehicle.static_wheel_load_n();
-        assert!((force - load).abs() <= 1e-6 * load, "{sim}");
+        let tol = if coupling == "force" { 1e-6 } else { 0.05 };
+        assert!((force - load).abs() <= tol * load, "{sim}");
         if coupling == "displacement" {
             let master = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/fmi/master.py");
             let out = python(&[
@@ -1468,4 +1470,46 @@ fn a_probe_over_a_bridge_deck_reports_the_deck_as_outputs() {
     // A ballasted track on the ground has no structure variables.
     let layout = railtrack::ffi::fmi::Layout::new(1, 2);
     assert!(!layout.has(Var::ProbeStructureDisp) && !layout.has(Var::ProbeStructureVel));
+}
+
+#[test]
+fn without_wheel_x_m_the_wheels_roll_at_wheel_speed_m_s_until_the_importer_sets_it() {
+    use railtrack::ffi::fmi::{Config, Model};
+    let s = short(|_| {});
+    let mut m = Model::new(
+        &s,
+        Config {
+            n_wheels: 1,
+            coupling: Coupling::Force,
+            fmi_version: 3,
+            token: "t".into(),
+        },
+    )
+    .unwrap();
+    // The default: the scenario's highest speed.
+    assert_eq!(m.values(Var::WheelSpeed)[0], 300.0 / 3.6);
+    m.set(Var::WheelSpeed, 0, &[50.0]).unwrap();
+    assert!(m
+        .set(Var::WheelSpeed, 0, &[-1.0])
+        .unwrap_err()
+        .contains("wheel_speed_m_s"));
+    m.enter_initialization(0.0).unwrap();
+    m.exit_initialization().unwrap();
+    let (x0, dt) = (m.values(Var::WheelX)[0], m.dt_s());
+    for k in 0..40 {
+        // Communication steps of one and of three internal steps.
+        let h = if k % 2 == 0 { dt } else { 3.0 * dt };
+        m.do_step(m.time_s(), h).unwrap();
+    }
+    let t = m.time_s();
+    let x = m.values(Var::WheelX)[0];
+    assert!(
+        (x - (x0 + 50.0 * t)).abs() < 1e-9,
+        "{x} vs {}",
+        x0 + 50.0 * t
+    );
+    // The importer drives the wheel from here on: it stays where it is set.
+    m.set(Var::WheelX, 0, &[x]).unwrap();
+    m.do_step(t, dt).unwrap();
+    assert_eq!(m.values(Var::WheelX)[0], x);
 }

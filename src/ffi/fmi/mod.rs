@@ -141,10 +141,13 @@ pub enum Var {
     ProbeStructureDisp,
     /// A track with a bridge deck or a slab: its velocity, m/s.
     ProbeStructureVel,
+    /// The speed at which the wheels move while the importer does not set `wheel_x_m` (a
+    /// stand-alone simulation), m/s (parameter; default: the scenario's highest speed).
+    WheelSpeed,
 }
 
 /// Every variable in value-reference order.
-pub const VARS: [Var; 26] = [
+pub const VARS: [Var; 27] = [
     Var::Time,
     Var::StaticLoad,
     Var::StartX,
@@ -171,6 +174,7 @@ pub const VARS: [Var; 26] = [
     Var::RailRoll,
     Var::ProbeStructureDisp,
     Var::ProbeStructureVel,
+    Var::WheelSpeed,
 ];
 
 /// Causality of a variable.
@@ -249,6 +253,7 @@ impl Var {
             Self::RailRoll => "rail_roll_rad",
             Self::ProbeStructureDisp => "probe_structure_disp_m",
             Self::ProbeStructureVel => "probe_structure_vel_m_s",
+            Self::WheelSpeed => "wheel_speed_m_s",
         }
     }
 
@@ -261,7 +266,9 @@ impl Var {
             Self::RailRoll => "rad",
             Self::Input if c == Coupling::Force => "N",
             Self::Compliance => "m/N",
-            Self::ProbeRailVel | Self::RailVel | Self::ProbeStructureVel => "m/s",
+            Self::ProbeRailVel | Self::RailVel | Self::ProbeStructureVel | Self::WheelSpeed => {
+                "m/s"
+            }
             Self::ProbeRailAcc | Self::RailAcc => "m/s2",
             Self::Theta | Self::Rail => "1",
             _ => "m",
@@ -273,7 +280,7 @@ impl Var {
     pub fn causality(self) -> Causality {
         match self {
             Self::Time => Causality::Independent,
-            Self::StaticLoad | Self::StartX | Self::Rail => Causality::Parameter,
+            Self::StaticLoad | Self::StartX | Self::Rail | Self::WheelSpeed => Causality::Parameter,
             Self::WheelX | Self::Input | Self::LateralForce | Self::ContactOffset => {
                 Causality::Input
             }
@@ -285,7 +292,7 @@ impl Var {
     #[must_use]
     pub fn shape(self) -> Shape {
         match self {
-            Self::Time | Self::Theta => Shape::Scalar,
+            Self::Time | Self::Theta | Self::WheelSpeed => Shape::Scalar,
             Self::Compliance => Shape::WheelsSquared,
             Self::ProbeRailDisp
             | Self::ProbeRailVel
@@ -330,6 +337,9 @@ impl Var {
             Self::ProbeRailAcc => "Rail acceleration at each probe",
             Self::ProbeSleeperDisp => "Displacement of the sleeper nearest each probe",
             Self::Theta => "Collocation fraction of the track's time integration scheme",
+            Self::WheelSpeed => {
+                "Speed of the wheels while the importer does not set wheel_x_m (stand-alone)"
+            }
             Self::Rail => "Rail of each wheel: 0 (left) or 1 (right)",
             Self::RailIrregularity => {
                 "Rail irregularity on each wheel's rail at its collocation position (no flat)"
@@ -594,6 +604,8 @@ impl Model {
             m.vals[layout.range(Var::Input)].copy_from_slice(&loads);
         }
         m.vals[layout.range(Var::Theta)][0] = m.theta;
+        let top_kmh = scenario.run.speeds_kmh.iter().copied().fold(0.0, f64::max);
+        m.vals[layout.range(Var::WheelSpeed)][0] = top_kmh / 3.6;
         for (r, &rail) in m.vals[layout.range(Var::Rail)].iter_mut().zip(&rails) {
             *r = f64::from(rail);
         }
@@ -690,6 +702,7 @@ impl Model {
                     x.is_finite() && (0.0..=self.track_length_m).contains(&x)
                 }
                 Var::ContactOffset => x.is_finite() && x.abs() <= MAX_CONTACT_OFFSET_M,
+                Var::WheelSpeed => x.is_finite() && (0.0..=MAX_WHEEL_SPEED_M_S).contains(&x),
                 _ => x.is_finite(),
             };
             if !ok {
@@ -700,6 +713,10 @@ impl Model {
                     Var::StartX | Var::WheelX => {
                         format!("in [0, {}] m (the modelled track)", self.track_length_m)
                     }
+                    Var::WheelSpeed => format!(
+                        "in [0, {MAX_WHEEL_SPEED_M_S}] m/s ({} km/h)",
+                        MAX_WHEEL_SPEED_M_S * 3.6
+                    ),
                     Var::ContactOffset => format!(
                         "in [-{MAX_CONTACT_OFFSET_M}, {MAX_CONTACT_OFFSET_M}] m (on the running \
                          surface)"
@@ -903,11 +920,41 @@ impl Model {
     /// off the track, contact not converged). With `h = Δt` nothing changes on an error.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         let m = self.check_step(t, h)?;
+        if !self.x_set {
+            self.move_unset_wheels(h)?;
+        }
         let l = self.layout.clone();
         for i in 0..m {
             self.internal_step(&l, i, m)?;
         }
         self.communication_point(&l);
+        Ok(())
+    }
+
+    /// While the importer does not set `wheel_x_m` (a stand-alone simulation): the wheels move on
+    /// by `wheel_speed_m_s · h` over the communication step.
+    ///
+    /// # Errors
+    /// A wheel that would leave the track; nothing changes then.
+    fn move_unset_wheels(&mut self, h: f64) -> Result<(), String> {
+        let l = &self.layout;
+        let v = self.vals[l.range(Var::WheelSpeed)][0];
+        let w = l.range(Var::WheelX).start;
+        for j in 0..l.n {
+            let x = self.x_prev[j] + v * h;
+            if x > self.track_length_m {
+                return Err(format!(
+                    "wheel_x_m[{}] would reach {x} m, beyond the modelled track's {} m: the \
+                     wheels move at wheel_speed_m_s = {v} m/s while the importer does not set \
+                     wheel_x_m (stop the simulation earlier, or drive wheel_x_m)",
+                    j + 1,
+                    self.track_length_m
+                ));
+            }
+        }
+        for j in 0..l.n {
+            self.vals[w + j] = self.x_prev[j] + v * h;
+        }
         Ok(())
     }
 
