@@ -9,16 +9,24 @@ use railtrack::scenario::Scenario;
 /// this test does not know.
 fn outside(rule: &str, value: &str) -> Option<String> {
     let bad = if rule == "> 0" {
-        "0.0"
+        "0.0".to_string()
     } else if rule == "≥ 0" || rule.starts_with("on the track, in [") {
-        "-1.0"
+        "-1.0".to_string()
+    } else if rule == "1 or 2" {
+        "3".to_string()
+    } else if let Some(r) = rule.strip_prefix("an integer in ") {
+        let (_, hi) = r.split_once("..=")?;
+        (hi.parse::<u64>().ok()? + 1).to_string()
+    } else if let Some(r) = rule.strip_prefix("in [") {
+        let (_, hi) = r.trim_end_matches(']').split_once(", ")?;
+        format!("{:?}", hi.parse::<f64>().ok()? + 1.0)
     } else {
         return None;
     };
     Some(if value.starts_with('[') {
         format!("[{bad}]")
     } else {
-        bad.to_string()
+        bad
     })
 }
 
@@ -67,6 +75,7 @@ fn every_listed_rule_is_the_one_validation_applies() {
     let mut n = check(&[]);
     n += check(&["track.model=\"3d\"", "track.rails=2"]);
     n += check(&["track.structure=\"slab\""]);
+    n += check(&["solver.integrator=\"generalized-alpha\""]);
     eprintln!("{n} rules checked");
     assert!(n > 40, "{n}");
 }

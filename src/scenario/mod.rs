@@ -311,13 +311,12 @@ impl Scenario {
                 ),
             ));
         }
-        if !(1..=MAX_ELEMENTS_PER_BAY).contains(&t.elements_per_bay) {
-            return Err(range(
-                "track.elements_per_bay",
-                t.elements_per_bay,
-                format!("must be an integer in 1..={MAX_ELEMENTS_PER_BAY}"),
-            ));
-        }
+        integer_in(
+            "track.elements_per_bay",
+            t.elements_per_bay,
+            1,
+            MAX_ELEMENTS_PER_BAY,
+        )?;
         self.track_not_too_large()?;
         positive("track.rail.youngs_modulus_pa", t.rail.youngs_modulus_pa)?;
         positive("track.rail.second_moment_m4", t.rail.second_moment_m4)?;
@@ -472,17 +471,13 @@ impl Scenario {
     /// `[solver]`: the scheme's parameter, Δt and the duration.
     fn validate_solver(&self) -> Result<(), ScenarioError> {
         let s = &self.solver;
-        if s.integrator == crate::scenario::model::IntegratorKind::WilsonTheta
-            && !(WILSON_THETA_MIN..=WILSON_THETA_MAX).contains(&s.theta)
-        {
-            return Err(range(
+        if s.integrator == crate::scenario::model::IntegratorKind::WilsonTheta {
+            interval(
                 "solver.theta",
                 s.theta,
-                format!(
-                    "must be in [{WILSON_THETA_MIN}, {WILSON_THETA_MAX}] (Wilson-θ is \
-                     unconditionally stable for θ ≥ 1.37)"
-                ),
-            ));
+                (WILSON_THETA_MIN, WILSON_THETA_MAX),
+                "Wilson-θ is unconditionally stable for θ ≥ 1.37",
+            )?;
         }
         if s.integrator == crate::scenario::model::IntegratorKind::Hht
             && !(s.hht_alpha.is_finite()
@@ -495,14 +490,13 @@ impl Scenario {
                     .to_string(),
             ));
         }
-        if s.integrator == crate::scenario::model::IntegratorKind::GeneralizedAlpha
-            && !(s.rho_infinity.is_finite() && (0.0..=1.0).contains(&s.rho_infinity))
-        {
-            return Err(range(
+        if s.integrator == crate::scenario::model::IntegratorKind::GeneralizedAlpha {
+            interval(
                 "solver.rho_infinity",
                 s.rho_infinity,
-                "must be in [0, 1] (generalized-α's spectral radius at infinity)".to_string(),
-            ));
+                (0.0, 1.0),
+                "generalized-α's spectral radius at infinity",
+            )?;
         }
         positive("solver.dt_s", s.dt_s)?;
         positive("solver.duration_s", s.duration_s)?;
@@ -723,6 +717,7 @@ impl Scenario {
 
     fn validate_rails(&self) -> Result<(), ScenarioError> {
         let t = &self.track;
+        note_rule("track.rails", || "1 or 2".to_string());
         if t.rails != 1 && t.rails != 2 {
             return Err(range("track.rails", t.rails, "must be 1 or 2".to_string()));
         }
@@ -1564,6 +1559,26 @@ impl Scenario {
         RULES.with(|r| *r.borrow_mut() = Some(Vec::new()));
         let _ = self.validate();
         RULES.with(|r| r.borrow_mut().take()).unwrap_or_default()
+    }
+}
+
+/// `lo ≤ v ≤ hi` for `key`, the reason `why` after the range in the error.
+fn interval(key: &str, v: f64, (lo, hi): (f64, f64), why: &str) -> Result<(), ScenarioError> {
+    note_rule(key, || format!("in [{lo}, {hi}]"));
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(range(key, v, format!("must be in [{lo}, {hi}] ({why})")))
+    }
+}
+
+/// An integer `lo ≤ v ≤ hi` for `key`.
+fn integer_in(key: &str, v: usize, lo: usize, hi: usize) -> Result<(), ScenarioError> {
+    note_rule(key, || format!("an integer in {lo}..={hi}"));
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(range(key, v, format!("must be an integer in {lo}..={hi}")))
     }
 }
 
