@@ -217,6 +217,7 @@ fn each_client_gets_its_own_answers_while_another_runs_at_full_rate() {
             .unwrap(),
     );
     let started = std::sync::Barrier::new(2);
+    let pinged = std::sync::atomic::AtomicBool::new(false);
     std::thread::scope(|s| {
         let owner = s.spawn(|| {
             let mut link =
@@ -230,14 +231,26 @@ fn each_client_gets_its_own_answers_while_another_runs_at_full_rate() {
             st.wheels[0].x_m = 90.0;
             st.wheels[0].x_end_m = 90.0;
             st.header.flags = railtrack::cosim::protocol::flags::TENTATIVE;
-            for _ in 0..20_000 {
+            // At least 20 000 steps, and on until the other client has all its answers: a
+            // shutdown before that would leave its last ping unanswered.
+            let mut k = 0;
+            while k < 20_000 || !pinged.load(std::sync::atomic::Ordering::Acquire) {
                 let r = link.round_trip(&st).unwrap();
                 assert_eq!(r.header.status, status::OK);
                 assert_eq!(r.n_wheels, 1, "an answer of the other client");
+                k += 1;
             }
             link.round_trip(&kind_only(kind::SHUTDOWN)).unwrap();
         });
         let other = s.spawn(|| {
+            // Done, however this thread ends: the owner then stops stepping.
+            struct Done<'a>(&'a std::sync::atomic::AtomicBool);
+            impl Drop for Done<'_> {
+                fn drop(&mut self) {
+                    self.0.store(true, std::sync::atomic::Ordering::Release);
+                }
+            }
+            let _done = Done(&pinged);
             let mut link =
                 ClientLink::open(&instance, WaitMode::Busy, Duration::from_secs(2)).unwrap();
             link.wait_for_server(Duration::from_secs(20)).unwrap();
