@@ -491,8 +491,8 @@ fn sleeper_rows(
             let z = on(r, &|d, u| u[d.sleeper[i]]);
             // On a deck the ballast acts between the sleeper and the deck under it.
             let y = d.sleeper_deck_dof(i).map_or(0.0, |y| us[0][y]);
-            let ballast = if sup.ballast_gap_m > 0.0 {
-                sup.ballast_stiffness_n_m * (z - sup.ballast_gap_m).max(0.0)
+            let ballast = if sup.is_unilateral() || sup.settlement_m > 0.0 {
+                sup.ballast_force_n(z, 0.0)
             } else {
                 sup.ballast_stiffness_n_m * (z - y)
             };

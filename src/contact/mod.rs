@@ -50,6 +50,25 @@ pub enum ContactLaw {
         /// `v(0)` with the sign reversed, m/s.
         offset_m_s: f64,
     },
+    /// The lift-off of a settled sleeper whose ballast spring–damper is in the track's matrices
+    /// (bilateral): the upward force that keeps the ballast from pulling, in terms of the
+    /// sleeper displacement `z = δ` at the collocation time, `Q = max(0, k (g − z) − c v(z))`
+    /// with `g = s − W / k_b` (the settlement less the preload's compression) and the
+    /// collocation velocity `v(z) = rate z − offset`. With it the ballast's force over its
+    /// preload is `max(k (z − s) + c ż, −W)`: the ballast carries `max(0, W + k (z − s) + c ż)`
+    /// and never pulls ([`crate::scenario::model::Support::ballast_force_n`]).
+    LiftOff {
+        /// Ballast stiffness `k`, N/m.
+        stiffness_n_m: f64,
+        /// Ballast damping `c`, N·s/m.
+        damping_ns_m: f64,
+        /// `g`, m (the sleeper position below which it has lifted off the ballast).
+        gap_m: f64,
+        /// `∂v/∂z` of the step, 1/s.
+        rate_per_s: f64,
+        /// `v(0)` with the sign reversed, m/s.
+        offset_m_s: f64,
+    },
 }
 
 /// Penetration over which the damper of a unilateral support engages, m (1 nm: its effect on
@@ -72,6 +91,9 @@ impl ContactLaw {
     #[inline]
     #[must_use]
     pub fn force(&self, delta_m: f64) -> f64 {
+        if let Self::LiftOff { .. } = self {
+            return self.force_and_slope(delta_m).0;
+        }
         if delta_m <= 0.0 {
             return 0.0;
         }
@@ -81,7 +103,7 @@ impl ContactLaw {
                 let r = delta_m / g;
                 r * r.sqrt()
             }
-            Self::Support { .. } => self.force_and_slope(delta_m).0,
+            Self::Support { .. } | Self::LiftOff { .. } => self.force_and_slope(delta_m).0,
         }
     }
 
@@ -89,6 +111,21 @@ impl ContactLaw {
     #[inline]
     #[must_use]
     pub fn force_and_slope(&self, delta_m: f64) -> (f64, f64) {
+        if let Self::LiftOff {
+            stiffness_n_m: k,
+            damping_ns_m: c,
+            gap_m,
+            rate_per_s,
+            offset_m_s,
+        } = *self
+        {
+            let f = k * (gap_m - delta_m) - c * (rate_per_s * delta_m - offset_m_s);
+            return if f > 0.0 {
+                (f, -(k + c * rate_per_s))
+            } else {
+                (0.0, 0.0)
+            };
+        }
         if delta_m <= 0.0 {
             return (0.0, 0.0);
         }
@@ -123,6 +160,7 @@ impl ContactLaw {
                     (f, k + c * (rate_per_s * ramp + v * dramp))
                 }
             }
+            Self::LiftOff { .. } => (0.0, 0.0), // handled above
         }
     }
 
@@ -140,6 +178,11 @@ impl ContactLaw {
                 gap_m,
                 ..
             } => gap_m + q_n / stiffness_n_m,
+            Self::LiftOff {
+                stiffness_n_m,
+                gap_m,
+                ..
+            } => gap_m - q_n / stiffness_n_m,
         }
     }
 }
@@ -169,7 +212,9 @@ pub struct ContactSolver {
     delta: Vec<f64>,
     trial: Vec<f64>,
     d: Vec<f64>,
-    a: Vec<f64>,
+    rhs_reduced: Vec<f64>,
+    active: Vec<usize>,
+    nz: Vec<usize>,
     /// Iteration limit.
     pub max_iterations: usize,
 }
@@ -185,7 +230,9 @@ impl ContactSolver {
             delta: vec![0.0; max_wheels],
             trial: vec![0.0; max_wheels],
             d: vec![0.0; max_wheels],
-            a: vec![0.0; max_wheels * max_wheels],
+            rhs_reduced: vec![0.0; max_wheels],
+            active: Vec::with_capacity(max_wheels),
+            nz: Vec::with_capacity(max_wheels),
             max_iterations: 60,
         }
     }
@@ -210,7 +257,19 @@ impl ContactSolver {
         q: &mut [f64],
     ) -> Result<usize, ContactNotConverged> {
         let m = d.len();
-        assert!(m <= self.max_wheels && q.len() == m && laws.len() == m && a.len() == m * m);
+        assert!(a.len() == m * m);
+        self.solve_operator(laws, d, Operator { h: a, v: &[], k: 0 }, q)
+    }
+
+    fn solve_operator(
+        &mut self,
+        laws: &[ContactLaw],
+        d: &[f64],
+        a: Operator<'_>,
+        q: &mut [f64],
+    ) -> Result<usize, ContactNotConverged> {
+        let m = d.len();
+        assert!(m <= self.max_wheels && q.len() == m && laws.len() == m);
         if m == 0 {
             return Ok(0);
         }
@@ -219,17 +278,10 @@ impl ContactSolver {
                 *qj = 0.0;
             }
         }
-        let mut res = residual(laws, d, a, q, &mut self.delta[..m]);
+        let mut res = residual(laws, d, &a, q, &mut self.delta[..m], &mut self.nz);
         for it in 1..=self.max_iterations {
             // Newton on F(Q) = Q − f(d − A Q): Jacobian J = I + diag(f'(δ)) A.
-            for i in 0..m {
-                let (f, slope) = laws[i].force_and_slope(self.delta[i]);
-                self.rhs[i] = f - q[i];
-                for k in 0..m {
-                    self.jac[i * m + k] = slope * a[i * m + k] + if i == k { 1.0 } else { 0.0 };
-                }
-            }
-            solve_dense(&mut self.jac[..m * m], &mut self.rhs[..m], m);
+            self.newton_step(laws, &a, q);
             let scale = q.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
             let step = self.rhs[..m].iter().fold(0.0_f64, |s, v| s.max(v.abs()));
             // Damped update projected onto Q ≥ 0; halve the step while the residual grows.
@@ -238,7 +290,14 @@ impl ContactSolver {
                 for i in 0..m {
                     self.trial[i] = (q[i] + lambda * self.rhs[i]).max(0.0);
                 }
-                let r = residual(laws, d, a, &self.trial[..m], &mut self.delta[..m]);
+                let r = residual(
+                    laws,
+                    d,
+                    &a,
+                    &self.trial[..m],
+                    &mut self.delta[..m],
+                    &mut self.nz,
+                );
                 if r <= res || lambda < 1e-9 {
                     res = r;
                     break;
@@ -256,10 +315,69 @@ impl ContactSolver {
         })
     }
 
+    /// The Newton step: `ΔQ` of `J ΔQ = f − Q` into `rhs`, with `δ` in `delta`. A point whose law is
+    /// flat there (`f' = 0`, so `f = 0`: a wheel off the rail, an open support) has the row
+    /// `ΔQ_i = −Q_i` of the identity; with such points the step is solved on the others only,
+    /// their columns moved to the right-hand side (a track with many supports, most of them
+    /// open, solves a small system).
+    fn newton_step(&mut self, laws: &[ContactLaw], a: &Operator<'_>, q: &[f64]) {
+        let m = q.len();
+        let mut flat = 0;
+        for i in 0..m {
+            let (f, slope) = laws[i].force_and_slope(self.delta[i]);
+            self.rhs[i] = f - q[i];
+            self.trial[i] = slope;
+            if slope == 0.0 {
+                flat += 1;
+            }
+        }
+        if flat == 0 || flat == m {
+            for i in 0..m {
+                let slope = self.trial[i];
+                for k in 0..m {
+                    self.jac[i * m + k] = slope * a.at(i, k, m) + if i == k { 1.0 } else { 0.0 };
+                }
+            }
+            solve_dense(&mut self.jac[..m * m], &mut self.rhs[..m], m);
+            return;
+        }
+        // The reduced system over the points with f' ≠ 0.
+        self.active.clear();
+        self.active.extend((0..m).filter(|&i| self.trial[i] != 0.0));
+        let r = self.active.len();
+        for ri in 0..r {
+            let i = self.active[ri];
+            let slope = self.trial[i];
+            // ΔQ_k = −Q_k on the flat points: their terms slope·a_ik·ΔQ_k to the right.
+            let mut b = self.rhs[i];
+            for k in 0..m {
+                if self.trial[k] == 0.0 && q[k] != 0.0 {
+                    b += slope * a.at(i, k, m) * q[k];
+                }
+            }
+            self.rhs_reduced[ri] = b;
+            for rk in 0..r {
+                let k = self.active[rk];
+                self.jac[ri * r + rk] = slope * a.at(i, k, m) + if i == k { 1.0 } else { 0.0 };
+            }
+        }
+        solve_dense(&mut self.jac[..r * r], &mut self.rhs_reduced[..r], r);
+        for i in 0..m {
+            if self.trial[i] == 0.0 {
+                self.rhs[i] = -q[i];
+            }
+        }
+        for ri in 0..r {
+            self.rhs[self.active[ri]] = self.rhs_reduced[ri];
+        }
+    }
+
     /// The compliance method in one call: with the rail `w = w_free + H Q` and the wheels
     /// `z = z_free − V Q` (`v = None`: wheels with prescribed displacement, `V = 0`), solves
     /// `Q_j = f_j(d_j − Σ_k A_jk Q_k)` with `d = z_free − w_free − r` and `A = H + V`.
-    /// All slices have the `m` wheels of `z_free`; `h` and `v` are row-major `m × m`.
+    /// All slices have the `m` points of `z_free`; `h` is row-major `m × m`, and `v` row-major
+    /// `k × k` over the first `k ≤ m` points (`k² = v.len()`: the wheels; the points after
+    /// them, a track's supports, have no vehicle compliance).
     ///
     /// # Errors
     /// [`ContactNotConverged`].
@@ -279,22 +397,15 @@ impl ContactSolver {
     ) -> Result<usize, ContactNotConverged> {
         let m = z_free.len();
         assert!(m <= self.max_wheels && w_free.len() == m && r.len() == m && h.len() == m * m);
+        let v = v.unwrap_or(&[]);
+        let k = (v.len() as f64).sqrt().round() as usize;
+        assert!(k * k == v.len() && k <= m);
         let mut d = std::mem::take(&mut self.d);
-        let mut a = std::mem::take(&mut self.a);
         for j in 0..m {
             d[j] = z_free[j] - w_free[j] - r[j];
         }
-        match v {
-            Some(v) => {
-                for k in 0..m * m {
-                    a[k] = h[k] + v[k];
-                }
-            }
-            None => a[..m * m].copy_from_slice(h),
-        }
-        let out = self.solve(laws, &d[..m], &a[..m * m], q);
+        let out = self.solve_operator(laws, &d[..m], Operator { h, v, k }, q);
         self.d = d;
-        self.a = a;
         out
     }
 
@@ -305,19 +416,51 @@ impl ContactSolver {
     }
 }
 
-/// Writes `δ = d − A Q` and returns `max_j |Q_j − f_j(δ_j)|`, N.
-fn residual(laws: &[ContactLaw], d: &[f64], a: &[f64], q: &[f64], delta: &mut [f64]) -> f64 {
+/// Writes `δ = d − A Q` and returns `max_j |Q_j − f_j(δ_j)|`, N. `nz` is scratch for the
+/// indices of the non-zero forces (most supports of a settled track carry none).
+fn residual(
+    laws: &[ContactLaw],
+    d: &[f64],
+    a: &Operator<'_>,
+    q: &[f64],
+    delta: &mut [f64],
+    nz: &mut Vec<usize>,
+) -> f64 {
     let m = d.len();
+    nz.clear();
+    nz.extend((0..m).filter(|&k| q[k] != 0.0));
     let mut worst = 0.0_f64;
     for i in 0..m {
         let mut di = d[i];
-        for k in 0..m {
-            di -= a[i * m + k] * q[k];
+        for &k in nz.iter() {
+            di -= a.at(i, k, m) * q[k];
         }
         delta[i] = di;
         worst = worst.max((q[i] - laws[i].force(di)).abs());
     }
     worst
+}
+
+/// The operator `A = H + V` of a contact solve: `H` row-major `m × m`, and `V` row-major
+/// `k × k` over the first `k` points (nothing elsewhere).
+#[derive(Clone, Copy)]
+struct Operator<'a> {
+    h: &'a [f64],
+    v: &'a [f64],
+    k: usize,
+}
+
+impl Operator<'_> {
+    /// `A_ik` of an `m`-point solve.
+    #[inline]
+    fn at(&self, i: usize, k: usize, m: usize) -> f64 {
+        let h = self.h[i * m + k];
+        if i < self.k && k < self.k {
+            h + self.v[i * self.k + k]
+        } else {
+            h
+        }
+    }
 }
 
 /// Gaussian elimination with partial pivoting on a small dense row-major system, in place

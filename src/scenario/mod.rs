@@ -281,6 +281,7 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), ScenarioError> {
         self.validate_track()?;
         self.validate_zones()?;
+        self.validate_settlement()?;
         self.validate_bridges()?;
         self.validate_slab()?;
         self.validate_window()?;
@@ -733,8 +734,49 @@ impl Scenario {
         Ok(())
     }
 
-    /// Refuses a zone with hanging sleepers (`ballast_gap_m > 0`), saying `why` not.
+    /// `track.settlement_m`: one finite value ≥ 0 per sleeper of the line at most.
+    fn validate_settlement(&self) -> Result<(), ScenarioError> {
+        let t = &self.track;
+        let sleepers = t.bays() + 1;
+        if t.settlement_m.len() > sleepers {
+            return Err(range(
+                "track.settlement_m",
+                format!("[… {} values]", t.settlement_m.len()),
+                format!("must give at most one value per sleeper of the line: {sleepers} sleepers"),
+            ));
+        }
+        for (i, &v) in t.settlement_m.iter().enumerate() {
+            non_negative(&format!("track.settlement_m[{i}]"), v)?;
+        }
+        if t.is_slab() {
+            if let Some((i, &v)) = t.settlement_m.iter().enumerate().find(|(_, &v)| v > 0.0) {
+                return Err(range(
+                    &format!("track.settlement_m[{i}]"),
+                    v,
+                    "must be 0 on slab track (track.structure = \"slab\" has no ballast)"
+                        .to_string(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Refuses a zone with hanging sleepers (`ballast_gap_m > 0`) and settled sleepers
+    /// (`track.settlement_m`, which may hang), saying `why` not.
     fn no_hanging_sleepers(&self, why: &str) -> Result<(), ScenarioError> {
+        if let Some((i, &v)) = self
+            .track
+            .settlement_m
+            .iter()
+            .enumerate()
+            .find(|(_, &v)| v > 0.0)
+        {
+            return Err(range(
+                &format!("track.settlement_m[{i}]"),
+                v,
+                format!("must be 0 {why} (a settled sleeper may hang)"),
+            ));
+        }
         let hanging = self
             .track
             .zones
@@ -1041,6 +1083,10 @@ impl Scenario {
     /// loads finite; a vertical track without a moving window.
     fn validate_moving_loads(&self) -> Result<(), ScenarioError> {
         let v = &self.vehicle;
+        self.no_hanging_sleepers(
+            "with vehicle.kind = \"moving-loads\" (moving loads are applied without the contact \
+             solve, which is where the hanging sleepers' unilateral supports are solved)",
+        )?;
         if v.axle_loads_n.is_empty() {
             return Err(range(
                 "vehicle.axle_loads_n",
@@ -1238,6 +1284,22 @@ impl Scenario {
     fn no_hanging_sleepers_on_deck(&self, i: usize) -> Result<(), ScenarioError> {
         let t = &self.track;
         let b = &t.bridges[i];
+        let sp = t.sleeper_spacing_m;
+        for (k, &v) in t.settlement_m.iter().enumerate() {
+            let x = k as f64 * sp;
+            if v > 0.0 && b.start_m <= x && x <= b.end_m() {
+                return Err(range(
+                    &format!("track.settlement_m[{k}]"),
+                    v,
+                    format!(
+                        "must be 0 on the deck track.bridge[{i}] = [{}, {}] m (sleeper {k} at \
+                         x = {x} m): the ballast there rests on the deck, which does not settle",
+                        b.start_m,
+                        b.end_m()
+                    ),
+                ));
+            }
+        }
         for (k, z) in t.zones.iter().enumerate() {
             if let Some(g) = z.ballast_gap_m.filter(|&g| g > 0.0) {
                 if z.from_m <= b.end_m() && b.start_m < z.to_m {

@@ -318,6 +318,12 @@ pub struct Track {
     /// The slab and its mortar layer of a slab track (`[track.slab]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slab: Option<crate::scenario::bridge::Slab>,
+    /// Settlement of the ballast surface under each sleeper of the line, m, downward positive
+    /// (`track.settlement_m`, sleeper 0 first; missing sleepers: 0; default none). A settled
+    /// sleeper's ballast acts from the lowered surface, and the track's own weight pulls the
+    /// track into the dip: see [`Support::settlement_m`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub settlement_m: Vec<f64>,
 }
 
 fn is_ballasted(s: &crate::scenario::bridge::Structure) -> bool {
@@ -377,6 +383,75 @@ pub struct Support {
     pub ballast_damping_ns_m: f64,
     /// Void under the sleeper, m.
     pub ballast_gap_m: f64,
+    /// Settlement of the ballast surface under the sleeper, m (`track.settlement_m`).
+    ///
+    /// The state is measured from the unsettled track's equilibrium under its own weight, in
+    /// which the ballast carries the preload `W` ([`Self::preload_n`]). The ballast's force
+    /// over that preload is then `k_b (z − s) + c_b ż` while the sleeper rests on the lowered
+    /// surface, and never below `−W` (the ballast does not pull): `max(k_b (z − s) + c_b ż,
+    /// −W)`. The spring–damper stays in the track's matrices with the constant load `k_b s` on
+    /// the sleeper, and a lift-off support ([`crate::contact::ContactLaw::LiftOff`]) solved
+    /// with the wheels keeps the ballast from pulling: a sleeper may hang over a deep dip.
+    pub settlement_m: f64,
+    /// The ballast's preload under the track's own weight, N: the sleeper and one bay of rail,
+    /// `(m_s + μ a) g` (one rail's share on the one-rail track).
+    pub preload_n: f64,
+}
+
+impl Support {
+    /// Whether the ballast is a unilateral support outside the matrices: a hanging sleeper
+    /// (`ballast_gap_m > 0`).
+    #[must_use]
+    pub fn is_unilateral(&self) -> bool {
+        self.ballast_gap_m > 0.0
+    }
+
+    /// The gap of a hanging sleeper's unilateral support, m: `ballast_gap_m + s` (the track's
+    /// equilibrium has the sleeper hanging, without preload).
+    #[must_use]
+    pub fn unilateral_gap_m(&self) -> f64 {
+        self.ballast_gap_m + self.settlement_m
+    }
+
+    /// The position `g = s − W / k_b` below which a settled sleeper (not a hanging one) has
+    /// lifted off its ballast, m (`None`: no settlement, the ballast is bilateral).
+    #[must_use]
+    pub fn lift_off_gap_m(&self) -> Option<f64> {
+        (self.settlement_m > 0.0 && !self.is_unilateral())
+            .then(|| self.settlement_m - self.preload_n / self.ballast_stiffness_n_m)
+    }
+
+    /// The constant downward load the settlement puts on the sleeper, N: `k_b s` (0 on a
+    /// hanging sleeper, whose ballast is not in the matrices).
+    #[must_use]
+    pub fn settlement_load_n(&self) -> f64 {
+        if self.is_unilateral() {
+            0.0
+        } else {
+            self.ballast_stiffness_n_m * self.settlement_m
+        }
+    }
+
+    /// The ballast's force over its preload for the sleeper at `z` moving at `ż` (m, m/s), N,
+    /// upward on the sleeper (a hanging sleeper's without its first-contact ramp).
+    #[must_use]
+    pub fn ballast_force_n(&self, z_m: f64, v_m_s: f64) -> f64 {
+        let (k, c) = (self.ballast_stiffness_n_m, self.ballast_damping_ns_m);
+        if self.is_unilateral() {
+            let g = self.unilateral_gap_m();
+            return if z_m > g {
+                (k * (z_m - g) + c * v_m_s).max(0.0)
+            } else {
+                0.0
+            };
+        }
+        let linear = k * (z_m - self.settlement_m) + c * v_m_s;
+        if self.settlement_m > 0.0 {
+            linear.max(-self.preload_n)
+        } else {
+            linear
+        }
+    }
 }
 
 impl Track {
@@ -421,6 +496,8 @@ impl Track {
             ballast_stiffness_n_m: self.ballast.stiffness_n_m,
             ballast_damping_ns_m: self.ballast.damping_ns_m,
             ballast_gap_m: 0.0,
+            settlement_m: self.settlement_m.get(k).copied().unwrap_or(0.0),
+            preload_n: 0.0,
         };
         if let Some(slab) = self.slab.as_ref().filter(|_| self.is_slab()) {
             // No sleepers: the fastener's node carries no lumped mass, and the mortar under one
@@ -441,6 +518,8 @@ impl Track {
             s.ballast_damping_ns_m = pick(z.ballast_damping_ns_m, s.ballast_damping_ns_m);
             s.ballast_gap_m = pick(z.ballast_gap_m, 0.0);
         }
+        s.preload_n = (s.sleeper_mass_kg + self.rail.mass_per_length_kg_m * self.sleeper_spacing_m)
+            * GRAVITY_M_S2;
         s
     }
 

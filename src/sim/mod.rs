@@ -359,13 +359,8 @@ impl<T: TrackSide> Coupled<T> {
         // compliance, no irregularity, zero free displacement of their own.
         let h = track.unilateral_laws().len();
         let p = m + h;
-        let mut v = vec![0.0; p * p];
-        let vc = stepper.compliance();
-        for i in 0..m {
-            for j in 0..m {
-                v[i * p + j] = vc[i * m + j];
-            }
-        }
+        // The wheels' block (the supports have no vehicle compliance).
+        let v = stepper.compliance()[..m * m].to_vec();
         let mut laws = wheels.laws.clone();
         laws.extend_from_slice(track.unilateral_laws());
         q.extend_from_slice(track.unilateral_forces());
@@ -959,7 +954,7 @@ pub struct RunSummary {
     pub max_abs_body_acc_m_s2: Option<f64>,
     /// Largest ballast force at any sleeper of rail 0 (slab track: the mortar under one
     /// fastener) within 40 m of the decks (the whole slab track without one) and at least 6 m
-    /// from the track's ends, N (only on a track with a bridge or a slab; `sleeper_forces.csv`
+    /// from the track's ends, N (only on a track with a bridge, a slab or a settlement; `sleeper_forces.csv`
     /// has every sleeper's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_ballast_force_all_n: Option<f64>,
@@ -1018,7 +1013,7 @@ pub struct SpeedRun {
     /// Further columns of `history.csv`, one value per row (on a track with a bridge:
     /// `bridge_disp_m`, `bridge_vel_m_s`, `bridge_acc_m_s2`).
     pub extra: Vec<ExtraColumn>,
-    /// On a track with a bridge or a slab: the largest support forces at every sleeper.
+    /// On a track with a bridge, a slab or a settlement: the largest support forces at every sleeper.
     pub supports: Option<SupportEnvelope>,
     /// Set when the run stopped early (a wheel would have left the track).
     pub warning: Option<String>,
@@ -1047,6 +1042,12 @@ pub struct SupportEnvelope {
     pub max_ballast_force_n: Vec<f64>,
     /// The smallest ballast force at each, N (negative: the support pulls).
     pub min_ballast_force_n: Vec<f64>,
+    /// The largest ballast force at each sleeper during each wheel's passage, N, row-major
+    /// `sleepers × wheels` (wheel 0 leading): a sample counts for the wheel nearest to the
+    /// sleeper at that step. The load cycles a settlement law counts (`railtrack settle`).
+    pub axle_peak_ballast_n: Vec<f64>,
+    /// Wheels of [`Self::axle_peak_ballast_n`].
+    pub wheels: usize,
     /// The stretch that `max_ballast_force_all_n` and `sleeper_forces.png` look at, m:
     /// [`SUPPORT_PEAK_MARGIN_M`] either side of the decks (the whole track without one), and
     /// [`SUPPORT_PEAK_END_ZONE_M`] away from the track's ends.
@@ -1126,6 +1127,8 @@ impl EnvelopeRecorder {
                 max_pad_force_n: vec![f64::MIN; n],
                 max_ballast_force_n: vec![f64::MIN; n],
                 min_ballast_force_n: vec![f64::MAX; n],
+                axle_peak_ballast_n: Vec::new(),
+                wheels: 0,
                 focus_m,
             },
         })
@@ -1139,6 +1142,7 @@ impl EnvelopeRecorder {
             &mut self.ballast,
             &mut self.scratch,
         );
+        self.record_axles(&track.parts()[0].state().load_x_m);
         let o = &mut self.out;
         for (m, &f) in o.max_pad_force_n.iter_mut().zip(&self.pad) {
             *m = m.max(f);
@@ -1155,8 +1159,33 @@ impl EnvelopeRecorder {
     }
 }
 
+impl EnvelopeRecorder {
+    /// The ballast forces of this step into each sleeper's peak for the wheel nearest to it
+    /// (wheels at `x_m`, leading first, so in decreasing `x`).
+    fn record_axles(&mut self, x_m: &[f64]) {
+        let o = &mut self.out;
+        let w = x_m.len();
+        if w == 0 {
+            return;
+        }
+        if o.wheels != w {
+            o.wheels = w;
+            o.axle_peak_ballast_n = vec![f64::MIN; o.x_m.len() * w];
+        }
+        // Sleepers in increasing x meet the wheels from the last (rearmost) to the first.
+        let mut j = w - 1;
+        for (i, (&x, &f)) in o.x_m.iter().zip(&self.ballast).enumerate() {
+            while j > 0 && (x_m[j - 1] - x).abs() < (x_m[j] - x).abs() {
+                j -= 1;
+            }
+            let p = &mut o.axle_peak_ballast_n[i * w + j];
+            *p = p.max(f);
+        }
+    }
+}
+
 /// Records the structure of a run: the deck at the bridge probe, the largest deck
-/// acceleration, and on a track with a bridge or a slab the support forces at every sleeper
+/// acceleration, and on a track with a bridge, a slab or a settlement the support forces at every sleeper
 /// ([`SupportEnvelope`]).
 #[derive(Debug, Clone)]
 pub struct BridgeRecorder {
@@ -1167,11 +1196,13 @@ pub struct BridgeRecorder {
 }
 
 impl BridgeRecorder {
-    /// For `scenario`'s bridge probe and, on a track with a bridge or a slab, every sleeper of
+    /// For `scenario`'s bridge probe and, on a track with a bridge, a slab or a settlement, every sleeper of
     /// `track` (nothing recorded on a track without either).
     #[must_use]
     pub fn new(scenario: &Scenario, track: &crate::track::LocalTrack) -> Self {
-        let structure = !scenario.track.bridges.is_empty() || scenario.track.is_slab();
+        let structure = !scenario.track.bridges.is_empty()
+            || scenario.track.is_slab()
+            || !scenario.track.settlement_m.is_empty();
         Self {
             probe_x_m: scenario.bridge_probe_x_m(),
             rows: Vec::new(),
@@ -1182,7 +1213,7 @@ impl BridgeRecorder {
         }
     }
 
-    /// The support forces at every sleeper over the run (a track with a bridge or a slab).
+    /// The support forces at every sleeper over the run (a track with a bridge, a slab or a settlement).
     #[must_use]
     pub fn envelope(&self) -> Option<SupportEnvelope> {
         self.envelope.as_ref().map(|e| e.out.clone())
@@ -1205,7 +1236,7 @@ impl BridgeRecorder {
         }
     }
 
-    /// Its peaks into `summary` (unchanged without a bridge or a slab).
+    /// Its peaks into `summary` (unchanged without a bridge, a slab or a settlement).
     pub fn summarize_into(&self, summary: &mut RunSummary) {
         self.summarize_supports_into(summary);
         if self.probe_x_m.is_none() {
@@ -1218,7 +1249,7 @@ impl BridgeRecorder {
         summary.max_abs_bridge_acc_all_x_m = self.max_all.map(|m| m.1);
     }
 
-    /// The support envelope's peak into `summary` (unchanged without a bridge or a slab).
+    /// The support envelope's peak into `summary` (unchanged without a bridge, a slab or a settlement).
     fn summarize_supports_into(&self, summary: &mut RunSummary) {
         if let Some((f, x)) = self.envelope.as_ref().and_then(|e| e.out.peak_ballast()) {
             summary.max_ballast_force_all_n = Some(f);

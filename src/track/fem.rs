@@ -940,9 +940,10 @@ fn assemble_supports(
             m.add(s, w, -k);
         }
         // A hanging sleeper's ballast is unilateral: it acts as a support force solved with the
-        // contact (`track::system::HangingSupport`), not as a matrix entry. A slab rests on its
+        // contact (`track::system::HangingSupport`), not as a matrix entry (so is a settled one
+        // that may hang: `Support::is_unilateral`). A slab rests on its
         // mortar layer instead (`assemble_slab`).
-        if sup.ballast_gap_m <= 0.0 && !track.is_slab() {
+        if !sup.is_unilateral() && !track.is_slab() {
             stiffness.add(s, s, kb);
             damping.add(s, s, cb);
             if let Some(y) = dofs.sleeper_deck_dof(i) {

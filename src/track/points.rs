@@ -43,6 +43,12 @@ pub(crate) struct PointSolves {
     free: Vec<f64>,
     g: Vec<f64>,
     m: usize,
+    /// The last `fixed` points of every solve are the same fixed points (the hanging and
+    /// settled sleepers' supports): their solves and their compliance among themselves depend
+    /// on the factor only, and are kept from the first solve with `m` points on.
+    fixed: usize,
+    /// The `m` of the solve that computed the fixed points' solves (0: none yet).
+    cached_m: usize,
 }
 
 impl PointSolves {
@@ -54,7 +60,16 @@ impl PointSolves {
             free: vec![0.0; max_points],
             g: vec![0.0; max_points * max_points],
             m: 0,
+            fixed: 0,
+            cached_m: 0,
         }
+    }
+
+    /// Declares the last `fixed` points of every later solve to be the same fixed points, with
+    /// the same factor (their solves are then computed once).
+    pub(crate) fn set_fixed(&mut self, fixed: usize) {
+        self.fixed = fixed;
+        self.cached_m = 0;
     }
 
     /// Solves the points against `factor` with the swept right-hand side `z = L⁻¹ r̂`: their
@@ -69,8 +84,14 @@ impl PointSolves {
         let n = self.n;
         let m = points.len();
         self.m = m;
-        self.extent.clear();
-        for (j, pt) in points.iter().enumerate() {
+        // Points from `keep` on are the fixed ones, solved by an earlier call with `m` points.
+        let keep = if self.fixed > 0 && self.fixed <= m && self.cached_m == m {
+            m - self.fixed
+        } else {
+            m
+        };
+        self.extent.resize(m, (0, 0));
+        for (j, pt) in points.iter().enumerate().take(keep) {
             let (dofs, weights) = (pt.point_dofs(), pt.point_weights());
             let twin = points[..j].iter().enumerate().find_map(|(i, p)| {
                 super::fem::twin_sign(p.point_dofs(), p.point_weights(), dofs, weights)
@@ -79,7 +100,7 @@ impl PointSolves {
             if let Some((i, sign)) = twin {
                 let ext = self.extent[i];
                 super::fem::copy_twin(&mut self.y, n, i, j, ext, sign);
-                self.extent.push(ext);
+                self.extent[j] = ext;
                 continue;
             }
             let first = dofs.iter().copied().min().unwrap_or(0);
@@ -90,13 +111,18 @@ impl PointSolves {
                 y[d] += w;
             }
             let end = factor.forward_decaying(y, first, rhs_end, COMPLIANCE_TAIL_TOL);
-            self.extent.push((first, end));
+            self.extent[j] = (first, end);
+        }
+        if self.fixed > 0 && self.fixed <= m {
+            self.cached_m = m;
         }
         for j in 0..m {
             let (sj, ej) = self.extent[j];
             let yj = &self.y[j * n..(j + 1) * n];
             self.free[j] = kernels.dot(&yj[sj..ej], &z[sj..ej]);
-            for i in 0..=j {
+            // Between two kept fixed points the compliance is still in `g`.
+            let upto = if j >= keep { keep } else { j + 1 };
+            for i in 0..upto {
                 let (si, ei) = self.extent[i];
                 let (lo, hi) = (si.max(sj), ei.min(ej));
                 let yi = &self.y[i * n..(i + 1) * n];

@@ -17,8 +17,8 @@ pub struct SleeperSupports {
     pad: [f64; 2],
     /// Ballast stiffness, N/m, and damping, N·s/m.
     ballast: [f64; 2],
-    /// The ballast gap of a hanging sleeper, m (0: none).
-    gap_m: f64,
+    /// The sleeper's support (its ballast law with a gap or a settlement).
+    support: crate::scenario::model::Support,
 }
 
 impl SleeperSupports {
@@ -33,7 +33,7 @@ impl SleeperSupports {
             base_dof: d.sleeper_deck_dof(sleeper),
             pad: [sup.pad_stiffness_n_m, sup.pad_damping_ns_m],
             ballast: [sup.ballast_stiffness_n_m, sup.ballast_damping_ns_m],
-            gap_m: sup.ballast_gap_m,
+            support: sup,
         }
     }
 
@@ -45,7 +45,8 @@ impl SleeperSupports {
 
     /// The pad force `k_p (w − z) + c_p (ẇ − ż)` and the ballast force in `s`, N: the ballast's
     /// `k_b (z − y) + c_b (ż − ẏ)` with `y` the deck under the sleeper (zero on the ground), or
-    /// a hanging sleeper's unilateral law.
+    /// a hanging or settled sleeper's law
+    /// ([`crate::scenario::model::Support::ballast_force_n`]: its force over the preload).
     #[must_use]
     pub fn forces(&self, s: &TrackState) -> (f64, f64) {
         let (u, v) = (&s.u, &s.v);
@@ -54,16 +55,9 @@ impl SleeperSupports {
         let [kp, cp] = self.pad;
         let [kb, cb] = self.ballast;
         let pad = kp * (u[r] - zs) + cp * (v[r] - vs);
-        let ballast = if self.gap_m > 0.0 {
-            // The unilateral support's law (static form of the ramp).
-            crate::contact::ContactLaw::Support {
-                stiffness_n_m: kb,
-                damping_ns_m: cb,
-                gap_m: self.gap_m,
-                rate_per_s: 0.0,
-                offset_m_s: -vs,
-            }
-            .force(zs)
+        let ballast = if self.support.is_unilateral() || self.support.settlement_m > 0.0 {
+            // A hanging or settled sleeper rests on the ground (never on a deck).
+            self.support.ballast_force_n(zs, vs)
         } else {
             let (yb, vb) = self.base_dof.map_or((0.0, 0.0), |b| (u[b], v[b]));
             kb * (zs - yb) + cb * (vs - vb)

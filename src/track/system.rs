@@ -116,11 +116,15 @@ pub struct TrackSystem {
     pub matrices: TrackMatrices,
     /// The hanging sleepers' unilateral ballast supports (not in the matrices).
     pub hanging: Vec<HangingSupport>,
+    /// The constant loads of the settled sleepers (`track.settlement_m`): DOF and load, N,
+    /// downward positive ([`crate::scenario::model::Support::settlement_load_n`]).
+    pub settlement_loads: Vec<(usize, f64)>,
 }
 
 /// The ballast under a hanging sleeper: a spring–damper that acts only while the sleeper has
-/// moved down by more than the gap (`track.zones[].ballast_gap_m`); its force `Q ≥ 0` pushes the
-/// sleeper up.
+/// moved down by more than the gap (`track.zones[].ballast_gap_m`); or the lift-off support of
+/// a settled sleeper (`track.settlement_m`), which acts once the sleeper has risen above `g`.
+/// Its force `Q ≥ 0` pushes the sleeper up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HangingSupport {
     /// Sleeper index.
@@ -131,8 +135,11 @@ pub struct HangingSupport {
     pub stiffness_n_m: f64,
     /// Ballast damping, N·s/m.
     pub damping_ns_m: f64,
-    /// Gap, m.
+    /// Gap, m (a lift-off support: the position `g` below which the sleeper has lifted off).
     pub gap_m: f64,
+    /// A settled sleeper's lift-off support ([`crate::contact::ContactLaw::LiftOff`]: the
+    /// ballast spring–damper is in the matrices), not a hanging sleeper's ballast.
+    pub lift_off: bool,
 }
 
 impl HangingSupport {
@@ -140,6 +147,15 @@ impl HangingSupport {
     /// `v = rate z − offset` (static: `rate = offset = 0`).
     #[must_use]
     pub fn law(&self, rate_per_s: f64, offset_m_s: f64) -> crate::contact::ContactLaw {
+        if self.lift_off {
+            return crate::contact::ContactLaw::LiftOff {
+                stiffness_n_m: self.stiffness_n_m,
+                damping_ns_m: self.damping_ns_m,
+                gap_m: self.gap_m,
+                rate_per_s,
+                offset_m_s,
+            };
+        }
         crate::contact::ContactLaw::Support {
             stiffness_n_m: self.stiffness_n_m,
             damping_ns_m: self.damping_ns_m,
@@ -224,22 +240,32 @@ impl TrackSystem {
     #[must_use]
     pub fn new(params: &Track) -> Self {
         let matrices = assemble(params);
-        let hanging = (0..matrices.dofs.sleeper.len())
+        let sleepers = matrices.dofs.sleeper.len();
+        let hanging = (0..sleepers)
             .filter_map(|i| {
                 let s = params.support(i);
-                (s.ballast_gap_m > 0.0).then_some(HangingSupport {
+                let lift_off = s.lift_off_gap_m();
+                (s.is_unilateral() || lift_off.is_some()).then_some(HangingSupport {
                     sleeper: i,
                     dof: matrices.dofs.sleeper[i],
                     stiffness_n_m: s.ballast_stiffness_n_m,
                     damping_ns_m: s.ballast_damping_ns_m,
-                    gap_m: s.ballast_gap_m,
+                    gap_m: lift_off.unwrap_or_else(|| s.unilateral_gap_m()),
+                    lift_off: lift_off.is_some(),
                 })
+            })
+            .collect();
+        let settlement_loads = (0..sleepers)
+            .filter_map(|i| {
+                let f = params.support(i).settlement_load_n();
+                (f != 0.0).then_some((matrices.dofs.sleeper[i], f))
             })
             .collect();
         Self {
             params: params.clone(),
             matrices,
             hanging,
+            settlement_loads,
         }
     }
 
@@ -306,6 +332,9 @@ impl TrackSystem {
         loads: &[(f64, f64)],
     ) -> Result<(Vec<f64>, Vec<f64>), TrackError> {
         let mut rhs = vec![0.0; self.n_dof()];
+        for &(d, f) in &self.settlement_loads {
+            rhs[d] += f;
+        }
         for &(x, p) in loads {
             let pt = self.locate(x)?;
             for (&d, &n) in pt.dofs.iter().zip(&pt.weights) {
@@ -318,21 +347,28 @@ impl TrackSystem {
             return Ok((rhs, Vec::new()));
         }
         let h = self.hanging.len();
-        let mut active = vec![true; h];
+        // Start from every hanging sleeper on its ballast and every settled one resting.
+        let mut active: Vec<bool> = self.hanging.iter().map(|s| !s.lift_off).collect();
         for _ in 0..4 * h + 10 {
             let mut k = self.matrices.stiffness.clone();
             let mut r = rhs.clone();
             for (s, &on) in self.hanging.iter().zip(&active) {
+                // A support k (z − g) upward, a lift-off support k (g − z) upward: ±k on the
+                // diagonal and ±k g on the right.
+                let sign = if s.lift_off { -1.0 } else { 1.0 };
                 if on {
-                    // k (z − g) on the left: k on the diagonal, k g on the right.
-                    k.add(s.dof, s.dof, s.stiffness_n_m);
-                    r[s.dof] += s.stiffness_n_m * s.gap_m;
+                    k.add(s.dof, s.dof, sign * s.stiffness_n_m);
+                    r[s.dof] += sign * s.stiffness_n_m * s.gap_m;
                 }
             }
             BandCholesky::factor(&k)?.solve(&mut r);
             let mut changed = false;
             for (s, on) in self.hanging.iter().zip(active.iter_mut()) {
-                let want = r[s.dof] > s.gap_m;
+                let want = if s.lift_off {
+                    r[s.dof] < s.gap_m
+                } else {
+                    r[s.dof] > s.gap_m
+                };
                 if want != *on {
                     *on = want;
                     changed = true;
@@ -343,12 +379,10 @@ impl TrackSystem {
                     .hanging
                     .iter()
                     .zip(&active)
-                    .map(|(s, &on)| {
-                        if on {
-                            s.stiffness_n_m * (r[s.dof] - s.gap_m)
-                        } else {
-                            0.0
-                        }
+                    .map(|(s, &on)| match (on, s.lift_off) {
+                        (false, _) => 0.0,
+                        (true, false) => s.stiffness_n_m * (r[s.dof] - s.gap_m),
+                        (true, true) => s.stiffness_n_m * (s.gap_m - r[s.dof]),
                     })
                     .collect();
                 return Ok((r, forces));
@@ -397,6 +431,9 @@ pub struct TrackStepper {
     points: Vec<RailPoint>,
     /// Load points of the hanging sleepers' supports, after the wheels in `points`.
     supports: Vec<RailPoint>,
+    /// The settled sleepers' constant loads as the step's right-hand side takes them (N, with
+    /// HHT-α's `1 − κ`).
+    constant_loads: Vec<(usize, f64)>,
     x_m: Vec<f64>,
     n_wheels: usize,
 }
@@ -445,9 +482,18 @@ impl TrackStepper {
             continuing: false,
             z: vec![0.0; n],
             uc: vec![0.0; n],
-            solves: PointSolves::new(n, cap),
+            solves: {
+                let mut s = PointSolves::new(n, cap);
+                s.set_fixed(supports.len());
+                s
+            },
             points: Vec::with_capacity(cap),
             supports,
+            constant_loads: system
+                .settlement_loads
+                .iter()
+                .map(|&(d, f)| (d, (1.0 - coeffs.hht_kappa) * f))
+                .collect(),
             x_m: Vec::with_capacity(max_wheels),
             n_wheels: 0,
         })
@@ -513,6 +559,7 @@ impl TrackStepper {
             // HHT-α: the previous step's loads enter as −κ F₀ (u_c gets + κ u₀ in `finish`).
             self.mass_damping
                 .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+            self.add_constant_loads();
             for (&x, &f) in state.load_x_m.iter().zip(&state.load_n) {
                 let pt = system.locate(x)?;
                 for (&d, &w) in pt.dofs.iter().zip(&pt.weights) {
@@ -583,7 +630,15 @@ impl TrackStepper {
     fn begin_common(&mut self) {
         self.mass_damping
             .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+        self.add_constant_loads();
         self.begin_from_rhs();
+    }
+
+    /// The settled sleepers' constant loads into the right-hand side `z`.
+    fn add_constant_loads(&mut self) {
+        for &(d, f) in &self.constant_loads {
+            self.z[d] += f;
+        }
     }
 
     /// Everything of `begin` after the right-hand side is in `z`.
@@ -633,6 +688,7 @@ impl TrackStepper {
         }
         self.mass_damping
             .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+        self.add_constant_loads();
         if kappa != 0.0 {
             for (&x, &f) in state.load_x_m.iter().zip(&state.load_n) {
                 if let Ok(pt) = system.locate(x) {
