@@ -58,6 +58,7 @@ pub mod integrate;
 pub mod linalg;
 pub mod output;
 pub mod scenario;
+pub mod settle;
 pub mod sim;
 pub mod stats;
 pub mod study;

@@ -32,6 +32,9 @@ enum Command {
     /// Run a study: a scenario over axes of scenario keys (speeds, seeds, parameters) on all
     /// local cores, with per-case results, statistics over the seeds and plots.
     Sweep(cli::sweep::SweepArgs),
+    /// Settle a track under years of traffic, closed loop: the trains' ballast forces settle the
+    /// ballast by a settlement law, and the next trains run on the settled track.
+    Settle(cli::settle::SettleArgs),
     /// Point receptance of the track near mid-track, in the frequency domain.
     Receptance(cli::analysis::ReceptanceArgs),
     /// Write the rail's vertical profile (random, measured, joints, corrugation) as CSV.
@@ -89,6 +92,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => a.run(),
         Command::Sweep(a) => a.run(),
+        Command::Settle(a) => a.run(),
         Command::Static(a) => a.run(),
         Command::Fmu(a) => a.run(),
         Command::Irregularity(a) => a.run(),

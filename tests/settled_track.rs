@@ -19,6 +19,7 @@ use railtrack::linalg::banded::BandCholesky;
 use railtrack::scenario::Scenario;
 use railtrack::sim::run_speed;
 use railtrack::track::supports::SleeperSupports;
+use railtrack::track::system::SupportKind;
 use railtrack::track::{TrackStepper, TrackSystem};
 
 /// The seed track cut to 60 m, the run inside it.
@@ -59,7 +60,7 @@ fn a_long_settled_stretch_moves_down_by_the_settlement() {
         let sys = TrackSystem::new(&sc.track);
         // Every settled sleeper has its lift-off support (40 m of sleepers at 0.6 m).
         assert_eq!(sys.hanging.len(), 67, "s = {s_m:e} m");
-        assert!(sys.hanging.iter().all(|h| h.lift_off));
+        assert!(sys.hanging.iter().all(|h| h.kind != SupportKind::Gap));
         let state = sys.static_state(&[]).unwrap();
         let d = sys.dofs();
         let sp = sc.track.sleeper_spacing_m;
@@ -105,8 +106,9 @@ fn one_sleeper_settled_by_millimetres_hangs_under_its_preload() {
     assert_eq!(sys.hanging.len(), 1);
     let (u, forces) = sys.static_solution(&[]).unwrap();
     let sup = sc.track.support(i);
-    // Hanging: the lift-off support acts, k (g − z) > 0.
-    assert!(forces[0] > 0.0, "the sleeper must hang: {forces:?}");
+    // Hanging at rest: the sleeper takes the form whose support is open at rest.
+    assert_eq!(sys.hanging[0].kind, SupportKind::Rest);
+    assert_eq!(forces, vec![0.0]);
     let d = sys.dofs();
     let dof = d.sleeper[i];
     // Independent: the unsettled track without this sleeper's ballast, the preload on it.

@@ -5,4 +5,5 @@ pub mod analysis;
 pub mod bench;
 pub mod cosim;
 pub mod fmu;
+pub mod settle;
 pub mod sweep;

@@ -69,6 +69,22 @@ pub enum ContactLaw {
         /// `v(0)` with the sign reversed, m/s.
         offset_m_s: f64,
     },
+    /// The ballast of a settled sleeper that hangs over its settled ballast at rest, outside
+    /// the track's matrices: `Q = max(0, k (z − g) + c v(z))` upward, with `g` and `v` as in
+    /// [`Self::LiftOff`] (the same ballast law, the other way round: the track's state at rest
+    /// decides which form a sleeper takes, so that its support is open at rest).
+    Rest {
+        /// Ballast stiffness `k`, N/m.
+        stiffness_n_m: f64,
+        /// Ballast damping `c`, N·s/m.
+        damping_ns_m: f64,
+        /// `g`, m (the sleeper position below which it has lifted off the ballast).
+        gap_m: f64,
+        /// `∂v/∂z` of the step, 1/s.
+        rate_per_s: f64,
+        /// `v(0)` with the sign reversed, m/s.
+        offset_m_s: f64,
+    },
 }
 
 /// Penetration over which the damper of a unilateral support engages, m (1 nm: its effect on
@@ -91,7 +107,7 @@ impl ContactLaw {
     #[inline]
     #[must_use]
     pub fn force(&self, delta_m: f64) -> f64 {
-        if let Self::LiftOff { .. } = self {
+        if let Self::LiftOff { .. } | Self::Rest { .. } = self {
             return self.force_and_slope(delta_m).0;
         }
         if delta_m <= 0.0 {
@@ -103,7 +119,9 @@ impl ContactLaw {
                 let r = delta_m / g;
                 r * r.sqrt()
             }
-            Self::Support { .. } | Self::LiftOff { .. } => self.force_and_slope(delta_m).0,
+            Self::Support { .. } | Self::LiftOff { .. } | Self::Rest { .. } => {
+                self.force_and_slope(delta_m).0
+            }
         }
     }
 
@@ -122,6 +140,21 @@ impl ContactLaw {
             let f = k * (gap_m - delta_m) - c * (rate_per_s * delta_m - offset_m_s);
             return if f > 0.0 {
                 (f, -(k + c * rate_per_s))
+            } else {
+                (0.0, 0.0)
+            };
+        }
+        if let Self::Rest {
+            stiffness_n_m: k,
+            damping_ns_m: c,
+            gap_m,
+            rate_per_s,
+            offset_m_s,
+        } = *self
+        {
+            let f = k * (delta_m - gap_m) + c * (rate_per_s * delta_m - offset_m_s);
+            return if f > 0.0 {
+                (f, k + c * rate_per_s)
             } else {
                 (0.0, 0.0)
             };
@@ -160,7 +193,7 @@ impl ContactLaw {
                     (f, k + c * (rate_per_s * ramp + v * dramp))
                 }
             }
-            Self::LiftOff { .. } => (0.0, 0.0), // handled above
+            Self::LiftOff { .. } | Self::Rest { .. } => (0.0, 0.0), // handled above
         }
     }
 
@@ -183,6 +216,11 @@ impl ContactLaw {
                 gap_m,
                 ..
             } => gap_m - q_n / stiffness_n_m,
+            Self::Rest {
+                stiffness_n_m,
+                gap_m,
+                ..
+            } => gap_m + q_n / stiffness_n_m,
         }
     }
 }

@@ -461,7 +461,7 @@ fn set_key(s: &str) -> &str {
 }
 
 /// `[set]` entries as `KEY=VALUE`; nested tables (`[set.solver] dt_s = …`) give dotted keys.
-fn flatten_sets(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+pub(crate) fn flatten_sets(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     for (k, v) in t {
         let key = if prefix.is_empty() {
             k.clone()
@@ -980,6 +980,28 @@ pub fn run_study(
         failures,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Runs `f(0) … f(n − 1)` on up to `workers` threads, each taking the next index as it comes
+/// free (the sweep's scheduling), and returns the results in index order.
+pub fn parallel_map<T: Send>(n: usize, workers: usize, f: &(dyn Fn(usize) -> T + Sync)) -> Vec<T> {
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<(usize, T)>();
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, n.max(1)) {
+            let (tx, next) = (tx.clone(), &next);
+            scope.spawn(move || loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= n || tx.send((k, f(k))).is_err() {
+                    break;
+                }
+            });
+        }
+    });
+    drop(tx);
+    let mut out: Vec<(usize, T)> = rx.into_iter().collect();
+    out.sort_by_key(|r| r.0);
+    out.into_iter().map(|r| r.1).collect()
 }
 
 fn remove_stale_temporaries(dir: &Path) {

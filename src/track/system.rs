@@ -119,6 +119,10 @@ pub struct TrackSystem {
     /// The constant loads of the settled sleepers (`track.settlement_m`): DOF and load, N,
     /// downward positive ([`crate::scenario::model::Support::settlement_load_n`]).
     pub settlement_loads: Vec<(usize, f64)>,
+    /// The ballast damping taken out of the damping matrix for the sleepers of
+    /// [`SupportKind::Rest`]: DOF and damping, N·s/m (the step's product of the mass and
+    /// damping matrices keeps the track's period and takes these off afterwards).
+    pub rest_damping: Vec<(usize, f64)>,
 }
 
 /// The ballast under a hanging sleeper: a spring–damper that acts only while the sleeper has
@@ -135,11 +139,24 @@ pub struct HangingSupport {
     pub stiffness_n_m: f64,
     /// Ballast damping, N·s/m.
     pub damping_ns_m: f64,
-    /// Gap, m (a lift-off support: the position `g` below which the sleeper has lifted off).
+    /// Gap, m (a settled sleeper: the position `g` below which it has lifted off).
     pub gap_m: f64,
-    /// A settled sleeper's lift-off support ([`crate::contact::ContactLaw::LiftOff`]: the
-    /// ballast spring–damper is in the matrices), not a hanging sleeper's ballast.
-    pub lift_off: bool,
+    /// Which support it is.
+    pub kind: SupportKind,
+}
+
+/// The kinds of [`HangingSupport`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SupportKind {
+    /// A hanging sleeper's ballast (`track.zones[].ballast_gap_m`):
+    /// [`crate::contact::ContactLaw::Support`].
+    Gap,
+    /// A settled sleeper resting on its ballast at rest, its spring–damper in the matrices:
+    /// the lift-off support [`crate::contact::ContactLaw::LiftOff`].
+    LiftOff,
+    /// A settled sleeper hanging at rest, its ballast outside the matrices:
+    /// [`crate::contact::ContactLaw::Rest`].
+    Rest,
 }
 
 impl HangingSupport {
@@ -147,14 +164,27 @@ impl HangingSupport {
     /// `v = rate z − offset` (static: `rate = offset = 0`).
     #[must_use]
     pub fn law(&self, rate_per_s: f64, offset_m_s: f64) -> crate::contact::ContactLaw {
-        if self.lift_off {
-            return crate::contact::ContactLaw::LiftOff {
-                stiffness_n_m: self.stiffness_n_m,
-                damping_ns_m: self.damping_ns_m,
-                gap_m: self.gap_m,
-                rate_per_s,
-                offset_m_s,
-            };
+        let (k, c, g) = (self.stiffness_n_m, self.damping_ns_m, self.gap_m);
+        match self.kind {
+            SupportKind::LiftOff => {
+                return crate::contact::ContactLaw::LiftOff {
+                    stiffness_n_m: k,
+                    damping_ns_m: c,
+                    gap_m: g,
+                    rate_per_s,
+                    offset_m_s,
+                }
+            }
+            SupportKind::Rest => {
+                return crate::contact::ContactLaw::Rest {
+                    stiffness_n_m: k,
+                    damping_ns_m: c,
+                    gap_m: g,
+                    rate_per_s,
+                    offset_m_s,
+                }
+            }
+            SupportKind::Gap => {}
         }
         crate::contact::ContactLaw::Support {
             stiffness_n_m: self.stiffness_n_m,
@@ -251,7 +281,11 @@ impl TrackSystem {
                     stiffness_n_m: s.ballast_stiffness_n_m,
                     damping_ns_m: s.ballast_damping_ns_m,
                     gap_m: lift_off.unwrap_or_else(|| s.unilateral_gap_m()),
-                    lift_off: lift_off.is_some(),
+                    kind: if lift_off.is_some() {
+                        SupportKind::LiftOff
+                    } else {
+                        SupportKind::Gap
+                    },
                 })
             })
             .collect();
@@ -261,11 +295,41 @@ impl TrackSystem {
                 (f != 0.0).then_some((matrices.dofs.sleeper[i], f))
             })
             .collect();
-        Self {
+        let mut system = Self {
             params: params.clone(),
             matrices,
             hanging,
             settlement_loads,
+            rest_damping: Vec::new(),
+        };
+        system.rest_forms();
+        system
+    }
+
+    /// Every settled sleeper that hangs with the track at rest takes the form whose support is
+    /// open at rest ([`SupportKind::Rest`]: its ballast out of the matrices, the constant load
+    /// `W` instead of `k_b s`), so that a run on a settled track solves only the supports that
+    /// change during a passage. Both forms give the same ballast law.
+    fn rest_forms(&mut self) {
+        if !self.hanging.iter().any(|h| h.kind == SupportKind::LiftOff) {
+            return;
+        }
+        let Ok((_, forces)) = self.static_solution(&[]) else {
+            return;
+        };
+        for (h, &f) in self.hanging.iter_mut().zip(&forces) {
+            if h.kind != SupportKind::LiftOff || f <= 0.0 {
+                continue;
+            }
+            h.kind = SupportKind::Rest;
+            let m = &mut self.matrices;
+            m.stiffness.add(h.dof, h.dof, -h.stiffness_n_m);
+            m.damping.add(h.dof, h.dof, -h.damping_ns_m);
+            self.rest_damping.push((h.dof, h.damping_ns_m));
+            let sup = self.params.support(h.sleeper);
+            if let Some(load) = self.settlement_loads.iter_mut().find(|l| l.0 == h.dof) {
+                load.1 = sup.preload_n;
+            }
         }
     }
 
@@ -348,14 +412,19 @@ impl TrackSystem {
         }
         let h = self.hanging.len();
         // Start from every hanging sleeper on its ballast and every settled one resting.
-        let mut active: Vec<bool> = self.hanging.iter().map(|s| !s.lift_off).collect();
+        let mut active: Vec<bool> = self
+            .hanging
+            .iter()
+            .map(|s| s.kind != SupportKind::LiftOff)
+            .collect();
         for _ in 0..4 * h + 10 {
             let mut k = self.matrices.stiffness.clone();
             let mut r = rhs.clone();
             for (s, &on) in self.hanging.iter().zip(&active) {
                 // A support k (z − g) upward, a lift-off support k (g − z) upward: ±k on the
                 // diagonal and ±k g on the right.
-                let sign = if s.lift_off { -1.0 } else { 1.0 };
+                let lift_off = s.kind == SupportKind::LiftOff;
+                let sign = if lift_off { -1.0 } else { 1.0 };
                 if on {
                     k.add(s.dof, s.dof, sign * s.stiffness_n_m);
                     r[s.dof] += sign * s.stiffness_n_m * s.gap_m;
@@ -364,7 +433,7 @@ impl TrackSystem {
             BandCholesky::factor(&k)?.solve(&mut r);
             let mut changed = false;
             for (s, on) in self.hanging.iter().zip(active.iter_mut()) {
-                let want = if s.lift_off {
+                let want = if s.kind == SupportKind::LiftOff {
                     r[s.dof] < s.gap_m
                 } else {
                     r[s.dof] > s.gap_m
@@ -379,7 +448,7 @@ impl TrackSystem {
                     .hanging
                     .iter()
                     .zip(&active)
-                    .map(|(s, &on)| match (on, s.lift_off) {
+                    .map(|(s, &on)| match (on, s.kind == SupportKind::LiftOff) {
                         (false, _) => 0.0,
                         (true, false) => s.stiffness_n_m * (r[s.dof] - s.gap_m),
                         (true, true) => s.stiffness_n_m * (s.gap_m - r[s.dof]),
@@ -434,6 +503,8 @@ pub struct TrackStepper {
     /// The settled sleepers' constant loads as the step's right-hand side takes them (N, with
     /// HHT-α's `1 − κ`).
     constant_loads: Vec<(usize, f64)>,
+    /// [`TrackSystem::rest_damping`]: taken off the periodic product.
+    rest_damping: Vec<(usize, f64)>,
     x_m: Vec<f64>,
     n_wheels: usize,
 }
@@ -470,12 +541,15 @@ impl TrackStepper {
             coeffs,
             factor,
             kernels: Kernels::detect(),
-            mass_damping: StretchedPairs::new(
-                &m.mass,
-                &m.damping,
-                m.dofs.bay_dofs(),
-                m.dofs.deck_bay_dofs(),
-            ),
+            mass_damping: {
+                // The damping with the rest sleepers' ballast dampers back in: periodic.
+                let mut c = m.damping.clone();
+                for &(d, v) in &system.rest_damping {
+                    c.add(d, d, v);
+                }
+                StretchedPairs::new(&m.mass, &c, m.dofs.bay_dofs(), m.dofs.deck_bay_dofs())
+            },
+            rest_damping: system.rest_damping.clone(),
             max_wheels,
             p: vec![0.0; n],
             q: vec![0.0; n],
@@ -557,8 +631,7 @@ impl TrackStepper {
         let kappa = self.coeffs.hht_kappa;
         if kappa != 0.0 {
             // HHT-α: the previous step's loads enter as −κ F₀ (u_c gets + κ u₀ in `finish`).
-            self.mass_damping
-                .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+            self.mass_damping_product();
             self.add_constant_loads();
             for (&x, &f) in state.load_x_m.iter().zip(&state.load_n) {
                 let pt = system.locate(x)?;
@@ -628,10 +701,18 @@ impl TrackStepper {
 
     /// Everything of `begin` after the history terms are in `p`, `q`.
     fn begin_common(&mut self) {
-        self.mass_damping
-            .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+        self.mass_damping_product();
         self.add_constant_loads();
         self.begin_from_rhs();
+    }
+
+    /// `z = M p + C q`.
+    fn mass_damping_product(&mut self) {
+        self.mass_damping
+            .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+        for &(d, c) in &self.rest_damping {
+            self.z[d] -= c * self.q[d];
+        }
     }
 
     /// The settled sleepers' constant loads into the right-hand side `z`.
@@ -686,8 +767,7 @@ impl TrackStepper {
                 &mut self.q,
             );
         }
-        self.mass_damping
-            .mul2(&self.kernels, &self.p, &self.q, &mut self.z);
+        self.mass_damping_product();
         self.add_constant_loads();
         if kappa != 0.0 {
             for (&x, &f) in state.load_x_m.iter().zip(&state.load_n) {
