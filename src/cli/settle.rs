@@ -18,6 +18,10 @@ pub struct SettleArgs {
     /// Worker threads (default: the number of cores).
     #[arg(long)]
     pub workers: Option<usize>,
+    /// Override a key of the settle file, e.g. `settlement.feedback=false` or
+    /// `settlement.cycle_days=20` (repeatable; the value is TOML).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
     /// Continue a settlement that stopped, from its `state.json`.
     #[arg(long)]
     pub resume: bool,
@@ -41,7 +45,7 @@ impl SettleArgs {
             Some(n) => n,
             None => std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
         };
-        let settle = Settle::load(&self.settle).map_err(|e| e.to_string())?;
+        let settle = Settle::load_with(&self.settle, &self.sets).map_err(|e| e.to_string())?;
         let out = self.out.unwrap_or_else(|| {
             let stem = self
                 .settle

@@ -146,13 +146,24 @@ impl Settle {
     /// # Errors
     /// A file that cannot be read, or anything [`Self::from_toml`] refuses.
     pub fn load(path: &Path) -> Result<Self, SettleError> {
+        Self::load_with(path, &[])
+    }
+
+    /// As [`Self::load`], with `KEY=VALUE` overrides of the settle file's own keys (dotted,
+    /// e.g. `settlement.feedback=false`; the value is TOML) applied to it first.
+    ///
+    /// # Errors
+    /// As [`Self::load`], and an override that is not `KEY=VALUE` with a TOML value.
+    pub fn load_with(path: &Path, sets: &[String]) -> Result<Self, SettleError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| SettleError(format!("cannot read {}: {e}", path.display())))?;
+        let source = path.display().to_string();
+        let text = with_overrides(&text, &source, sets)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let stem = path
             .file_stem()
             .map_or_else(|| "settle".into(), |s| s.to_string_lossy().into_owned());
-        Self::from_toml(&text, &path.display().to_string(), &stem, dir)
+        Self::from_toml(&text, &source, &stem, dir)
     }
 
     /// Parses and checks a settle file from its text; a relative `scenario` is read from
@@ -239,7 +250,7 @@ impl Settle {
 
 impl Settle {
     /// The settlement of every sleeper of the line from the zone's (`settlement.outside`).
-    fn line_settlement(&self, s: &Scenario, zone_m: &[f64]) -> Vec<f64> {
+    pub(crate) fn line_settlement(&self, s: &Scenario, zone_m: &[f64]) -> Vec<f64> {
         let n = s.track.bays() + 1;
         let mut v = vec![0.0; n];
         v[self.sleepers.clone()].copy_from_slice(zone_m);
@@ -268,6 +279,46 @@ impl Settle {
         }
         v
     }
+}
+
+/// The settle file's text with `KEY=VALUE` overrides of its keys applied.
+fn with_overrides(text: &str, source: &str, sets: &[String]) -> Result<String, SettleError> {
+    if sets.is_empty() {
+        return Ok(text.to_string());
+    }
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| SettleError(format!("{source}: {}", e.message())))?;
+    for s in sets {
+        let Some((key, value)) = s.split_once('=') else {
+            return err(format!(
+                "--set {s}: must be KEY=VALUE, e.g. settlement.feedback=false"
+            ));
+        };
+        let parsed: toml::Table =
+            format!("v = {value}")
+                .parse()
+                .map_err(|e: toml::de::Error| {
+                    SettleError(format!("--set {s}: the value is not TOML: {}", e.message()))
+                })?;
+        let v = parsed
+            .get("v")
+            .cloned()
+            .unwrap_or(toml::Value::Boolean(false));
+        let parts: Vec<&str> = key.trim().split('.').collect();
+        let mut t = &mut table;
+        for p in &parts[..parts.len() - 1] {
+            let entry = t
+                .entry((*p).to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let Some(inner) = entry.as_table_mut() else {
+                return err(format!("--set {s}: `{p}` is not a table"));
+            };
+            t = inner;
+        }
+        t.insert(parts[parts.len() - 1].to_string(), v);
+    }
+    Ok(toml::to_string(&table).unwrap_or_default())
 }
 
 fn unknown_keys(

@@ -54,6 +54,20 @@ fn profiles(
             .map(|k| (settle.x_m(k), 0.0))
             .collect();
     }
+    // Each profile over the line from 6 m before the zone to 6 m after it: the sleepers beyond
+    // the zone as `settlement.outside` settles them, a deck's as it does not.
+    let sc = &settle.traffic[0].scenario;
+    let sp = settle.spacing_m;
+    let lo = settle.sleepers.start.saturating_sub((6.0 / sp) as usize);
+    let hi = (settle.sleepers.end + (6.0 / sp) as usize).min(sc.track.bays() + 1);
+    for s in &mut series {
+        if s.points.len() != settle.sleepers.len() {
+            continue;
+        }
+        let zone: Vec<f64> = s.points.iter().map(|p| p.1).collect();
+        let line = settle.line_settlement(sc, &zone);
+        s.points = (lo..hi).map(|i| (i as f64 * sp, line[i])).collect();
+    }
     Ok(series)
 }
 
@@ -68,12 +82,32 @@ pub fn write_settle_plots(settle: &Settle, out: &Path, state: &SettleState) -> R
         "open loop (the initial track's forces)"
     };
     let title = format!("{}: {}, {loop_text}", settle.name, settle.settings.law_name);
+    let mut series = profiles(settle, out, state, &settle.settings.profile_days)?;
+    // The deck ends near the zone, as vertical lines over the profiles' height.
+    let top = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .fold(0.0_f64, f64::max);
+    let (a, b) = (
+        settle.x_m(0) - 6.0,
+        settle.x_m(settle.sleepers.len() - 1) + 6.0,
+    );
+    for d in &settle.traffic[0].scenario.track.bridges {
+        for (x, what) in [(d.start_m, "starts"), (d.end_m(), "ends")] {
+            if (a..=b).contains(&x) {
+                series.push(Series {
+                    label: format!("bridge deck {what} at {x} m"),
+                    points: vec![(x, 0.0), (x, top)],
+                });
+            }
+        }
+    }
     line_plot(
         &out.join("settlement_profile.png"),
         &format!("Settlement along the line — {title}"),
         "position along the track x, m",
         "settlement of the ballast, mm (downward)",
-        &profiles(settle, out, state, &settle.settings.profile_days)?,
+        &series,
     )?;
     let c = &state.cycles;
     line_plot(
