@@ -743,6 +743,129 @@ fn study_finish(py: Python<'_>, source_json: &str, out: &str, plots: bool) -> Py
     })
 }
 
+// ---- Settlement (`railtrack.settle`) ----
+
+/// The settlement last built in this process, by its source JSON.
+fn settle_of(source_json: &str) -> PyResult<Arc<railtrack::settle::file::Settle>> {
+    type Slot = Option<(String, Arc<railtrack::settle::file::Settle>)>;
+    static CACHE: OnceLock<Mutex<Slot>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(None));
+    let mut slot = cache
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some((key, s)) = slot.as_ref() {
+        if key == source_json {
+            return Ok(Arc::clone(s));
+        }
+    }
+    let src: railtrack::settle::file::SettleSource = serde_json::from_str(source_json)
+        .map_err(|e| PyValueError::new_err(format!("not a settle source: {e}")))?;
+    let s = Arc::new(
+        railtrack::settle::file::Settle::from_source(&src)
+            .map_err(|e| PyValueError::new_err(e.0))?,
+    );
+    *slot = Some((source_json.to_string(), Arc::clone(&s)));
+    Ok(s)
+}
+
+/// Reads a settle file (and its scenario) with `KEY=VALUE` overrides of its keys:
+/// `(source_json, name, n_trains)`.
+#[pyfunction]
+fn settle_source(
+    py: Python<'_>,
+    path: &str,
+    sets: Vec<String>,
+) -> PyResult<(String, String, usize)> {
+    let src = railtrack::settle::file::SettleSource::read(std::path::Path::new(path), &sets)
+        .map_err(|e| PyValueError::new_err(e.0))?;
+    let json = serde_json::to_string(&src).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let s = py.detach(|| settle_of(&json))?;
+    Ok((json, s.name.clone(), s.traffic.len()))
+}
+
+/// One train's run on the track settled by `settlement_m` (one value per zone sleeper): its
+/// result as JSON (what a cluster worker does, GIL released).
+#[pyfunction]
+fn settle_job(
+    py: Python<'_>,
+    source_json: &str,
+    train: usize,
+    settlement_m: Vec<f64>,
+) -> PyResult<String> {
+    py.detach(|| {
+        let s = settle_of(source_json)?;
+        if train >= s.traffic.len() || settlement_m.len() != s.sleepers.len() {
+            return Err(PyValueError::new_err(format!(
+                "train = {train}, {} settlements: the settlement has {} train(s) and {} zone sleepers",
+                settlement_m.len(),
+                s.traffic.len(),
+                s.sleepers.len()
+            )));
+        }
+        let r = railtrack::settle::engine::run_job(&s, train, &settlement_m)
+            .map_err(|e| PyRuntimeError::new_err(e.0))?;
+        serde_json::to_string(&r).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    })
+}
+
+/// Runs (or with `resume` continues) the settlement into `out`. Without `runner` the trains of
+/// each cycle run on `workers` local threads (GIL released); with it, `runner(settlement_m)`
+/// returns the cycle's results (one JSON string per train, from `settle_job`). Writes the plots
+/// with `plots`. `(cycles run, wall time s, days, largest settlement m)`.
+#[pyfunction]
+#[pyo3(signature = (source_json, out, workers, resume, plots, runner=None))]
+fn settle_run(
+    py: Python<'_>,
+    source_json: &str,
+    out: &str,
+    workers: usize,
+    resume: bool,
+    plots: bool,
+    runner: Option<Py<PyAny>>,
+) -> PyResult<(usize, f64, f64, f64)> {
+    use railtrack::settle::engine::{run_settle, run_settle_with, SettleOptions};
+    use railtrack::settle::file::SettleError;
+    use railtrack::settle::state::JobResult;
+    let s = settle_of(source_json)?;
+    let out = std::path::Path::new(out);
+    let outcome = match runner {
+        None => {
+            py.detach(|| run_settle(&s, out, SettleOptions { workers, resume }, &mut |_, _| {}))
+        }
+        Some(f) => run_settle_with(
+            &s,
+            out,
+            resume,
+            &mut |_, _| {},
+            &mut |settlement: &[f64]| {
+                let texts: Vec<String> = f
+                    .call1(py, (settlement.to_vec(),))
+                    .and_then(|r| r.extract(py))
+                    .map_err(|e| SettleError(format!("the runner failed: {e}")))?;
+                texts
+                    .iter()
+                    .map(|t| {
+                        serde_json::from_str::<JobResult>(t).map_err(|e| {
+                            SettleError(format!("the runner returned no job result: {e}"))
+                        })
+                    })
+                    .collect()
+            },
+        ),
+    }
+    .map_err(|e| PyRuntimeError::new_err(e.0))?;
+    if plots {
+        railtrack::settle::plot::write_settle_plots(&s, out, &outcome.state)
+            .map_err(PyRuntimeError::new_err)?;
+    }
+    let last = outcome
+        .state
+        .cycles
+        .last()
+        .map_or(0.0, |c| c.max_settlement_m);
+    Ok((outcome.ran, outcome.wall_time_s, outcome.state.day, last))
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -757,6 +880,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_toml, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(settle_source, m)?)?;
+    m.add_function(wrap_pyfunction!(settle_job, m)?)?;
+    m.add_function(wrap_pyfunction!(settle_run, m)?)?;
     m.add_function(wrap_pyfunction!(static_deflection, m)?)?;
     m.add_function(wrap_pyfunction!(receptance, m)?)?;
     m.add_class::<Handle>()?;

@@ -89,6 +89,31 @@ pub fn run_settle(
     opts: SettleOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SettleOutcome, SettleError> {
+    let workers = opts.workers;
+    run_settle_with(settle, out, opts.resume, progress, &mut |s: &[f64]| {
+        let runs =
+            crate::study::parallel_map(settle.traffic.len(), workers, &|t| run_job(settle, t, s));
+        runs.into_iter().collect()
+    })
+}
+
+/// The runs of one cycle: every train's [`JobResult`], in traffic order, on the track settled
+/// by the given zone settlement (m).
+pub type JobRunner<'a> = dyn FnMut(&[f64]) -> Result<Vec<JobResult>, SettleError> + 'a;
+
+/// As [`run_settle`], with the cycles' runs done by `runner` (a cluster: `python -m
+/// railtrack.settle --scheduler`, whose workers call [`run_job`]).
+///
+/// # Errors
+/// As [`run_settle`], and a runner that returns another number of results than trains.
+pub fn run_settle_with(
+    settle: &Settle,
+    out: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(usize, usize),
+    runner: &mut JobRunner<'_>,
+) -> Result<SettleOutcome, SettleError> {
+    let opts = SettleOptions { workers: 1, resume };
     let started = Instant::now();
     let mut state = output::open(settle, out, opts.resume)?;
     let total = settle.settings.days;
@@ -98,7 +123,7 @@ pub fn run_settle(
     while state.day < total - 1e-9 {
         let c = state.cycle + 1;
         let t0 = Instant::now();
-        let results = cycle_results(settle, &mut state, opts.workers)?;
+        let results = cycle_results(settle, &mut state, runner)?;
         let t1 = Instant::now();
         let days = cycle_length(settle, &state, &results);
         let (summary, gaps) = apply_cycle(settle, &mut state, &results, c, days)?;
@@ -123,17 +148,28 @@ pub fn run_settle(
 fn cycle_results(
     settle: &Settle,
     state: &mut SettleState,
-    workers: usize,
+    runner: &mut JobRunner<'_>,
 ) -> Result<Vec<JobResult>, SettleError> {
     if !settle.settings.feedback {
         if let Some(r) = &state.initial {
             return Ok(r.clone());
         }
     }
-    let s = state.settlement_m.clone();
-    let runs =
-        crate::study::parallel_map(settle.traffic.len(), workers, &|t| run_job(settle, t, &s));
-    let results: Vec<JobResult> = runs.into_iter().collect::<Result<_, _>>()?;
+    let results = runner(&state.settlement_m)?;
+    let n = settle.sleepers.len();
+    if results.len() != settle.traffic.len()
+        || results
+            .iter()
+            .any(|r| r.axles == 0 || r.axle_peaks_n.len() != n * r.axles)
+    {
+        return Err(SettleError(format!(
+            "{}: the runner returned {} result(s) for {} train(s), or a result of another \
+             zone",
+            settle.source,
+            results.len(),
+            settle.traffic.len()
+        )));
+    }
     if !settle.settings.feedback {
         state.initial = Some(results.clone());
     }

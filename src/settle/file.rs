@@ -140,37 +140,50 @@ const SETTLEMENT_KEYS: [&str; 11] = [
 /// Most cycles a settlement runs (`days / cycle_days`).
 pub const MAX_CYCLES: f64 = 100_000.0;
 
-impl Settle {
-    /// Reads a settle file and the scenario it names (relative to the file's folder).
-    ///
-    /// # Errors
-    /// A file that cannot be read, or anything [`Self::from_toml`] refuses.
-    pub fn load(path: &Path) -> Result<Self, SettleError> {
-        Self::load_with(path, &[])
-    }
+/// Everything a settlement is built from, as text: the settle file (its overrides applied)
+/// and its scenario file. It serializes (JSON), so a cluster worker builds the same settlement
+/// without reading a file ([`Settle::from_source`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SettleSource {
+    /// The settle file's TOML text.
+    pub text: String,
+    /// Its name in messages (the path given).
+    pub source: String,
+    /// The file's stem (the settlement's name without `name`).
+    pub stem: String,
+    /// The scenario file's text (`None`: paper2016).
+    pub scenario_text: Option<String>,
+    /// Its name in messages.
+    pub scenario_name: String,
+}
 
-    /// As [`Self::load`], with `KEY=VALUE` overrides of the settle file's own keys (dotted,
-    /// e.g. `settlement.feedback=false`; the value is TOML) applied to it first.
+impl SettleSource {
+    /// Reads a settle file with `KEY=VALUE` overrides of its own keys (dotted, e.g.
+    /// `settlement.feedback=false`; the value is TOML), and the scenario it names (relative to
+    /// the file's folder).
     ///
     /// # Errors
-    /// As [`Self::load`], and an override that is not `KEY=VALUE` with a TOML value.
-    pub fn load_with(path: &Path, sets: &[String]) -> Result<Self, SettleError> {
+    /// A file that cannot be read, or an override that is not `KEY=VALUE` with a TOML value.
+    pub fn read(path: &Path, sets: &[String]) -> Result<Self, SettleError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| SettleError(format!("cannot read {}: {e}", path.display())))?;
         let source = path.display().to_string();
         let text = with_overrides(&text, &source, sets)?;
-        let dir = path.parent().unwrap_or(Path::new("."));
         let stem = path
             .file_stem()
             .map_or_else(|| "settle".into(), |s| s.to_string_lossy().into_owned());
-        Self::from_toml(&text, &source, &stem, dir)
+        Self::from_toml(
+            &text,
+            &source,
+            &stem,
+            path.parent().unwrap_or(Path::new(".")),
+        )
     }
 
-    /// Parses and checks a settle file from its text; a relative `scenario` is read from
-    /// `base_dir`. Every train's scenario is built and validated here, with the zone settled.
+    /// The source of a settle file given as text; its `scenario` is read from `base_dir`.
     ///
     /// # Errors
-    /// The key, its value and what is allowed.
+    /// A text that is not TOML, or a scenario that cannot be read.
     pub fn from_toml(
         text: &str,
         source: &str,
@@ -180,13 +193,68 @@ impl Settle {
         let table: toml::Table = text
             .parse()
             .map_err(|e: toml::de::Error| SettleError(format!("{source}: {}", e.message())))?;
+        let (scenario_text, scenario_name) = read_scenario(&table, source, base_dir)?;
+        Ok(Self {
+            text: text.to_string(),
+            source: source.to_string(),
+            stem: stem.to_string(),
+            scenario_text,
+            scenario_name,
+        })
+    }
+}
+
+impl Settle {
+    /// Reads a settle file and the scenario it names (relative to the file's folder).
+    ///
+    /// # Errors
+    /// A file that cannot be read, or anything [`Self::from_source`] refuses.
+    pub fn load(path: &Path) -> Result<Self, SettleError> {
+        Self::load_with(path, &[])
+    }
+
+    /// As [`Self::load`], with `KEY=VALUE` overrides of the settle file's own keys
+    /// ([`SettleSource::read`]).
+    ///
+    /// # Errors
+    /// As [`Self::load`], and a malformed override.
+    pub fn load_with(path: &Path, sets: &[String]) -> Result<Self, SettleError> {
+        Self::from_source(&SettleSource::read(path, sets)?)
+    }
+
+    /// Parses and checks a settle file from its text; a relative `scenario` is read from
+    /// `base_dir`.
+    ///
+    /// # Errors
+    /// As [`Self::from_source`].
+    pub fn from_toml(
+        text: &str,
+        source: &str,
+        stem: &str,
+        base_dir: &Path,
+    ) -> Result<Self, SettleError> {
+        Self::from_source(&SettleSource::from_toml(text, source, stem, base_dir)?)
+    }
+
+    /// Parses and checks a settlement from its texts (no file is read). Every train's
+    /// scenario is built and validated here, with the zone settled.
+    ///
+    /// # Errors
+    /// The key, its value and what is allowed.
+    pub fn from_source(src: &SettleSource) -> Result<Self, SettleError> {
+        let source = src.source.as_str();
+        let table: toml::Table = src
+            .text
+            .parse()
+            .map_err(|e: toml::de::Error| SettleError(format!("{source}: {}", e.message())))?;
         unknown_keys(&table, &TOP_KEYS, source, "")?;
         let name = match table.get("name") {
-            None => stem.to_string(),
+            None => src.stem.clone(),
             Some(toml::Value::String(s)) => s.clone(),
             Some(v) => return err(format!("{source}: name = {v}: must be a string")),
         };
-        let (scenario_text, scenario_name) = read_scenario(&table, source, base_dir)?;
+        let (scenario_text, scenario_name) = (src.scenario_text.clone(), src.scenario_name.clone());
+        let text = src.text.as_str();
         let mut base_sets = Vec::new();
         match table.get("set") {
             None => {}

@@ -15,6 +15,8 @@ Wilson-theta, Newmark or HHT-alpha; the same solver as the `railtrack` command l
 - `static(...)`, `receptance(...)`: as `railtrack static` and `railtrack receptance`.
 - `sweep(study, client=None, out=None)`: a study file as `railtrack sweep` runs it, on local
   threads or on a `dask.distributed` cluster (`python -m railtrack.sweep`).
+- `settle(settle_file, client=None, out=None)`: a settlement as `railtrack settle` runs it, each
+  cycle's trains on local threads or on a Dask cluster (`python -m railtrack.settle`).
 - `Track` (embedded) and `Client` (a running `railtrack serve`): the C ABI's calls for a
   vehicle written in Python, with the same semantics, so one line switches between them.
 
@@ -33,12 +35,14 @@ import numpy as np
 
 from . import _native
 from . import sweep  # the module is callable: railtrack.sweep(study, client=None, out=None)
+from . import settle  # callable too: railtrack.settle(settle_file, client=None, out=None)
 
 __all__ = [
     "Scenario",
     "SpeedResult",
     "run",
     "sweep",
+    "settle",
     "static",
     "receptance",
     "Track",
