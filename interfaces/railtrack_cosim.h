@@ -196,7 +196,7 @@ typedef struct railtrack_session_info {
 /* One wheel of a response. */
 typedef struct railtrack_wheel_output {
     double contact_force_n;    /* contact force at the collocation time, N */
-    double penetration_m;      /* penetration at the collocation time, m (displacement coupling) */
+    double penetration_m;      /* penetration at the collocation time, m (force coupling: the law's for Q) */
     double rail_disp_colloc_m; /* rail displacement under the wheel at the collocation time, m */
     double rail_disp_m;        /* rail displacement under the wheel at t + dt (x_end_m), m */
     double rail_vel_m_s;       /* rail velocity there, m/s */

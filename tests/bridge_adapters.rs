@@ -7,7 +7,8 @@
 //!
 //! The deck under the midspan probe is checked against the deck of the static analysis at the
 //! start (the track on the deck solved by `railtrack::analysis`), the probe on the embankment
-//! reads the ground (zero). Unique service names; every wait bounded; the server killed on drop.
+//! reads the ground (zero). In force coupling every backend answers the contact law's penetration
+//! for the force sent. Unique service names; every wait bounded; the server killed on drop.
 
 mod common;
 
@@ -51,11 +52,16 @@ fn x_end(k: usize, dt: f64) -> f64 {
     X0_M + SPEED_M_S * dt * (k + 1) as f64
 }
 
-/// Every step's structure under both probes, from a handle.
+/// Every step's structure under both probes, from a handle; every answer's penetration is the
+/// contact law's for the force sent, whichever the backend (force coupling has one rule).
 fn drive(h: &mut TrackHandle, dt: f64, theta: f64) -> Vec<[StructureValues; 2]> {
+    let law = railtrack::contact::ContactLaw::from_params(&scenario().contact);
+    let pen = law.penetration(LOAD_N);
+    assert!(pen > 0.0);
     let o = h
         .start(Coupling::Force, dt, &[X0_M], &[LOAD_N], 0.46, None)
         .unwrap();
+    assert_eq!(o.wheels[0].penetration_m.to_bits(), pen.to_bits());
     let mut out = vec![[o.structure_probes[0], o.structure_probes[1]]];
     for k in 0..STEPS {
         let (x0, x1) = (x_end(k, dt) - SPEED_M_S * dt, x_end(k, dt));
@@ -64,6 +70,12 @@ fn drive(h: &mut TrackHandle, dt: f64, theta: f64) -> Vec<[StructureValues; 2]> 
             .step_arrays(&[xc], &[x1], &[LOAD_N], None, None, false)
             .unwrap();
         assert_eq!(o.structure_probes.len(), 2);
+        assert_eq!(
+            o.wheels[0].penetration_m.to_bits(),
+            pen.to_bits(),
+            "step {k}: penetration {} m, the law's {pen} m",
+            o.wheels[0].penetration_m
+        );
         out.push([o.structure_probes[0], o.structure_probes[1]]);
     }
     out

@@ -232,15 +232,9 @@ fn steps_3d(k: usize) -> [WheelStep; 2] {
 }
 
 /// The typed answer and its trip through the wire agree in every field (the wire carries
-/// every lateral answer; its penetration is that of displacement coupling only).
-fn assert_wire_equals_typed(typed: &StepOutput, wire: &StepOutput, what: &str, step: bool) {
-    let mut wheels = typed.wheels.clone();
-    if step {
-        for w in &mut wheels {
-            w.penetration_m = 0.0;
-        }
-    }
-    assert_eq!(wheels, wire.wheels, "{what}: wheels");
+/// every lateral answer, and the law's penetration in force coupling too).
+fn assert_wire_equals_typed(typed: &StepOutput, wire: &StepOutput, what: &str, _step: bool) {
+    assert_eq!(typed.wheels, wire.wheels, "{what}: wheels");
     assert_eq!(typed.compliance, wire.compliance, "{what}: compliance");
     assert_eq!(typed.compliance_qy, wire.compliance_qy, "{what}: H_QY");
     assert_eq!(typed.compliance_yy, wire.compliance_yy, "{what}: H_YY");

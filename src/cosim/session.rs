@@ -507,15 +507,8 @@ impl Session {
             tentative: h.flags & flags::TENTATIVE != 0,
             prepare_next: h.flags & flags::PREPARE_NEXT != 0,
         };
-        let force = self.track.coupling() == Coupling::Force;
         let o = self.track.step(&input)?;
         write_answer(o, out, lateral);
-        if force {
-            // The wire's penetration is that of displacement coupling only.
-            for w in &mut out.wheels[..n] {
-                w.penetration_m = 0.0;
-            }
-        }
         out.header.step_index = o.step_index;
         out.header.time_s = o.step_index as f64 * dt;
         Ok(())
