@@ -66,7 +66,7 @@ pub use crate::track::Coupling;
 /// What `railtrack fmu` fixes when it writes the FMU (`resources/railtrack_fmu.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Config {
-    /// Number of wheels N (1 ..= 16).
+    /// Number of wheels N (1 ..= [`crate::cosim::protocol::MAX_WHEELS`], 64).
     pub n_wheels: usize,
     /// The coupling.
     pub coupling: Coupling,

@@ -21,7 +21,7 @@ const LICENSES: [(&str, &str); 2] = [
 /// What `railtrack fmu` was asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Options {
-    /// Wheels N (1 ..= 16).
+    /// Wheels N (1 ..= [`crate::cosim::protocol::MAX_WHEELS`], 64).
     pub n_wheels: usize,
     /// The coupling.
     pub coupling: Coupling,
