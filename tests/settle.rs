@@ -203,3 +203,39 @@ fn bad_settle_files_are_refused_with_the_key() {
         assert!(e.0.contains(want), "want {want:?} in: {e}");
     }
 }
+
+#[test]
+fn li_selig_and_sato_run_the_loop_monotonically() {
+    let base = text(true, 200.0, 50.0);
+    let li = base.replace("law = \"varandas\"", "law = \"li-selig\"")
+        + "[settlement.li_selig]\nwidth_m = 0.3\nlength_m = 1.2\n\
+           [[settlement.li_selig.layers]]\nsoil = \"other\"\nthickness_m = 0.3\n\
+           unit_weight_n_m3 = 18000\nfriction_angle_deg = 45\n\
+           [[settlement.li_selig.layers]]\nsoil = \"clay-low\"\nthickness_m = 2.0\n\
+           unit_weight_n_m3 = 19000\nfriction_angle_deg = 20\ncohesion_pa = 15000\n";
+    let sato = base.replace("law = \"varandas\"", "law = \"sato\"")
+        + "[settlement.sato]\nalpha = 1e-4\nbeta_m = 1e-9\ngamma_m = 2e-3\n";
+    for (name, t) in [("li", li), ("sato", sato)] {
+        let s = match Settle::from_toml(&t, "test.toml", "test", Path::new(".")) {
+            Ok(s) => s,
+            Err(e) => panic!("{name}: {e}"),
+        };
+        let out = out_dir(name);
+        let o = run_settle(&s, &out, opts(false), &mut |_, _| {}).unwrap();
+        assert_eq!(o.state.day, 200.0);
+        let smax = o.state.cycles.last().unwrap().max_settlement_m;
+        assert!(smax > 0.0, "{name}");
+        for w in o.state.cycles.windows(2) {
+            assert!(w[1].max_settlement_m >= w[0].max_settlement_m, "{name}");
+        }
+        if name == "sato" {
+            // Force-independent: every zone sleeper settles by the closed form of its axles.
+            let n = o.state.cumulative_axles;
+            let exact = 2e-3 * (1.0 - (-1e-4 * n).exp()) + 1e-9 * n;
+            for &v in &o.state.settlement_m {
+                assert!((v - exact).abs() <= 1e-12 * exact);
+            }
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
