@@ -50,6 +50,8 @@ pub struct Latency {
     pub p99_us: f64,
     /// 99.9th percentile.
     pub p999_us: f64,
+    /// 99.99th percentile.
+    pub p9999_us: f64,
     /// Largest sample.
     pub max_us: f64,
     /// Number of samples.
@@ -71,6 +73,7 @@ pub fn latency(h: &Histogram<u64>) -> Latency {
         p90_us: q(0.9),
         p99_us: q(0.99),
         p999_us: q(0.999),
+        p9999_us: q(0.9999),
         max_us: h.max() as f64 / 1e3,
         samples: h.len(),
     }

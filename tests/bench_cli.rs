@@ -54,7 +54,9 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
         "uds_spin",
         "udp_blocking",
     ] {
-        for key in ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+        for key in [
+            "p50_us", "p90_us", "p99_us", "p999_us", "p9999_us", "max_us",
+        ] {
             assert!(
                 v["transport"][name][key].as_f64().unwrap() > 0.0,
                 "{name}.{key}"

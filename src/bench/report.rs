@@ -246,12 +246,13 @@ fn transport_section(
     for wheels in [1usize, 16] {
         say!("\ntransport: round trip of one step message, {wheels} wheel(s), {samples} samples after warm-up, solver excluded");
         say!(
-            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9}",
+            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9}",
             "transport",
             "p50 µs",
             "p90 µs",
             "p99 µs",
             "p99.9 µs",
+            "p99.99 µs",
             "max µs",
             "cpu µs/rt",
             "peer cpu"
@@ -262,12 +263,13 @@ fn transport_section(
             let l = latency(&h);
             p50.insert(t, l.p50_us);
             say!(
-                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.1} {:>10.2} {:>9.2}",
+                "{:<16} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.2} {:>10.1} {:>10.2} {:>9.2}",
                 t.name(),
                 l.p50_us,
                 l.p90_us,
                 l.p99_us,
                 l.p999_us,
+                l.p9999_us,
                 l.max_us,
                 cpu,
                 peer_cpu
@@ -276,10 +278,13 @@ fn transport_section(
             v["cpu_us_per_round_trip"] = serde_json::json!({"client": cpu, "peer": peer_cpu});
             if wheels == 1 {
                 transport.insert(t.name().to_string(), v);
-                let pts: Vec<(f64, f64)> = (0..=400)
+                // The exceedance curve: the fraction of round trips longer than each
+                // latency, down to one round trip in the sample (40 points a decade).
+                let decades = (h.len().max(10) as f64).log10();
+                let pts: Vec<(f64, f64)> = (0..=(40.0 * decades) as usize)
                     .map(|i| {
-                        let q = i as f64 / 400.0 * 0.9999;
-                        (h.value_at_quantile(q) as f64 / 1e3, q)
+                        let p = 10f64.powf(-(i as f64) / 40.0);
+                        (h.value_at_quantile(1.0 - p) as f64 / 1e3, p)
                     })
                     .collect();
                 curves.push(Series {

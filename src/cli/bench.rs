@@ -11,7 +11,7 @@ pub struct BenchArgs {
     /// Fewer samples (a quick look; the defaults are for reporting).
     #[arg(long)]
     pub quick: bool,
-    /// Round trips per transport (default 100 000, with --quick 10 000).
+    /// Round trips per transport (default 1 000 000, with --quick 10 000).
     #[arg(long)]
     pub steps: Option<usize>,
     /// Write the results as JSON.
@@ -91,7 +91,7 @@ fn cmd_bench(
     json: Option<&Path>,
     plot_path: Option<&Path>,
 ) -> Result<(), String> {
-    let samples = steps.unwrap_or(if quick { 10_000 } else { 100_000 });
+    let samples = steps.unwrap_or(if quick { 10_000 } else { 1_000_000 });
     if !(1_000..=100_000_000).contains(&samples) {
         return Err(format!("--steps {samples}: must be in 1000..=100000000"));
     }
@@ -135,13 +135,13 @@ fn cmd_bench(
     if let Some(p) = plot_path {
         plot::line_plot_axes(
             p,
-            "Round trip of one step message (1 wheel), cumulative distribution",
+            "Round trip of one step message (1 wheel): how often it takes longer",
             "round trip (µs, logarithmic)",
-            "fraction of round trips",
+            "fraction of round trips longer (logarithmic)",
             &report.curves,
             plot::Axes {
                 x_log: true,
-                y_log: false,
+                y_log: true,
             },
         )
         .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
