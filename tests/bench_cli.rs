@@ -68,6 +68,13 @@ fn bench_writes_the_public_json_keys_and_a_plot() {
         }
         assert_eq!(v["transport"][name]["samples"], 1000);
     }
+    // iceoryx2's own method beside the rows: as many ping-pongs as samples.
+    let a = &v["iceoryx2_anchor"];
+    assert_eq!(a["iterations"], 1000);
+    assert_eq!(a["payload_bytes"], 1);
+    let one_way = a["one_way_ns"].as_f64().unwrap();
+    assert!(one_way > 0.0 && one_way.is_finite(), "{a}");
+    assert!(a["iceoryx2_bare_half_round_trip_ns"].as_f64().unwrap() > 0.0);
     for name in ["iceoryx2_busy", "iceoryx2_spin", "iceoryx2_block"] {
         let w = &v["wait_slow_peer_1ms"][name];
         // The peer sleeps 1 ms before each answer: no round trip can be shorter.

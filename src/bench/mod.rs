@@ -2,6 +2,7 @@
 //! would otherwise pick, and the whole seed run, all measured in one run on the same payloads.
 //! Latencies go into HDR histograms (no sample vectors); every measurement warms up first.
 
+pub mod anchor;
 mod bare;
 mod messages;
 pub mod peer;

@@ -198,6 +198,7 @@ pub fn run(
     let bridge = bridge_section(quick, print)?;
     let studies = study_section(quick, print)?;
     let (transport, transport16, curves) = transport_section(samples, launcher, print)?;
+    let anchor = anchor_section(samples, &transport, print)?;
     let slow = slow_peer_section(quick, launcher, print)?;
     let waits = waits_section(quick, launcher, print)?;
     let json = serde_json::json!({
@@ -207,6 +208,7 @@ pub fn run(
         "solver": solver,
         "transport": transport,
         "transport_16_wheels": transport16,
+        "iceoryx2_anchor": anchor,
         "study": studies,
         "bridge": bridge,
         "end_to_end": {
@@ -220,6 +222,38 @@ pub fn run(
         "python_handles": python.unwrap_or(serde_json::Value::Null),
     });
     Ok(BenchReport { json, curves })
+}
+
+/// iceoryx2's own publish–subscribe latency method ([`super::anchor`]) with as many
+/// iterations as the transport rows' samples, beside the one-way halves of the bare and the
+/// protocol's busy round trips (1 wheel) of the same run.
+fn anchor_section(
+    samples: usize,
+    transport: &serde_json::Map<String, serde_json::Value>,
+    print: &mut dyn FnMut(&str),
+) -> Result<serde_json::Value, String> {
+    let a = super::anchor::run(samples as u64, 1)?;
+    let half = |name: &str| {
+        transport
+            .get(name)
+            .and_then(|v| v["p50_us"].as_f64())
+            .map_or(f64::NAN, |us| 0.5 * us * 1e3)
+    };
+    let (bare, busy) = (half("iceoryx2_bare"), half("iceoryx2_busy"));
+    print(&format!(
+        "
+iceoryx2's publish–subscribe method (two threads{} busy-waiting, two services, a 1-byte \
+         sample, {} ping-pongs): one way {:.0} ns; this run's iceoryx2_bare round trip / 2 = {bare:.0} \
+         ns (p50), iceoryx2_busy / 2 = {busy:.0} ns (p50); iceoryx2 publishes 92–326 ns one way on \
+         desktop CPUs",
+        if a.pinned { " on cores 0 and 1," } else { " (not pinned)," },
+        a.iterations,
+        a.one_way_ns
+    ));
+    let mut v = serde_json::to_value(a).map_err(|e| e.to_string())?;
+    v["iceoryx2_bare_half_round_trip_ns"] = serde_json::json!(bare);
+    v["iceoryx2_busy_half_round_trip_ns"] = serde_json::json!(busy);
+    Ok(v)
 }
 
 /// The JSON of the transports with 1 and 16 wheels, and the 1-wheel latency distributions.
