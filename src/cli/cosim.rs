@@ -35,6 +35,8 @@ pub struct ServeArgs {
     /// No session log on stderr.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub realtime: RealtimeArgs,
 }
 
 impl ServeArgs {
@@ -52,6 +54,7 @@ impl ServeArgs {
                 max + 1
             ));
         }
+        self.realtime.enter("railtrack serve", true, self.quiet)?;
         cmd_serve(
             self.scenario.as_deref(),
             &self.instance,
@@ -140,6 +143,8 @@ pub struct VehicleArgs {
     /// Override a scenario key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    #[command(flatten)]
+    pub realtime: RealtimeArgs,
 }
 
 impl VehicleArgs {
@@ -148,7 +153,60 @@ impl VehicleArgs {
     /// # Errors
     /// Its error message, printed by `main`.
     pub fn run(self) -> Result<(), String> {
+        self.realtime.enter("railtrack vehicle", false, false)?;
         cmd_vehicle(&self)
+    }
+}
+
+/// The real-time mode of the serving or stepping thread.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RealtimeArgs {
+    /// Lock memory, prefault the stack, pin the thread to `--cpu` and run it under SCHED_FIFO
+    /// at `--priority` where the process may (a one-line warning says what was refused and
+    /// why). Results are bit-identical with and without it.
+    #[arg(long)]
+    pub realtime: bool,
+    /// With --realtime: the core to pin to (default: the last core this process may use for
+    /// `serve`, the first for `vehicle`, so that the two do not share one).
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// With --realtime: the SCHED_FIFO priority, 1–99.
+    #[arg(long, default_value_t = railtrack::cosim::realtime::DEFAULT_PRIORITY, allow_negative_numbers = true)]
+    pub priority: i32,
+}
+
+impl RealtimeArgs {
+    /// Checks the options and, with --realtime, enters the mode for the calling thread (the
+    /// serving side's when `server`), printing what was refused and, unless `quiet`, what
+    /// holds.
+    ///
+    /// # Errors
+    /// --cpu or a --priority other than the default without --realtime, or out of range.
+    pub fn enter(&self, who: &str, server: bool, quiet: bool) -> Result<(), String> {
+        use railtrack::cosim::realtime::{check, enter, RealtimeOptions, DEFAULT_PRIORITY};
+        if !self.realtime {
+            if let Some(c) = self.cpu {
+                return Err(format!("--cpu {c}: needs --realtime"));
+            }
+            if self.priority != DEFAULT_PRIORITY {
+                return Err(format!("--priority {}: needs --realtime", self.priority));
+            }
+            return Ok(());
+        }
+        let opts = RealtimeOptions {
+            cpu: self.cpu,
+            server,
+            priority: self.priority,
+        };
+        check(&opts)?;
+        let report = enter(&opts);
+        for w in report.warnings() {
+            eprintln!("{who}: warning: {w}");
+        }
+        if !quiet {
+            eprintln!("{who}: {}", report.summary());
+        }
+        Ok(())
     }
 }
 

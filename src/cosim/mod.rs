@@ -15,6 +15,7 @@ pub(crate) mod legacy;
 pub mod link;
 pub mod message;
 pub mod protocol;
+pub mod realtime;
 pub mod server;
 pub mod session;
 pub mod transport;
