@@ -180,3 +180,57 @@ fn the_full_bench_coupled_cases_stay_on_their_tracks() {
         assert!(c.step_us_p50 > 0.0, "{name}");
     }
 }
+
+#[test]
+fn the_paced_loop_counts_every_period_with_and_without_realtime() {
+    let dir = std::env::temp_dir().join(format!("railtrack-paced-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, png) = (dir.join("paced.json"), dir.join("paced.png"));
+    let out = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["bench", "--paced", "2000", "--seconds", "0.25", "--json"])
+        .arg(&json)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let p = &v["paced"];
+    assert_eq!(p["hz"], 2000.0);
+    // The default deadline is a tenth of the 500 µs period.
+    assert_eq!(p["deadline_us"], 50.0);
+    for (mode, rt) in [("without_realtime", false), ("with_realtime", true)] {
+        let r = &p[mode];
+        assert_eq!(r["realtime"], rt);
+        assert_eq!(r["periods"], 500);
+        let (misses, ratio) = (
+            r["misses"].as_u64().unwrap(),
+            r["miss_ratio"].as_f64().unwrap(),
+        );
+        assert!((ratio - misses as f64 / 500.0).abs() < 1e-15);
+        for key in ["p50_us", "p99_us", "p999_us", "p9999_us", "max_us"] {
+            assert!(r["round_trip"][key].as_f64().unwrap() > 0.0, "{mode} {key}");
+            assert!(r["lateness"][key].as_f64().unwrap() > 0.0, "{mode} {key}");
+        }
+        assert_eq!(r["round_trip"]["samples"], 500);
+        let counted: u64 = r["histogram"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b[1].as_u64().unwrap())
+            .sum();
+        assert_eq!(counted, 500, "{mode}: every round trip in a bin");
+    }
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let bad = Command::new(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["bench", "--paced", "1000"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--paced needs --seconds"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

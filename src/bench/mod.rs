@@ -5,6 +5,7 @@
 pub mod anchor;
 mod bare;
 mod messages;
+pub mod paced;
 pub mod peer;
 pub mod report;
 pub mod soak;
@@ -172,7 +173,7 @@ pub fn coupled_case(s: &Scenario, speed_kmh: f64, steps: usize) -> Result<Solver
 }
 
 /// A child process killed on drop.
-struct Guard(Child);
+pub struct Guard(pub Child);
 
 impl Drop for Guard {
     fn drop(&mut self) {

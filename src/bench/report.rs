@@ -29,6 +29,22 @@ pub trait Launcher {
         sets: &[String],
         wait: crate::cosim::WaitMode,
     ) -> std::io::Result<Child>;
+    /// As [`Self::server`], in the real-time mode (`railtrack serve --realtime`; a launcher
+    /// that cannot start one refuses).
+    ///
+    /// # Errors
+    /// The process could not be started.
+    fn realtime_server(
+        &self,
+        instance: &str,
+        wait: crate::cosim::WaitMode,
+    ) -> std::io::Result<Child> {
+        let _ = (instance, wait);
+        Err(std::io::Error::new(
+            std::io::ErrorKind::Unsupported,
+            "this launcher starts no real-time server",
+        ))
+    }
 }
 
 /// Prints one solver case as a table row and adds it to the JSON map.

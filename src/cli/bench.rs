@@ -24,6 +24,17 @@ pub struct BenchArgs {
     /// resident memory of both processes per 100 000 steps.
     #[arg(long)]
     pub soak: bool,
+    /// Instead: a paced loop at HZ periods per second, a step sent at each period boundary,
+    /// without and with `--realtime` on both sides (needs --seconds).
+    #[arg(long, value_name = "HZ")]
+    pub paced: Option<f64>,
+    /// With --paced: the loop's length, s.
+    #[arg(long, value_name = "S")]
+    pub seconds: Option<f64>,
+    /// With --paced: an answer later than this after its request is a miss, µs (default: a
+    /// tenth of the period).
+    #[arg(long, value_name = "US")]
+    pub deadline_us: Option<f64>,
 }
 
 impl BenchArgs {
@@ -32,6 +43,18 @@ impl BenchArgs {
     /// # Errors
     /// Its error message, printed by `main`.
     pub fn run(self) -> Result<(), String> {
+        if let Some(hz) = self.paced {
+            return cmd_paced(
+                hz,
+                self.seconds,
+                self.deadline_us,
+                self.json.as_deref(),
+                self.plot.as_deref(),
+            );
+        }
+        if self.seconds.is_some() || self.deadline_us.is_some() {
+            return Err("--seconds and --deadline-us need --paced HZ".into());
+        }
         if self.soak {
             cmd_soak(self.steps, self.json.as_deref())
         } else {
@@ -150,6 +173,179 @@ fn cmd_bench(
     Ok(())
 }
 
+/// `railtrack bench --paced HZ --seconds S`: the paced loop without and with `--realtime`.
+fn cmd_paced(
+    hz: f64,
+    seconds: Option<f64>,
+    deadline_us: Option<f64>,
+    json: Option<&Path>,
+    plot_path: Option<&Path>,
+) -> Result<(), String> {
+    use railtrack::bench::paced::{run, PacedOptions};
+    use railtrack::bench::report::Launcher as _;
+    if !(hz.is_finite() && (1.0..=100_000.0).contains(&hz)) {
+        return Err(format!("--paced {hz}: must be in [1, 100000] Hz"));
+    }
+    let Some(seconds) = seconds else {
+        return Err("--paced needs --seconds S (the loop's length)".into());
+    };
+    if !(seconds.is_finite() && seconds > 0.0 && seconds * hz <= 1e8) {
+        return Err(format!(
+            "--seconds {seconds}: must be > 0 and give at most 10⁸ periods at {hz} Hz"
+        ));
+    }
+    let period_us = 1e6 / hz;
+    let deadline = deadline_us.unwrap_or(0.1 * period_us);
+    if !(deadline.is_finite() && deadline > 0.0 && deadline <= period_us) {
+        return Err(format!(
+            "--deadline-us {deadline}: must be in (0, {period_us}] µs (the period)"
+        ));
+    }
+    let opts = PacedOptions {
+        hz,
+        seconds,
+        deadline_us: deadline,
+    };
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
+    out!("paced loop: {hz} Hz for {seconds} s, one step of the seed track a period, a miss is an answer later than {deadline} µs after its request");
+    out!(
+        "{:<14} {:>9} {:>8} {:>10} {:>9} {:>9} {:>10} {:>10} {:>9} {:>11} {:>11}",
+        "mode",
+        "periods",
+        "misses",
+        "miss ratio",
+        "rt p50",
+        "rt p99",
+        "rt p99.9",
+        "rt p99.99",
+        "rt max",
+        "late p99.9",
+        "late max"
+    );
+    let mut results = Vec::new();
+    for realtime in [false, true] {
+        let instance = format!("bench-paced-{}-{realtime}", std::process::id());
+        // Busy: the fastest answer (under SCHED_FIFO it meets the kernel's real-time
+        // throttling, which the output states).
+        let wait = railtrack::cosim::WaitMode::Busy;
+        let child = if realtime {
+            launcher.realtime_server(&instance, wait)
+        } else {
+            launcher.server(&instance, &[], wait)
+        }
+        .map_err(|e| format!("cannot start the server: {e}"))?;
+        let _guard = railtrack::bench::Guard(child);
+        // The client's real-time mode is that of a thread of its own.
+        let r = std::thread::scope(|s| s.spawn(|| run(&instance, &opts, realtime)).join())
+            .map_err(|_| "the paced client panicked".to_string())??;
+        let (a, l) = (&r.round_trip, &r.lateness);
+        out!(
+            "{:<14} {:>9} {:>8} {:>10.2e} {:>9.2} {:>9.2} {:>10.2} {:>10.2} {:>9.1} {:>11.2} {:>11.1}",
+            if realtime { "--realtime" } else { "plain" },
+            r.periods, r.misses, r.miss_ratio, a.p50_us, a.p99_us, a.p999_us, a.p9999_us,
+            a.max_us, l.p999_us, l.max_us
+        );
+        if !r.client_mode.is_empty() {
+            out!("  client {}", r.client_mode);
+        }
+        results.push(r);
+    }
+    out!("(round trip and lateness in µs; lateness: how late a request left after its period boundary)");
+    if let Some(rt) = rt_throttle() {
+        out!("{rt}");
+    }
+    let v = serde_json::json!({
+        "paced": {
+            "hz": hz,
+            "seconds": seconds,
+            "deadline_us": deadline,
+            "without_realtime": results[0],
+            "with_realtime": results[1],
+        }
+    });
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
+    if let Some(p) = plot_path {
+        paced_plot(p, &results, deadline, hz)?;
+        out!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// The kernel's throttling of real-time threads, when it is on: a busy-waiting `SCHED_FIFO`
+/// side is stopped for the rest of each period once it has run its share.
+fn rt_throttle() -> Option<String> {
+    let read = |f: &str| {
+        std::fs::read_to_string(format!("/proc/sys/kernel/{f}"))
+            .ok()?
+            .trim()
+            .parse::<i64>()
+            .ok()
+    };
+    let (runtime, period) = (read("sched_rt_runtime_us")?, read("sched_rt_period_us")?);
+    (runtime >= 0 && runtime < period).then(|| {
+        format!(
+            "kernel.sched_rt_runtime_us = {runtime} of sched_rt_period_us = {period}: a \
+             SCHED_FIFO thread that busy-waits is stopped for {} ms of every {} ms once it has \
+             run its share (a rig sets it to -1, or blocks instead of busy-waiting)",
+            (period - runtime) / 1000,
+            period / 1000
+        )
+    })
+}
+
+/// The paced loops' round-trip histograms, counts on a logarithmic axis, with the deadline.
+fn paced_plot(
+    p: &Path,
+    results: &[railtrack::bench::paced::PacedResult],
+    deadline_us: f64,
+    hz: f64,
+) -> Result<(), String> {
+    let mut series: Vec<plot::Series> = results
+        .iter()
+        .map(|r| plot::Series {
+            label: if r.realtime {
+                format!("--realtime: {} misses of {}", r.misses, r.periods)
+            } else {
+                format!("plain: {} misses of {}", r.misses, r.periods)
+            },
+            // An empty bin at 0.5, below the axis's 1, so that the line shows it.
+            points: r
+                .histogram
+                .iter()
+                .map(|&(x, n)| (x, if n == 0 { 0.5 } else { n as f64 }))
+                .collect(),
+        })
+        .collect();
+    let top = results
+        .iter()
+        .flat_map(|r| r.histogram.iter().map(|h| h.1))
+        .max()
+        .unwrap_or(1) as f64;
+    series.push(plot::Series {
+        label: format!("deadline {deadline_us} µs"),
+        points: vec![(deadline_us, 0.5), (deadline_us, top)],
+    });
+    plot::line_plot_axes(
+        p,
+        &format!("Paced loop at {hz} Hz: round trips per quarter decade"),
+        "round trip (µs, logarithmic; a bin's upper edge)",
+        "round trips in the bin (logarithmic; 0.5: none)",
+        &series,
+        plot::Axes {
+            x_log: true,
+            y_log: true,
+        },
+    )
+    .map_err(|e| format!("cannot write {}: {e}", p.display()))
+}
+
 /// The 1, 5 and 15 minute load averages (`/proc/loadavg`; `None` where there is none).
 fn load_average() -> Option<[f64; 3]> {
     let text = std::fs::read_to_string("/proc/loadavg").ok()?;
@@ -168,6 +364,26 @@ impl railtrack::bench::report::Launcher for SelfLauncher {
     ) -> std::io::Result<std::process::Child> {
         std::process::Command::new(&self.0)
             .args(["bench-peer", transport.name(), endpoint])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+    }
+
+    fn realtime_server(
+        &self,
+        instance: &str,
+        wait: railtrack::cosim::WaitMode,
+    ) -> std::io::Result<std::process::Child> {
+        std::process::Command::new(&self.0)
+            .args([
+                "serve",
+                "--quiet",
+                "--realtime",
+                "--instance",
+                instance,
+                "--wait",
+                wait.name(),
+            ])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::inherit())
             .spawn()
