@@ -32,7 +32,7 @@
 extern "C" {
 #endif
 
-#define RAILTRACK_ABI_VERSION 6
+#define RAILTRACK_ABI_VERSION 7
 
 #define RAILTRACK_OK 0
 #define RAILTRACK_ERR_ARGUMENT (-1)
@@ -229,6 +229,17 @@ int railtrack_get_lateral(railtrack_t *h, const railtrack_lateral_outputs *outpu
  * be NULL); *n_rows (may be NULL) receives the number of probes. A track without a bridge deck
  * or a slab (or without probes): RAILTRACK_ERR_UNSUPPORTED. */
 int railtrack_get_structure(railtrack_t *h, double *rows, uint32_t capacity, uint32_t *n_rows);
+
+/* ABI 7: puts the calling thread (a client's stepping thread) into the real-time mode of
+ * `railtrack vehicle --realtime`: memory locked (mlockall), stack prefaulted, pinned to cpu (-1:
+ * the first core this process may use) and under SCHED_FIFO at priority (1-99). *granted (may be
+ * NULL) receives the RAILTRACK_REALTIME_* bits of what holds; what the host refused is in
+ * railtrack_last_error (empty when all holds). A core outside the process's set or a priority
+ * outside 1-99: RAILTRACK_ERR_ARGUMENT, nothing done. Results never depend on it. */
+#define RAILTRACK_REALTIME_LOCKED 1u
+#define RAILTRACK_REALTIME_PINNED 2u
+#define RAILTRACK_REALTIME_FIFO 4u
+int railtrack_realtime(int32_t cpu, int32_t priority, uint32_t *granted);
 
 /* Embedded handles: the complete state into buf[cap]; *len receives its size (with a NULL or
  * too small buf: RAILTRACK_ERR_BUFFER and the size needed). Client handles:

@@ -129,6 +129,14 @@ int main(void) {
     /* a bad instance name is the caller's argument, not a transport failure */
     railtrack_t *c = NULL;
     if (railtrack_open_client("no spaces allowed", 0.1, &c) != RAILTRACK_ERR_ARGUMENT) return 29;
+    /* the real-time mode of this thread: a bad priority is refused, nothing done */
+    uint32_t g = 99;
+    if (railtrack_realtime(-1, 200, &g) != RAILTRACK_ERR_ARGUMENT || g != 99) return 30;
+    railtrack_last_error(msg, sizeof msg);
+    printf("realtime refused: %s\n", msg);
+    if (railtrack_realtime(-1, 10, &g) != RAILTRACK_OK) return 31;
+    railtrack_last_error(msg, sizeof msg);
+    printf("realtime granted %u [%s]\n", g, msg);
     return 0;
 }
 "#,
@@ -152,6 +160,17 @@ int main(void) {
         std::mem::size_of::<StepOutputs>(),
         std::mem::size_of::<LateralOutputs>()
     );
+    assert!(
+        text.contains("realtime refused: priority = 200: must be in [1, 99] (SCHED_FIFO)"),
+        "{text}"
+    );
+    let granted = text
+        .lines()
+        .find_map(|l| l.strip_prefix("realtime granted "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|g| g.parse::<u32>().ok())
+        .unwrap();
+    assert!(granted <= 7, "{granted}");
     assert_eq!(lines.next().unwrap(), expected);
     let bad = lines.next().unwrap();
     assert!(

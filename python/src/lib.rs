@@ -743,6 +743,35 @@ fn study_finish(py: Python<'_>, source_json: &str, out: &str, plots: bool) -> Py
     })
 }
 
+/// The calling thread's real-time mode (`railtrack vehicle --realtime`): `(locked, pinned
+/// core or None, FIFO priority or None, [what the host refused])`.
+#[pyfunction]
+#[pyo3(signature = (cpu=None, priority=railtrack::cosim::realtime::DEFAULT_PRIORITY))]
+fn enter_realtime(
+    cpu: Option<usize>,
+    priority: i32,
+) -> PyResult<(bool, Option<usize>, Option<i32>, Vec<String>)> {
+    use railtrack::cosim::realtime::{check, enter, RealtimeOptions};
+    let opts = RealtimeOptions {
+        cpu,
+        server: false,
+        priority,
+    };
+    check(&opts).map_err(|e| {
+        PyValueError::new_err(
+            e.replace("--cpu", "cpu =")
+                .replace("--priority", "priority ="),
+        )
+    })?;
+    let r = enter(&opts);
+    Ok((
+        r.locked.is_ok(),
+        r.pinned.as_ref().ok().copied(),
+        r.fifo.as_ref().ok().copied(),
+        r.warnings(),
+    ))
+}
+
 // ---- Settlement (`railtrack.settle`) ----
 
 /// The settlement last built in this process, by its source JSON.
@@ -880,6 +909,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_toml, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(enter_realtime, m)?)?;
     m.add_function(wrap_pyfunction!(settle_source, m)?)?;
     m.add_function(wrap_pyfunction!(settle_job, m)?)?;
     m.add_function(wrap_pyfunction!(settle_run, m)?)?;

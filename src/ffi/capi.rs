@@ -26,8 +26,16 @@ use crate::track::{Coupling, StepOutput};
 /// `railtrack_integrator_info` carries generalized-α's `alpha_m`, `alpha_f`. 4: the step outputs
 /// end with `rail_irregularity_end_m` (the rail's irregularity at `x_end_m`). 5: the 3-D track:
 /// `railtrack_set_lateral` and `railtrack_get_lateral` (the other calls and records unchanged).
-/// 6: bridges and slab track: `railtrack_get_structure`.
-pub const ABI_VERSION: u32 = 6;
+/// 6: bridges and slab track: `railtrack_get_structure`. 7: `railtrack_realtime`, the calling
+/// thread's real-time mode.
+pub const ABI_VERSION: u32 = 7;
+
+/// `railtrack_realtime`: the memory was locked.
+pub const RAILTRACK_REALTIME_LOCKED: u32 = 1;
+/// `railtrack_realtime`: the thread was pinned to its core.
+pub const RAILTRACK_REALTIME_PINNED: u32 = 2;
+/// `railtrack_realtime`: the thread runs under `SCHED_FIFO`.
+pub const RAILTRACK_REALTIME_FIFO: u32 = 4;
 
 /// Success.
 pub const RAILTRACK_OK: c_int = 0;
@@ -163,6 +171,45 @@ pub extern "C" fn railtrack_abi_version() -> u32 {
 #[no_mangle]
 pub extern "C" fn railtrack_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
+}
+
+/// Puts the calling thread (a client's stepping thread) into the real-time mode of `railtrack
+/// vehicle --realtime` ([`crate::cosim::realtime`]): memory locked, stack prefaulted, pinned to
+/// `cpu` (−1: the first core this process may use) and under `SCHED_FIFO` at `priority`
+/// (1–99). `*granted` (may be NULL) receives the `RAILTRACK_REALTIME_*` bits of what holds;
+/// what the host refused is in `railtrack_last_error` (empty when all holds). A core outside
+/// the process's set or a priority outside 1–99: `RAILTRACK_ERR_ARGUMENT`, nothing done.
+#[no_mangle]
+pub unsafe extern "C" fn railtrack_realtime(cpu: i32, priority: i32, granted: *mut u32) -> c_int {
+    use crate::cosim::realtime::{check, enter, RealtimeOptions};
+    let opts = RealtimeOptions {
+        cpu: usize::try_from(cpu).ok(),
+        server: false,
+        priority,
+    };
+    if cpu < -1 {
+        set_error(format!(
+            "cpu = {cpu}: must be -1 (the first core) or a core index"
+        ));
+        return RAILTRACK_ERR_ARGUMENT;
+    }
+    if let Err(e) = check(&opts) {
+        set_error(
+            e.replace("--cpu", "cpu =")
+                .replace("--priority", "priority ="),
+        );
+        return RAILTRACK_ERR_ARGUMENT;
+    }
+    let r = enter(&opts);
+    let bits = u32::from(r.locked.is_ok()) * RAILTRACK_REALTIME_LOCKED
+        + u32::from(r.pinned.is_ok()) * RAILTRACK_REALTIME_PINNED
+        + u32::from(r.fifo.is_ok()) * RAILTRACK_REALTIME_FIFO;
+    set_error(r.warnings().join("; "));
+    if !granted.is_null() {
+        // SAFETY: a non-null `granted` points to a writable u32 (the header's contract).
+        unsafe { *granted = bits };
+    }
+    RAILTRACK_OK
 }
 
 /// Copies the last error of this thread into `buf` (NUL-terminated, truncated to `len`) and

@@ -43,6 +43,7 @@ __all__ = [
     "run",
     "sweep",
     "settle",
+    "enter_realtime",
     "static",
     "receptance",
     "Track",
@@ -525,3 +526,14 @@ class Client(_Handle):
     def shutdown(self) -> None:
         """Asks the server to stop."""
         _wrap(self._h.shutdown)
+
+
+def enter_realtime(cpu: Optional[int] = None, priority: int = 80) -> Dict[str, object]:
+    """Puts the calling thread (the one that steps a `Client`) into the real-time mode of
+    `railtrack vehicle --realtime`: memory locked, stack prefaulted, pinned to `cpu` (default:
+    the first core this process may use) and under SCHED_FIFO at `priority` (1-99). Returns what
+    holds (`locked`, `pinned`, `fifo`) and `refused`: what the host refused and why. Raises
+    `ValueError` for a core outside the process's set or a priority outside 1-99. Results never
+    depend on it."""
+    locked, pinned, fifo, refused = _native.enter_realtime(cpu, int(priority))
+    return {"locked": locked, "pinned": pinned, "fifo": fifo, "refused": refused}
