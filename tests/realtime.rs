@@ -84,3 +84,64 @@ fn realtime_options_are_checked_by_name() {
         assert!(err.contains(want), "{args:?}: {err}");
     }
 }
+
+/// A program on the PATH, if there is one.
+fn on_path(name: &str) -> Option<std::path::PathBuf> {
+    std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(name))
+            .find(|f| f.is_file())
+    })
+}
+
+#[test]
+fn refused_privileges_give_a_warning_and_the_server_serves_on() {
+    // The server without CAP_SYS_NICE and CAP_IPC_LOCK (dropped from the bounding set before
+    // exec), with RLIMIT_RTPRIO 0 and 64 KiB of RLIMIT_MEMLOCK: mlockall and SCHED_FIFO are
+    // refused, as for an unprivileged user.
+    let (Some(setpriv), Some(prlimit)) = (on_path("setpriv"), on_path("prlimit")) else {
+        eprintln!(
+            "SKIPPED: refused privileges: setpriv and prlimit (util-linux) are not on the PATH"
+        );
+        return;
+    };
+    let name = format!("test-{}-rt-refused", std::process::id());
+    let mut cmd = Command::new(prlimit);
+    cmd.args(["--rtprio=0", "--memlock=65536"])
+        .arg(setpriv)
+        .args([
+            "--bounding-set",
+            "-sys_nice,-ipc_lock",
+            "--inh-caps",
+            "-sys_nice,-ipc_lock",
+        ])
+        .arg(env!("CARGO_BIN_EXE_railtrack"))
+        .args(["serve", "--instance", &name, "--realtime"]);
+    let server = common::LoggedChild::spawn(cmd);
+    for want in [
+        "warning: --realtime: memory not locked: mlockall",
+        "warning: --realtime: not under SCHED_FIFO: sched_setscheduler",
+    ] {
+        assert!(
+            server.expect_log(want, Duration::from_secs(20)).is_some(),
+            "no warning {want:?}"
+        );
+    }
+    // It serves on: a vehicle runs against it.
+    let out = std::env::temp_dir().join(format!("{name}.csv"));
+    let status = bin()
+        .args([
+            "vehicle",
+            "--instance",
+            &name,
+            "--shutdown",
+            "--timeout",
+            "20",
+        ])
+        .args(["--set", "solver.duration_s=0.01", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let _ = std::fs::remove_file(&out);
+}

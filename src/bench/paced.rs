@@ -82,6 +82,50 @@ fn clock_base() -> (Instant, libc::timespec) {
     (now, ts)
 }
 
+/// Where the wheel starts, m, and its load, N.
+const X0_M: f64 = 15.0;
+const LOAD_N: f64 = 84.2e3;
+
+/// A session of one wheel at `x0` in force coupling on the server at `instance`: the client,
+/// the server's Δt and the scheme's collocation fraction.
+fn start(instance: &str, x0: f64) -> Result<(Client, f64, f64), String> {
+    let mut c = Client::builder()
+        .instance(instance)
+        .wait(WaitMode::Busy)
+        .connect_timeout(Duration::from_secs(20))
+        .connect()
+        .map_err(|e| e.to_string())?;
+    let s = crate::scenario::Scenario::paper2016();
+    let dt = s.solver.dt_s;
+    let theta = s.solver.integrator().coefficients(dt).collocation;
+    let wheels = [WheelSetup {
+        x_m: x0,
+        static_load_n: LOAD_N,
+        radius_m: 0.46,
+        ..WheelSetup::default()
+    }];
+    c.start(
+        dt,
+        &SessionSetup {
+            wheels: &wheels,
+            coupling: Coupling::Force,
+            law: None,
+            next_x_m: None,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    Ok((c, dt, theta))
+}
+
+/// Every bin from the first to the last one that holds a round trip: `(upper edge µs, count)`.
+fn bin_rows(bins: &[u64]) -> Vec<(f64, u64)> {
+    let first = bins.iter().position(|&n| n > 0).unwrap_or(0);
+    let last = bins.iter().rposition(|&n| n > 0).unwrap_or(0);
+    (first..=last)
+        .map(|i| (0.1 * 10f64.powf((i + 1) as f64 / 4.0), bins[i]))
+        .collect()
+}
+
 /// Runs the loop against a server at `instance` (already started; the client waits for it).
 ///
 /// # Errors
@@ -97,36 +141,11 @@ pub fn run(instance: &str, opts: &PacedOptions, realtime: bool) -> Result<PacedR
     } else {
         String::new()
     };
-    let mut c = Client::builder()
-        .instance(instance)
-        .wait(WaitMode::Busy)
-        .connect_timeout(Duration::from_secs(20))
-        .connect()
-        .map_err(|e| e.to_string())?;
-    let s = crate::scenario::Scenario::paper2016();
-    let dt = s.solver.dt_s;
-    let theta = s.solver.integrator().coefficients(dt).collocation;
+    let (mut c, dt, theta) = start(instance, X0_M)?;
     let periods = (opts.hz * opts.seconds).round().max(1.0) as u64;
     // The wheel rolls over 150 m of the track at most, 8.3 mm a step (300 km/h) at the most.
     let dx = (150.0 / periods as f64).min(300.0 / 3.6 * dt);
-    let x0 = 15.0;
-    let load = 84.2e3;
-    let wheels = [WheelSetup {
-        x_m: x0,
-        static_load_n: load,
-        radius_m: 0.46,
-        ..WheelSetup::default()
-    }];
-    c.start(
-        dt,
-        &SessionSetup {
-            wheels: &wheels,
-            coupling: Coupling::Force,
-            law: None,
-            next_x_m: None,
-        },
-    )
-    .map_err(|e| e.to_string())?;
+    let (x0, load) = (X0_M, LOAD_N);
     let (mut rt, mut late) = (histogram(), histogram());
     let mut bins = vec![0_u64; 64];
     let mut misses = 0;
@@ -183,13 +202,24 @@ pub fn run(instance: &str, opts: &PacedOptions, realtime: bool) -> Result<PacedR
         miss_ratio: misses as f64 / periods as f64,
         round_trip: latency(&rt),
         lateness: latency(&late),
-        histogram: {
-            // Every bin from the first to the last one that holds a round trip.
-            let first = bins.iter().position(|&n| n > 0).unwrap_or(0);
-            let last = bins.iter().rposition(|&n| n > 0).unwrap_or(0);
-            (first..=last)
-                .map(|i| (0.1 * 10f64.powf((i + 1) as f64 / 4.0), bins[i]))
-                .collect()
-        },
+        histogram: bin_rows(&bins),
     })
+}
+
+/// The host's own scheduling jitter: a loop that does nothing but read the clock for `seconds`,
+/// the gaps between consecutive reads (µs). What it sees, a paced loop on this host cannot beat.
+#[must_use]
+pub fn clock_jitter(seconds: f64) -> Latency {
+    let mut h = histogram();
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut last = Instant::now();
+    loop {
+        let now = Instant::now();
+        let _ = h.record(((now - last).as_nanos() as u64).max(1));
+        last = now;
+        if now >= end {
+            break;
+        }
+    }
+    latency(&h)
 }

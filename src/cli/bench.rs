@@ -181,8 +181,7 @@ fn cmd_paced(
     json: Option<&Path>,
     plot_path: Option<&Path>,
 ) -> Result<(), String> {
-    use railtrack::bench::paced::{run, PacedOptions};
-    use railtrack::bench::report::Launcher as _;
+    use railtrack::bench::paced::PacedOptions;
     if !(hz.is_finite() && (1.0..=100_000.0).contains(&hz)) {
         return Err(format!("--paced {hz}: must be in [1, 100000] Hz"));
     }
@@ -206,8 +205,48 @@ fn cmd_paced(
         seconds,
         deadline_us: deadline,
     };
-    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
     out!("paced loop: {hz} Hz for {seconds} s, one step of the seed track a period, a miss is an answer later than {deadline} µs after its request");
+    let results = paced_runs(&opts)?;
+    out!("(round trip and lateness in µs; lateness: how late a request left after its period boundary)");
+    let jitter = railtrack::bench::paced::clock_jitter(1.0);
+    out!(
+        "the host's own jitter: a loop that only reads the clock for 1 s saw gaps of p99.99 {:.2} µs, max {:.1} µs",
+        jitter.p9999_us, jitter.max_us
+    );
+    if let Some(rt) = rt_throttle() {
+        out!("{rt}");
+    }
+    let v = serde_json::json!({
+        "paced": {
+            "hz": hz,
+            "seconds": seconds,
+            "deadline_us": deadline,
+            "without_realtime": results[0],
+            "with_realtime": results[1],
+            "clock_jitter": jitter,
+        }
+    });
+    if let Some(p) = json {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        out!("wrote {}", p.display());
+    }
+    if let Some(p) = plot_path {
+        paced_plot(p, &results, deadline, hz)?;
+        out!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// The paced loop without and with `--realtime` on both sides, each row printed as it ends.
+fn paced_runs(
+    opts: &railtrack::bench::paced::PacedOptions,
+) -> Result<Vec<railtrack::bench::paced::PacedResult>, String> {
+    use railtrack::bench::report::Launcher as _;
+    let launcher = SelfLauncher(std::env::current_exe().map_err(|e| e.to_string())?);
     out!(
         "{:<14} {:>9} {:>8} {:>10} {:>9} {:>9} {:>10} {:>10} {:>9} {:>11} {:>11}",
         "mode",
@@ -236,8 +275,11 @@ fn cmd_paced(
         .map_err(|e| format!("cannot start the server: {e}"))?;
         let _guard = railtrack::bench::Guard(child);
         // The client's real-time mode is that of a thread of its own.
-        let r = std::thread::scope(|s| s.spawn(|| run(&instance, &opts, realtime)).join())
-            .map_err(|_| "the paced client panicked".to_string())??;
+        let r = std::thread::scope(|s| {
+            s.spawn(|| railtrack::bench::paced::run(&instance, opts, realtime))
+                .join()
+        })
+        .map_err(|_| "the paced client panicked".to_string())??;
         let (a, l) = (&r.round_trip, &r.lateness);
         out!(
             "{:<14} {:>9} {:>8} {:>10.2e} {:>9.2} {:>9.2} {:>10.2} {:>10.2} {:>9.1} {:>11.2} {:>11.1}",
@@ -250,32 +292,7 @@ fn cmd_paced(
         }
         results.push(r);
     }
-    out!("(round trip and lateness in µs; lateness: how late a request left after its period boundary)");
-    if let Some(rt) = rt_throttle() {
-        out!("{rt}");
-    }
-    let v = serde_json::json!({
-        "paced": {
-            "hz": hz,
-            "seconds": seconds,
-            "deadline_us": deadline,
-            "without_realtime": results[0],
-            "with_realtime": results[1],
-        }
-    });
-    if let Some(p) = json {
-        std::fs::write(
-            p,
-            serde_json::to_string_pretty(&v).unwrap_or_default() + "\n",
-        )
-        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
-        out!("wrote {}", p.display());
-    }
-    if let Some(p) = plot_path {
-        paced_plot(p, &results, deadline, hz)?;
-        out!("wrote {}", p.display());
-    }
-    Ok(())
+    Ok(results)
 }
 
 /// The kernel's throttling of real-time threads, when it is on: a busy-waiting `SCHED_FIFO`
