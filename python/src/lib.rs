@@ -69,9 +69,10 @@ fn run<'py>(
     let sc = scenario(text, name, &sets)?;
     let speeds = speeds.unwrap_or_else(|| sc.run.speeds_kmh.clone());
     for &v in &speeds {
-        if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
+        let max = railtrack::scenario::MAX_SPEED_KMH;
+        if !(v.is_finite() && v > 0.0 && v <= max) {
             return Err(PyValueError::new_err(format!(
-                "speeds: {v} km/h: must be in (0, 1000] km/h"
+                "speeds: {v} km/h: must be in (0, {max}] km/h"
             )));
         }
     }

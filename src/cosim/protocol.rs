@@ -173,21 +173,9 @@ pub mod status {
     pub const MALFORMED: i32 = 13;
 }
 
-/// Integrator codes (`SessionInfo::integrator`, `Response::integrator`).
-pub mod integrator {
-    /// Wilson-θ: loads and contact at `t + θΔt`, linear acceleration over θΔt.
-    pub const WILSON_THETA: u32 = 1;
-    /// Newmark, average acceleration (β = 1/4, γ = 1/2).
-    pub const NEWMARK: u32 = 2;
-    /// HHT-α (`alpha_f` = −α, `alpha_m` = 0).
-    pub const HHT: u32 = 3;
-    /// Generalized-α, Chung–Hulbert form (`alpha_m`, `alpha_f` of ρ∞).
-    pub const GENERALIZED_ALPHA: u32 = 4;
-    /// Generalized-α, Arnold–Brüls form (Exudyn's): the same coefficients, displacements,
-    /// velocities and forces as [`GENERALIZED_ALPHA`]; the rail accelerations reported are
-    /// those at the step's end.
-    pub const GENERALIZED_ALPHA_AB: u32 = 5;
-}
+/// Integrator codes (`SessionInfo::integrator`, `Response::integrator`): the track's
+/// [`crate::track::integrator_code`].
+pub use crate::track::integrator_code as integrator;
 
 /// The element of every message: 8 bytes (a message is a slice `[Word]`, 8-byte aligned, of
 /// the length its [`MessageHeader`] announces).

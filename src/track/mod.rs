@@ -20,8 +20,8 @@ pub mod system;
 
 pub use local::{two_rail_parts, LocalTrack, ModalTrack, Probe};
 pub use session::{
-    Coupling, IntegratorInfo, ProbeAnswer, SessionSetup, StepError, StepErrorKind, StepInput,
-    StepOutput, TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
+    integrator_code, Coupling, IntegratorInfo, ProbeAnswer, SessionSetup, StepError, StepErrorKind,
+    StepInput, StepOutput, TrackSession, TrackSessionSnapshot, WheelAnswer, WheelSetup, WheelStep,
 };
 pub use system::{TrackError, TrackState, TrackStepper, TrackSystem};
 

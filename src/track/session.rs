@@ -120,11 +120,12 @@ impl IntegratorInfo {
         alpha_m: f64,
         alpha_f: f64,
     ) -> Option<Self> {
+        use integrator_code as c;
         let kind = match code {
-            1 => IntegratorKind::WilsonTheta,
-            2 => IntegratorKind::Newmark,
-            3 => IntegratorKind::Hht,
-            4 | 5 => IntegratorKind::GeneralizedAlpha,
+            c::WILSON_THETA => IntegratorKind::WilsonTheta,
+            c::NEWMARK => IntegratorKind::Newmark,
+            c::HHT => IntegratorKind::Hht,
+            c::GENERALIZED_ALPHA | c::GENERALIZED_ALPHA_AB => IntegratorKind::GeneralizedAlpha,
             _ => return None,
         };
         Some(Self {
@@ -139,7 +140,7 @@ impl IntegratorInfo {
             },
             alpha_m,
             alpha_f,
-            arnold_bruls: code == 5,
+            arnold_bruls: code == c::GENERALIZED_ALPHA_AB,
         })
     }
 
@@ -147,14 +148,31 @@ impl IntegratorInfo {
     /// 4 generalized-α (Chung–Hulbert), 5 generalized-α (Arnold–Brüls).
     #[must_use]
     pub fn code(&self) -> u32 {
+        use integrator_code as c;
         match self.kind {
-            IntegratorKind::WilsonTheta => 1,
-            IntegratorKind::Newmark => 2,
-            IntegratorKind::Hht => 3,
-            IntegratorKind::GeneralizedAlpha if self.arnold_bruls => 5,
-            IntegratorKind::GeneralizedAlpha => 4,
+            IntegratorKind::WilsonTheta => c::WILSON_THETA,
+            IntegratorKind::Newmark => c::NEWMARK,
+            IntegratorKind::Hht => c::HHT,
+            IntegratorKind::GeneralizedAlpha if self.arnold_bruls => c::GENERALIZED_ALPHA_AB,
+            IntegratorKind::GeneralizedAlpha => c::GENERALIZED_ALPHA,
         }
     }
+}
+
+/// The integrator codes of the C ABI and the protocol ([`IntegratorInfo::code`]).
+pub mod integrator_code {
+    /// Wilson-θ: loads and contact at `t + θΔt`, linear acceleration over θΔt.
+    pub const WILSON_THETA: u32 = 1;
+    /// Newmark, average acceleration (β = 1/4, γ = 1/2).
+    pub const NEWMARK: u32 = 2;
+    /// HHT-α (`alpha_f` = −α, `alpha_m` = 0).
+    pub const HHT: u32 = 3;
+    /// Generalized-α, Chung–Hulbert form (`alpha_m`, `alpha_f` of ρ∞).
+    pub const GENERALIZED_ALPHA: u32 = 4;
+    /// Generalized-α, Arnold–Brüls form (Exudyn's): the same coefficients, displacements,
+    /// velocities and forces as [`GENERALIZED_ALPHA`](self::GENERALIZED_ALPHA); the rail accelerations reported are
+    /// those at the step's end.
+    pub const GENERALIZED_ALPHA_AB: u32 = 5;
 }
 
 /// One wheel of a session as it starts.
