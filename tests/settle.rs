@@ -239,3 +239,75 @@ fn li_selig_and_sato_run_the_loop_monotonically() {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+#[test]
+fn a_settle_process_killed_with_sigkill_resumes_to_the_same_files() {
+    // The command line, killed (SIGKILL) once its state holds a few cycles, then resumed.
+    let dir = out_dir("sigkill-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("s.toml");
+    std::fs::write(&file, text(true, 300.0, 50.0)).unwrap();
+    let run = |out: &Path, resume: bool| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_railtrack"));
+        c.args(["settle", "--quiet", "--no-plots", "--workers", "2", "--out"])
+            .arg(out)
+            .arg(&file);
+        if resume {
+            c.arg("--resume");
+        }
+        c
+    };
+    let whole = dir.join("whole");
+    assert!(run(&whole, false).output().unwrap().status.success());
+    let killed = dir.join("killed");
+    let mut child = run(&killed, false)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = killed.join("state.json");
+    let t0 = std::time::Instant::now();
+    loop {
+        let cycles = std::fs::read_to_string(&state)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["cycle"].as_u64())
+            .unwrap_or(0);
+        if cycles >= 3 || t0.elapsed().as_secs() > 60 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let day = std::fs::read_to_string(&state)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["day"].as_f64())
+        .unwrap_or(0.0);
+    assert!(day > 0.0 && day < 300.0, "killed at day {day}: not mid-run");
+    assert!(run(&killed, true).output().unwrap().status.success());
+    for f in ["settlement.csv", "settle_summary.json"] {
+        let (a, b) = (
+            std::fs::read_to_string(whole.join(f)).unwrap(),
+            std::fs::read_to_string(killed.join(f)).unwrap(),
+        );
+        if f == "settlement.csv" {
+            assert_eq!(a, b, "{f}");
+        } else {
+            // The summary's settlement and history agree; its wall times do not.
+            let (va, vb): (serde_json::Value, serde_json::Value) = (
+                serde_json::from_str(&a).unwrap(),
+                serde_json::from_str(&b).unwrap(),
+            );
+            for k in [
+                "settlement_m",
+                "history",
+                "max_settlement_m",
+                "cumulative_axles",
+            ] {
+                assert_eq!(va[k], vb[k], "{f}: {k}");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
