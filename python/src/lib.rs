@@ -7,7 +7,7 @@
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyByteArray, PyBytes, PyDict};
 
 use railtrack::cosim::{TransportConfig, WaitMode};
 use railtrack::ffi::{HandleError, HandleErrorKind, TrackHandle};
@@ -249,6 +249,8 @@ fn receptance<'py>(
 #[pyclass(unsendable)]
 struct Handle {
     h: Option<TrackHandle>,
+    /// `step_raw`'s input values, sized on the first call.
+    scratch: Vec<f64>,
 }
 
 /// Per-wheel fields of `step_raw`'s answer, each a block of n values: contact force,
@@ -349,7 +351,10 @@ impl Handle {
     fn embedded(text: Option<&str>) -> PyResult<Self> {
         let sc = scenario(text, "scenario", &[])?;
         let h = TrackHandle::embedded(&sc).map_err(py_err)?;
-        Ok(Self { h: Some(h) })
+        Ok(Self {
+            h: Some(h),
+            scratch: Vec::new(),
+        })
     }
 
     /// A client of `railtrack serve --instance <instance>`; `wait` 0 busy, 1 spin then block,
@@ -390,6 +395,7 @@ impl Handle {
         }
         Ok(Self {
             h: Some(h.map_err(py_err)?),
+            scratch: Vec::new(),
         })
     }
 
@@ -498,42 +504,41 @@ impl Handle {
         answer(py, o)
     }
 
-    /// One step on numpy memory, allocating nothing (`_Handle.step_fast`): reads `x_m`,
-    /// `x_end_m`, `input`, `irregularity_m` and `next_x_m` (n values each) from the float64
-    /// array at address `inp` (`inp_len = 5 n` values) and writes the answer into the float64
-    /// array at address `out` (`out_len` values, [`FAST_FIELDS`] per wheel, then the two
+    /// One step on the package's own buffers, allocating nothing (`_Handle.step_fast`):
+    /// reads `x_m`, `x_end_m`, `input`, `irregularity_m` and `next_x_m` (n values each) from
+    /// the float64 values of the bytearray `inp` (5 n values) and writes the answer into the
+    /// float64 values of the bytearray `out` ([`FAST_FIELDS`] per wheel, then the two
     /// compliances, then 8 values per probe). Returns whether the next step was prepared.
-    ///
-    /// The caller (the package's Python layer, which owns both arrays and keeps them alive)
-    /// passes the addresses of C-contiguous, aligned float64 arrays of these lengths.
-    #[pyo3(signature = (inp, inp_len, out, out_len, with_irregularity, with_next, tentative))]
+    /// Python objects, never addresses: the numpy arrays of the Python layer are views of
+    /// these bytearrays.
+    #[pyo3(signature = (inp, out, with_irregularity, with_next, tentative))]
     fn step_raw(
         &mut self,
-        inp: usize,
-        inp_len: usize,
-        out: usize,
-        out_len: usize,
+        inp: &Bound<'_, PyByteArray>,
+        out: &Bound<'_, PyByteArray>,
         with_irregularity: bool,
         with_next: bool,
         tentative: bool,
     ) -> PyResult<bool> {
-        let align = std::mem::align_of::<f64>();
-        if inp == 0
-            || out == 0
-            || !inp.is_multiple_of(align)
-            || !out.is_multiple_of(align)
-            || !inp_len.is_multiple_of(5)
-        {
+        const W: usize = std::mem::size_of::<f64>();
+        if inp.is(out) || inp.len() % (5 * W) != 0 || out.len() % W != 0 {
             return Err(PyValueError::new_err(
-                "step_raw: the buffers are not aligned float64 arrays of 5 n values",
+                "step_raw: inp must hold 5 n float64 values and out a whole number, in two \
+                 bytearrays",
             ));
         }
-        let n = inp_len / 5;
-        // SAFETY: the Python layer passes the data pointers and lengths of two distinct,
-        // C-contiguous float64 numpy arrays that it owns for the duration of this call
-        // (checked non-null and aligned above); nothing else accesses them meanwhile.
-        let inp = unsafe { std::slice::from_raw_parts(inp as *const f64, inp_len) };
-        let out = unsafe { std::slice::from_raw_parts_mut(out as *mut f64, out_len) };
+        let n = inp.len() / (5 * W);
+        // SAFETY: the GIL is held for the whole call and no Python code runs during it, so
+        // nothing resizes or touches the bytearray while this copy reads it.
+        let bytes = unsafe { inp.as_bytes() };
+        let mut vals = std::mem::take(&mut self.scratch);
+        vals.clear();
+        vals.extend(
+            bytes
+                .chunks_exact(W)
+                .map(|c| f64::from_ne_bytes(c.try_into().unwrap_or([0; W]))),
+        );
+        let inp: &[f64] = &vals;
         let (x, rest) = inp.split_at(n);
         let (xe, rest) = rest.split_at(n);
         let (q, rest) = rest.split_at(n);
@@ -550,11 +555,18 @@ impl Handle {
             )
             .map_err(py_err)?;
         let need = FAST_FIELDS * n + 2 * n * n + 8 * o.probes.len();
+        let out_len = out.len() / W;
         if out_len != need || o.wheels.len() != n {
+            self.scratch = vals;
             return Err(PyValueError::new_err(format!(
                 "step_raw: out has {out_len} values; this step needs {need}"
             )));
         }
+        // SAFETY: as for `inp`: the GIL is held and no Python code runs while this writes.
+        let out_bytes = unsafe { out.as_bytes_mut() };
+        let mut put = |at: usize, v: f64| {
+            out_bytes[at * W..(at + 1) * W].copy_from_slice(&v.to_ne_bytes());
+        };
         for (j, w) in o.wheels.iter().enumerate() {
             let v = [
                 w.contact_force_n,
@@ -570,22 +582,30 @@ impl Handle {
                 w.rail_irregularity_end_m,
             ];
             for (f, x) in v.iter().enumerate() {
-                out[f * n + j] = *x;
+                put(f * n + j, *x);
             }
         }
         let c0 = FAST_FIELDS * n;
         let nn = n * n;
         if let Some(c) = o.compliance.get(..nn) {
-            out[c0..c0 + nn].copy_from_slice(c);
+            for (k, &v) in c.iter().enumerate() {
+                put(c0 + k, v);
+            }
         }
         if let Some(c) = o.next_compliance.get(..nn).filter(|_| o.prepared) {
-            out[c0 + nn..c0 + 2 * nn].copy_from_slice(c);
+            for (k, &v) in c.iter().enumerate() {
+                put(c0 + nn + k, v);
+            }
         }
         for (k, p) in o.probes.iter().enumerate() {
             let b = c0 + 2 * n * n + 8 * k;
-            out[b..b + 8].copy_from_slice(&p.row());
+            for (m, &v) in p.row().iter().enumerate() {
+                put(b + m, v);
+            }
         }
-        Ok(o.prepared)
+        let prepared = o.prepared;
+        self.scratch = vals;
+        Ok(prepared)
     }
 
     /// The complete state (embedded handles).

@@ -316,12 +316,13 @@ class _FastStep:
 
     def __init__(self, n: int, n_probes: int):
         self.n = n
-        self.inp = np.zeros(5 * n)
-        self.inp_addr = self.inp.ctypes.data
+        # Two bytearrays that the native step reads and writes, with numpy views of them.
+        self.inp_buf = bytearray(8 * 5 * n)
+        self.inp = np.frombuffer(self.inp_buf, dtype=np.float64)
         c0 = self.FIELDS * n
         self.out_len = c0 + 2 * n * n + len(PROBE_COLUMNS) * n_probes
-        o = self.out = np.zeros(self.out_len)
-        self.out_addr = o.ctypes.data
+        self.out_buf = bytearray(8 * self.out_len)
+        o = self.out = np.frombuffer(self.out_buf, dtype=np.float64)
         v = lambda k: o[k * n:(k + 1) * n]  # noqa: E731
         self.result = StepResult(
             contact_force_n=v(0), penetration_m=v(1), rail_disp_colloc_m=v(2), rail_disp_m=v(3),
@@ -461,7 +462,7 @@ class _Handle:
         if next_x_m is not None:
             inp[4 * n:5 * n] = next_x_m
         try:
-            prepared = self._h.step_raw(f.inp_addr, 5 * n, f.out_addr, f.out_len,
+            prepared = self._h.step_raw(f.inp_buf, f.out_buf,
                                         irregularity_m is not None, next_x_m is not None,
                                         bool(tentative))
         except RuntimeError as e:
