@@ -251,6 +251,28 @@ struct Handle {
     h: Option<TrackHandle>,
     /// `step_raw`'s input values, sized on the first call.
     scratch: Vec<f64>,
+    /// Set when a call panicked (the handle's state may be half-updated): every later call
+    /// fails, only `close` is left.
+    poisoned: std::rc::Rc<std::cell::Cell<bool>>,
+}
+
+/// The handle during one call, poisoned if the call panics.
+struct Guarded<'a> {
+    h: &'a mut TrackHandle,
+    _guard: railtrack::ffi::PoisonOnPanic,
+}
+
+impl std::ops::Deref for Guarded<'_> {
+    type Target = TrackHandle;
+    fn deref(&self) -> &TrackHandle {
+        self.h
+    }
+}
+
+impl std::ops::DerefMut for Guarded<'_> {
+    fn deref_mut(&mut self) -> &mut TrackHandle {
+        self.h
+    }
 }
 
 /// Per-wheel fields of `step_raw`'s answer, each a block of n values: contact force,
@@ -336,10 +358,25 @@ fn answer<'py>(py: Python<'py>, o: &StepOutput) -> PyResult<Bound<'py, PyDict>> 
 }
 
 impl Handle {
-    fn get(&mut self) -> PyResult<&mut TrackHandle> {
-        self.h
+    fn get(&mut self) -> PyResult<Guarded<'_>> {
+        Self::guarded(&mut self.h, &self.poisoned)
+    }
+
+    /// The handle `h` for one call, refused once `poisoned`.
+    fn guarded<'a>(
+        h: &'a mut Option<TrackHandle>,
+        poisoned: &std::rc::Rc<std::cell::Cell<bool>>,
+    ) -> PyResult<Guarded<'a>> {
+        if poisoned.get() {
+            return Err(PyRuntimeError::new_err(
+                "the handle failed earlier (a call panicked) and can only be closed",
+            ));
+        }
+        let guard = railtrack::ffi::PoisonOnPanic::new(poisoned);
+        let h = h
             .as_mut()
-            .ok_or_else(|| PyRuntimeError::new_err("the handle is closed"))
+            .ok_or_else(|| PyRuntimeError::new_err("the handle is closed"))?;
+        Ok(Guarded { h, _guard: guard })
     }
 }
 
@@ -354,6 +391,7 @@ impl Handle {
         Ok(Self {
             h: Some(h),
             scratch: Vec::new(),
+            poisoned: std::rc::Rc::default(),
         })
     }
 
@@ -396,6 +434,7 @@ impl Handle {
         Ok(Self {
             h: Some(h.map_err(py_err)?),
             scratch: Vec::new(),
+            poisoned: std::rc::Rc::default(),
         })
     }
 
@@ -464,8 +503,8 @@ impl Handle {
         next_x_m: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let c = coupling(coupling_code)?;
-        let o = self
-            .get()?
+        let mut g = self.get()?;
+        let o = g
             .start(
                 c,
                 dt_s,
@@ -490,8 +529,8 @@ impl Handle {
         next_x_m: Option<Vec<f64>>,
         tentative: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let o = self
-            .get()?
+        let mut g = self.get()?;
+        let o = g
             .step_arrays(
                 &x_m,
                 &x_end_m,
@@ -543,8 +582,8 @@ impl Handle {
         let (xe, rest) = rest.split_at(n);
         let (q, rest) = rest.split_at(n);
         let (irr, next) = rest.split_at(n);
-        let o = self
-            .get()?
+        let mut g = Self::guarded(&mut self.h, &self.poisoned)?;
+        let o = g
             .step_arrays(
                 x,
                 xe,

@@ -51,3 +51,49 @@ pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
         format!("internal error (caught at the foreign boundary): {what}")
     })
 }
+
+/// The poisoning of [`Poison`] for a binding that catches panics itself at its boundary (the
+/// Python package: pyo3 turns a panic into a Python exception): alive during a call, it marks
+/// the instance's flag when it is dropped while the call panics. Later calls see the flag and
+/// fail.
+#[derive(Debug)]
+pub struct PoisonOnPanic(std::rc::Rc<std::cell::Cell<bool>>);
+
+impl PoisonOnPanic {
+    /// A guard of the instance whose flag is `poisoned`.
+    #[must_use]
+    pub fn new(poisoned: &std::rc::Rc<std::cell::Cell<bool>>) -> Self {
+        Self(std::rc::Rc::clone(poisoned))
+    }
+}
+
+impl Drop for PoisonOnPanic {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.set(true);
+        }
+    }
+}
+
+#[cfg(test)]
+mod poison_tests {
+    use super::PoisonOnPanic;
+    use std::cell::Cell;
+    use std::rc::Rc;
+
+    #[test]
+    fn a_guard_poisons_only_when_its_call_panics() {
+        let flag = Rc::new(Cell::new(false));
+        {
+            let _g = PoisonOnPanic::new(&flag);
+        }
+        assert!(!flag.get(), "a call that returns does not poison");
+        let f = Rc::clone(&flag);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+            let _g = PoisonOnPanic::new(&f);
+            panic!("inside the call");
+        }));
+        assert!(r.is_err());
+        assert!(flag.get(), "a call that panics poisons");
+    }
+}
