@@ -89,6 +89,8 @@ enum ScenarioCmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     railtrack::cosim::quiet_middleware_logs();
+    // Only the binary handles SIGINT and SIGTERM (a library user's host keeps its own).
+    railtrack::cosim::signals::handle_termination_signals();
     let result = match cli.command {
         Command::Run(a) => a.run(),
         Command::Sweep(a) => a.run(),

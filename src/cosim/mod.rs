@@ -18,6 +18,7 @@ pub mod protocol;
 pub mod realtime;
 pub mod server;
 pub mod session;
+pub mod signals;
 pub mod transport;
 pub mod vehicle_client;
 pub mod wire;

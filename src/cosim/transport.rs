@@ -484,7 +484,11 @@ impl Ports {
     pub fn open(instance: &str, server: bool) -> Result<Self, TransportError> {
         check_instance(instance)?;
         let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .signal_handling_mode(if super::signals::termination_signals() {
+                SignalHandlingMode::HandleTerminationRequests
+            } else {
+                SignalHandlingMode::Disabled
+            })
             .create::<Ipc>()
             .map_err(ice("node"))?;
         // Stale resources of crashed processes: iceoryx2's own dead-node cleanup.

@@ -48,7 +48,7 @@ extern "C" fn on_termination(_: libc::c_int) {
 }
 
 /// Ctrl-C and SIGTERM end a zenoh side's waits as iceoryx2's signal handling does for its
-/// nodes.
+/// nodes (installed only once [`super::signals::handle_termination_signals`] was called).
 fn handle_termination_requests() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -100,7 +100,9 @@ fn open_session(config: ConfigSource<'_>) -> Result<Session, TransportError> {
         ConfigSource::Json5(text) => zenoh::Config::from_json5(text)
             .map_err(|e| TransportError::Zenoh(format!("zenoh configuration {text}: {e}")))?,
     };
-    handle_termination_requests();
+    if super::signals::termination_signals() {
+        handle_termination_requests();
+    }
     zenoh::open(config).wait().map_err(zerr("open session"))
 }
 
