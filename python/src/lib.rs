@@ -689,20 +689,34 @@ impl Handle {
 /// The study last built in this process, by its source JSON: a worker runs many cases of one
 /// study, and building it checks every case's scenario once.
 fn study_of(source_json: &str) -> PyResult<Arc<Study>> {
-    static CACHE: OnceLock<Mutex<Option<(String, Arc<Study>)>>> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(None));
+    static CACHE: LastBuilt<Study> = OnceLock::new();
+    last_built(&CACHE, source_json, || {
+        let src: StudySource = serde_json::from_str(source_json)
+            .map_err(|e| PyValueError::new_err(format!("not a study source: {e}")))?;
+        Study::from_source(&src).map_err(|e| PyValueError::new_err(e.0))
+    })
+}
+
+/// The last object built in this process from a source JSON, with that JSON.
+type LastBuilt<T> = OnceLock<Mutex<Option<(String, Arc<T>)>>>;
+
+/// The object of `cache` built from `key`, built by `build` when the cache holds another.
+fn last_built<T>(
+    cache: &LastBuilt<T>,
+    key: &str,
+    build: impl FnOnce() -> PyResult<T>,
+) -> PyResult<Arc<T>> {
     let mut slot = cache
+        .get_or_init(|| Mutex::new(None))
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Some((key, s)) = slot.as_ref() {
-        if key == source_json {
+    if let Some((k, s)) = slot.as_ref() {
+        if k == key {
             return Ok(Arc::clone(s));
         }
     }
-    let src: StudySource = serde_json::from_str(source_json)
-        .map_err(|e| PyValueError::new_err(format!("not a study source: {e}")))?;
-    let s = Arc::new(Study::from_source(&src).map_err(|e| PyValueError::new_err(e.0))?);
-    *slot = Some((source_json.to_string(), Arc::clone(&s)));
+    let s = Arc::new(build()?);
+    *slot = Some((key.to_string(), Arc::clone(&s)));
     Ok(s)
 }
 
@@ -817,12 +831,7 @@ fn enter_realtime(
         server: false,
         priority,
     };
-    check(&opts).map_err(|e| {
-        PyValueError::new_err(
-            e.replace("--cpu", "cpu =")
-                .replace("--priority", "priority ="),
-        )
-    })?;
+    check(&opts, railtrack::cosim::realtime::Naming::Arguments).map_err(PyValueError::new_err)?;
     let r = enter(&opts);
     Ok((
         r.locked.is_ok(),
@@ -836,25 +845,12 @@ fn enter_realtime(
 
 /// The settlement last built in this process, by its source JSON.
 fn settle_of(source_json: &str) -> PyResult<Arc<railtrack::settle::file::Settle>> {
-    type Slot = Option<(String, Arc<railtrack::settle::file::Settle>)>;
-    static CACHE: OnceLock<Mutex<Slot>> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(None));
-    let mut slot = cache
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Some((key, s)) = slot.as_ref() {
-        if key == source_json {
-            return Ok(Arc::clone(s));
-        }
-    }
-    let src: railtrack::settle::file::SettleSource = serde_json::from_str(source_json)
-        .map_err(|e| PyValueError::new_err(format!("not a settle source: {e}")))?;
-    let s = Arc::new(
-        railtrack::settle::file::Settle::from_source(&src)
-            .map_err(|e| PyValueError::new_err(e.0))?,
-    );
-    *slot = Some((source_json.to_string(), Arc::clone(&s)));
-    Ok(s)
+    static CACHE: LastBuilt<railtrack::settle::file::Settle> = OnceLock::new();
+    last_built(&CACHE, source_json, || {
+        let src: railtrack::settle::file::SettleSource = serde_json::from_str(source_json)
+            .map_err(|e| PyValueError::new_err(format!("not a settle source: {e}")))?;
+        railtrack::settle::file::Settle::from_source(&src).map_err(|e| PyValueError::new_err(e.0))
+    })
 }
 
 /// Reads a settle file (and its scenario) with `KEY=VALUE` overrides of its keys:

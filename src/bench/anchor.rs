@@ -41,6 +41,52 @@ fn pin(core: usize) -> bool {
     }
 }
 
+type Factory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>;
+
+/// One participant of the ping-pong: publishes on `tx`, busy-waits on `rx`, pinned to `core`;
+/// the `first` sends before it waits, the other after. Both start together at the barriers.
+/// Whether it was pinned.
+fn participant(
+    tx: &Factory,
+    rx: &Factory,
+    core: Option<usize>,
+    first: bool,
+    iterations: u64,
+    payload: usize,
+    [ready, go]: [&Barrier; 2],
+) -> Result<bool, String> {
+    let pinned = core.is_some_and(pin);
+    let tx = tx
+        .publisher_builder()
+        .initial_max_slice_len(payload)
+        .create()
+        .map_err(|e| err("publisher")(&e))?;
+    let rx = rx
+        .subscriber_builder()
+        .create()
+        .map_err(|e| err("subscriber")(&e))?;
+    let zero = vec![0u8; payload];
+    ready.wait();
+    go.wait();
+    for _ in 0..iterations {
+        let sample = tx
+            .loan_slice_uninit(payload)
+            .map_err(|e| err("loan")(&e))?
+            .write_from_slice(&zero);
+        let reply = if first {
+            sample.send().map_err(|e| err("send")(&e))?;
+            None
+        } else {
+            Some(sample)
+        };
+        while rx.receive().map_err(|e| err("receive")(&e))?.is_none() {}
+        if let Some(sample) = reply {
+            sample.send().map_err(|e| err("send")(&e))?;
+        }
+    }
+    Ok(pinned)
+}
+
 /// Runs the method for `iterations` ping-pongs of a `payload`-byte sample.
 ///
 /// # Errors
@@ -71,53 +117,30 @@ pub fn run(iterations: u64, payload: usize) -> Result<Anchor, String> {
     let ready = Barrier::new(3);
     let go = Barrier::new(3);
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let zero = vec![0u8; payload];
     let (start, pinned) = std::thread::scope(|s| -> Result<(Instant, bool), String> {
-        let a = s.spawn(|| -> Result<bool, String> {
-            let pinned = cores >= 2 && pin(0);
-            let tx = a2b
-                .publisher_builder()
-                .initial_max_slice_len(payload)
-                .create()
-                .map_err(|e| err("publisher")(&e))?;
-            let rx = b2a
-                .subscriber_builder()
-                .create()
-                .map_err(|e| err("subscriber")(&e))?;
-            ready.wait();
-            go.wait();
-            for _ in 0..iterations {
-                let sample = tx
-                    .loan_slice_uninit(payload)
-                    .map_err(|e| err("loan")(&e))?
-                    .write_from_slice(&zero);
-                sample.send().map_err(|e| err("send")(&e))?;
-                while rx.receive().map_err(|e| err("receive")(&e))?.is_none() {}
-            }
-            Ok(pinned)
+        let (ready, go, a2b, b2a) = (&ready, &go, &a2b, &b2a);
+        let pin_them = cores >= 2;
+        let a = s.spawn(move || {
+            participant(
+                a2b,
+                b2a,
+                pin_them.then_some(0),
+                true,
+                iterations,
+                payload,
+                [ready, go],
+            )
         });
-        let b = s.spawn(|| -> Result<bool, String> {
-            let pinned = cores >= 2 && pin(1);
-            let tx = b2a
-                .publisher_builder()
-                .initial_max_slice_len(payload)
-                .create()
-                .map_err(|e| err("publisher")(&e))?;
-            let rx = a2b
-                .subscriber_builder()
-                .create()
-                .map_err(|e| err("subscriber")(&e))?;
-            ready.wait();
-            go.wait();
-            for _ in 0..iterations {
-                let sample = tx
-                    .loan_slice_uninit(payload)
-                    .map_err(|e| err("loan")(&e))?
-                    .write_from_slice(&zero);
-                while rx.receive().map_err(|e| err("receive")(&e))?.is_none() {}
-                sample.send().map_err(|e| err("send")(&e))?;
-            }
-            Ok(pinned)
+        let b = s.spawn(move || {
+            participant(
+                b2a,
+                a2b,
+                pin_them.then_some(1),
+                false,
+                iterations,
+                payload,
+                [ready, go],
+            )
         });
         ready.wait();
         let start = Instant::now();

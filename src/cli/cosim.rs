@@ -198,7 +198,7 @@ impl RealtimeArgs {
             server,
             priority: self.priority,
         };
-        check(&opts)?;
+        check(&opts, railtrack::cosim::realtime::Naming::Flags)?;
         let report = enter(&opts);
         for w in report.warnings() {
             eprintln!("{who}: warning: {w}");

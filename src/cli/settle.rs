@@ -39,12 +39,7 @@ impl SettleArgs {
     /// # Errors
     /// Its error message, printed by `main`.
     pub fn run(self) -> Result<(), String> {
-        let workers = match self.workers {
-            Some(0) => return Err("--workers 0: must be ≥ 1".into()),
-            Some(n) if n > 1024 => return Err(format!("--workers {n}: must be ≤ 1024")),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
-        };
+        let workers = super::workers(self.workers)?;
         let settle = Settle::load_with(&self.settle, &self.sets).map_err(|e| e.to_string())?;
         let out = self.out.unwrap_or_else(|| {
             let stem = self

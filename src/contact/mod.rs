@@ -107,13 +107,8 @@ impl ContactLaw {
     #[inline]
     #[must_use]
     pub fn force(&self, delta_m: f64) -> f64 {
-        if let Self::LiftOff { .. } | Self::Rest { .. } = self {
-            return self.force_and_slope(delta_m).0;
-        }
-        if delta_m <= 0.0 {
-            return 0.0;
-        }
         match *self {
+            _ if delta_m <= 0.0 && self.zero_without_penetration() => 0.0,
             Self::Linear { stiffness_n_m } => stiffness_n_m * delta_m,
             Self::Hertz { g } => {
                 let r = delta_m / g;
@@ -125,44 +120,18 @@ impl ContactLaw {
         }
     }
 
+    /// Whether the law is 0 for `δ ≤ 0` (the wheels' laws and a hanging sleeper's support,
+    /// whose gap is positive; not the settled sleepers', whose `δ` is the sleeper's position).
+    fn zero_without_penetration(&self) -> bool {
+        !matches!(self, Self::LiftOff { .. } | Self::Rest { .. })
+    }
+
     /// `f(δ)` and `df/dδ` (N, N/m).
     #[inline]
     #[must_use]
     pub fn force_and_slope(&self, delta_m: f64) -> (f64, f64) {
-        if let Self::LiftOff {
-            stiffness_n_m: k,
-            damping_ns_m: c,
-            gap_m,
-            rate_per_s,
-            offset_m_s,
-        } = *self
-        {
-            let f = k * (gap_m - delta_m) - c * (rate_per_s * delta_m - offset_m_s);
-            return if f > 0.0 {
-                (f, -(k + c * rate_per_s))
-            } else {
-                (0.0, 0.0)
-            };
-        }
-        if let Self::Rest {
-            stiffness_n_m: k,
-            damping_ns_m: c,
-            gap_m,
-            rate_per_s,
-            offset_m_s,
-        } = *self
-        {
-            let f = k * (delta_m - gap_m) + c * (rate_per_s * delta_m - offset_m_s);
-            return if f > 0.0 {
-                (f, k + c * rate_per_s)
-            } else {
-                (0.0, 0.0)
-            };
-        }
-        if delta_m <= 0.0 {
-            return (0.0, 0.0);
-        }
         match *self {
+            _ if delta_m <= 0.0 && self.zero_without_penetration() => (0.0, 0.0),
             Self::Linear { stiffness_n_m } => (stiffness_n_m * delta_m, stiffness_n_m),
             Self::Hertz { g } => {
                 let r = delta_m / g;
@@ -193,7 +162,34 @@ impl ContactLaw {
                     (f, k + c * (rate_per_s * ramp + v * dramp))
                 }
             }
-            Self::LiftOff { .. } | Self::Rest { .. } => (0.0, 0.0), // handled above
+            // The settled sleepers' two forms of one law: ±(k (z − g) + c v(z)), cut at 0.
+            Self::LiftOff {
+                stiffness_n_m,
+                damping_ns_m,
+                gap_m,
+                rate_per_s,
+                offset_m_s,
+            }
+            | Self::Rest {
+                stiffness_n_m,
+                damping_ns_m,
+                gap_m,
+                rate_per_s,
+                offset_m_s,
+            } => {
+                let sign = if matches!(self, Self::LiftOff { .. }) {
+                    -1.0
+                } else {
+                    1.0
+                };
+                let (k, c) = (stiffness_n_m, damping_ns_m);
+                let f = sign * (k * (delta_m - gap_m) + c * (rate_per_s * delta_m - offset_m_s));
+                if f > 0.0 {
+                    (f, sign * (k + c * rate_per_s))
+                } else {
+                    (0.0, 0.0)
+                }
+            }
         }
     }
 

@@ -83,12 +83,32 @@ pub fn allowed_cpus() -> Vec<usize> {
     }
 }
 
+/// How [`check`]'s messages name the options: as the command line's flags (`--cpu 7`) or as
+/// the arguments of the C and Python calls (`cpu = 7`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Naming {
+    /// `--cpu N`, `--priority P`.
+    Flags,
+    /// `cpu = N`, `priority = P`.
+    Arguments,
+}
+
+impl Naming {
+    fn name(self, what: &str, value: impl std::fmt::Display) -> String {
+        match self {
+            Self::Flags => format!("--{what} {value}"),
+            Self::Arguments => format!("{what} = {value}"),
+        }
+    }
+}
+
 /// Checks the options before anything runs: a core the process may use and a priority in the
-/// range `SCHED_FIFO` has. The message names the option, the value and the range.
+/// range `SCHED_FIFO` has. The message names the option (as `naming` says), the value and the
+/// range.
 ///
 /// # Errors
 /// As described.
-pub fn check(opts: &RealtimeOptions) -> Result<(), String> {
+pub fn check(opts: &RealtimeOptions, naming: Naming) -> Result<(), String> {
     // SAFETY: no preconditions.
     let (lo, hi) = unsafe {
         (
@@ -98,15 +118,16 @@ pub fn check(opts: &RealtimeOptions) -> Result<(), String> {
     };
     if !(lo..=hi).contains(&opts.priority) {
         return Err(format!(
-            "--priority {}: must be in [{lo}, {hi}] (SCHED_FIFO)",
-            opts.priority
+            "{}: must be in [{lo}, {hi}] (SCHED_FIFO)",
+            naming.name("priority", opts.priority)
         ));
     }
     if let Some(c) = opts.cpu {
         let cpus = allowed_cpus();
         if !cpus.contains(&c) {
             return Err(format!(
-                "--cpu {c}: must be one of the cores this process may use: {cpus:?}"
+                "{}: must be one of the cores this process may use: {cpus:?}",
+                naming.name("cpu", c)
             ));
         }
     }

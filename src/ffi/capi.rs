@@ -193,11 +193,8 @@ pub unsafe extern "C" fn railtrack_realtime(cpu: i32, priority: i32, granted: *m
         ));
         return RAILTRACK_ERR_ARGUMENT;
     }
-    if let Err(e) = check(&opts) {
-        set_error(
-            e.replace("--cpu", "cpu =")
-                .replace("--priority", "priority ="),
-        );
+    if let Err(e) = check(&opts, crate::cosim::realtime::Naming::Arguments) {
+        set_error(e);
         return RAILTRACK_ERR_ARGUMENT;
     }
     let r = enter(&opts);

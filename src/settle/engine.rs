@@ -113,9 +113,8 @@ pub fn run_settle_with(
     progress: &mut dyn FnMut(usize, usize),
     runner: &mut JobRunner<'_>,
 ) -> Result<SettleOutcome, SettleError> {
-    let opts = SettleOptions { workers: 1, resume };
     let started = Instant::now();
-    let mut state = output::open(settle, out, opts.resume)?;
+    let mut state = output::open(settle, out, resume)?;
     let total = settle.settings.days;
     let first = state.cycle;
     // Progress in whole days.

@@ -571,7 +571,7 @@ fn parse_profile_days(s: &toml::Table, days: f64, source: &str) -> Result<Vec<f6
     }
 }
 
-/// Checks `value` of `key` is in `[lo, hi]` (`open`: the ends excluded).
+/// Checks that `value` of `key` is in `[lo, hi]`; `why` says what the range stands for.
 fn in_range(
     source: &str,
     key: &str,
@@ -608,7 +608,6 @@ fn parse_law(s: &toml::Table, source: &str) -> Result<(Law, String), SettleError
             .cloned()
             .unwrap_or(toml::Value::Table(toml::Table::new()))
     };
-    let decode = |k: &str| -> Result<toml::Value, SettleError> { Ok(table(k)) };
     for (k, law) in [
         ("varandas", "varandas"),
         ("li_selig", "li-selig"),
@@ -622,11 +621,9 @@ fn parse_law(s: &toml::Table, source: &str) -> Result<(Law, String), SettleError
     }
     let law = match name.as_str() {
         "varandas" => {
-            let v: Varandas = decode("varandas")?
-                .try_into()
-                .map_err(|e: toml::de::Error| {
-                    SettleError(format!("{source}: settlement.varandas: {}", e.message()))
-                })?;
+            let v: Varandas = table("varandas").try_into().map_err(|e: toml::de::Error| {
+                SettleError(format!("{source}: settlement.varandas: {}", e.message()))
+            })?;
             check_varandas(&v, source)?;
             Law::Varandas(v, PowerSum::new(v.beta))
         }
@@ -634,11 +631,9 @@ fn parse_law(s: &toml::Table, source: &str) -> Result<(Law, String), SettleError
             if !s.contains_key("li_selig") {
                 return err(format!("{source}: settlement.law = \"li-selig\" needs [settlement.li_selig] with width_m, length_m and [[settlement.li_selig.layers]]"));
             }
-            let l: LiSelig = decode("li_selig")?
-                .try_into()
-                .map_err(|e: toml::de::Error| {
-                    SettleError(format!("{source}: settlement.li_selig: {}", e.message()))
-                })?;
+            let l: LiSelig = table("li_selig").try_into().map_err(|e: toml::de::Error| {
+                SettleError(format!("{source}: settlement.li_selig: {}", e.message()))
+            })?;
             check_li_selig(&l, source)?;
             Law::LiSelig(l)
         }
@@ -646,7 +641,7 @@ fn parse_law(s: &toml::Table, source: &str) -> Result<(Law, String), SettleError
             if !s.contains_key("sato") {
                 return err(format!("{source}: settlement.law = \"sato\" needs [settlement.sato] with alpha, beta_m and gamma_m (the coefficients of a measured track: the law has no general values)"));
             }
-            let v: Sato = decode("sato")?.try_into().map_err(|e: toml::de::Error| {
+            let v: Sato = table("sato").try_into().map_err(|e: toml::de::Error| {
                 SettleError(format!("{source}: settlement.sato: {}", e.message()))
             })?;
             in_range(
